@@ -1,0 +1,42 @@
+project('aamfaceswap', 'cpp',
+  version : '0.1.0',
+  license : 'LGPL-2.1-or-later',
+  meson_version : '>= 0.63',
+  default_options : [
+    'cpp_std=c++17',
+    'warning_level=2',
+    'buildtype=release',
+    'b_ndebug=if-release',
+  ])
+
+cpp = meson.get_compiler('cpp')
+# GCC 12 reports false positives inside Eigen's fixed-size SVD.
+add_project_arguments(cpp.get_supported_arguments('-Wno-maybe-uninitialized'), language : 'cpp')
+
+gst_req = '>= 1.20'
+gst_dep = dependency('gstreamer-1.0', version : gst_req)
+gst_base_dep = dependency('gstreamer-base-1.0', version : gst_req)
+gst_video_dep = dependency('gstreamer-video-1.0', version : gst_req)
+gst_controller_dep = dependency('gstreamer-controller-1.0', version : gst_req)
+glib_dep = dependency('glib-2.0', version : '>= 2.64')
+opencv_dep = dependency('opencv4', version : '>= 4.2', include_type : 'system')
+eigen_dep = dependency('eigen3', version : '>= 3.3', include_type : 'system')
+thread_dep = dependency('threads')
+
+# Where the shipped models are installed and where the element looks for them.
+models_install_dir = get_option('datadir') / 'aamfaceswap' / 'models'
+models_full_dir = get_option('prefix') / models_install_dir
+
+# The shared face data used by the data-dependent tests and benchmarks. Tests
+# skip with a message when it is absent.
+shared_data_dir = get_option('shared_data')
+if shared_data_dir == ''
+  shared_data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
+endif
+
+subdir('src')
+subdir('gst')
+subdir('models')
+if get_option('tests').allowed()
+  subdir('tests')
+endif

@@ -1,0 +1,1 @@
+# Shipped models (issue 6).

@@ -1,0 +1,7 @@
+version_h = configure_file(
+  input : 'version.h.in',
+  output : 'version.h',
+  configuration : {
+    'version' : meson.project_version(),
+    'cascade_dir' : get_option('cascade_dir'),
+  })

@@ -1,0 +1,173 @@
+#include "aam/model_builder.h"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+
+#include "aam/parallel.h"
+#include "aam/version.h"
+#include "aam/warp.h"
+
+namespace aam {
+namespace {
+
+Shape centred_unit(const Shape& s) {
+  Shape c = s.rowwise() - s.colwise().mean();
+  const double rms = std::sqrt(c.rowwise().squaredNorm().mean());
+  if (!(rms > 0)) throw std::runtime_error("a training shape has all its points at one place");
+  return c / rms;
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+Shape procrustes_mean(const std::vector<Shape>& shapes, int level_a, int level_b, int iterations) {
+  if (shapes.size() < 2) throw std::runtime_error("Procrustes alignment needs at least two shapes");
+  Shape mean = centred_unit(shapes[0]);
+  for (int it = 0; it < iterations; ++it) {
+    Shape sum = Shape::Zero(mean.rows(), 2);
+    for (const auto& s : shapes) sum += umeyama<2>(s, mean).apply(s);
+    Shape next = centred_unit(sum / static_cast<double>(shapes.size()));
+    // Keep the mean's orientation from drifting between iterations.
+    Similarity2 turn = umeyama<2>(next, mean);
+    next = next * turn.rotation.transpose();
+    const double change = (next - mean).norm();
+    mean = next;
+    if (change < 1e-12) break;
+  }
+  // Upright: the normalising points (eye corners or pupils) on a horizontal line.
+  const Eigen::Vector2d d = mean.row(level_b) - mean.row(level_a);
+  const double angle = -std::atan2(d.y(), d.x());
+  Eigen::Matrix2d R;
+  R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  return mean * R.transpose();
+}
+
+Shape align_to_frame(const ReferenceFrame& frame, const Shape& shape) {
+  return alignment_to_reference(frame, shape).apply(shape);
+}
+
+Shape mirror_shape(const LandmarkScheme& scheme, const Shape& shape, int image_width) {
+  Shape m(shape.rows(), 2);
+  for (int i = 0; i < shape.rows(); ++i) {
+    const int j = scheme.mirror[i];
+    m(i, 0) = (image_width - 1) - shape(j, 0);
+    m(i, 1) = shape(j, 1);
+  }
+  return m;
+}
+
+Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>& images,
+                  const TrainingOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (images.size() < 2) throw std::runtime_error("training needs at least two annotated images");
+  for (const auto& im : images)
+    if (im.shape.rows() != scheme.point_count || !im.shape.allFinite())
+      throw std::invalid_argument(im.image_path + ": landmarks do not fit scheme " + scheme.name);
+  auto report = [&](const std::string& stage, int done, int total) {
+    if (options.progress) options.progress(stage, done, total);
+  };
+
+  // Load every image once: the shapes need the image width when mirrored.
+  const int copies = options.mirror ? 2 : 1;
+  const int n_images = static_cast<int>(images.size());
+  std::vector<Shape> shapes(static_cast<size_t>(n_images) * copies);
+  std::vector<cv::Mat> loaded(n_images);
+  std::atomic<int> done{0};
+  parallel_for(
+      n_images,
+      [&](int i) {
+        cv::Mat img = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
+        if (img.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
+        loaded[i] = img;
+        shapes[copies * i] = images[i].shape;
+        if (options.mirror) shapes[copies * i + 1] = mirror_shape(scheme, images[i].shape, img.cols);
+        report("reading images", ++done, n_images);
+      },
+      options.threads);
+
+  Model model;
+  model.scheme = &scheme;
+  if (options.reference) {
+    if (options.reference->scheme_name != scheme.name)
+      throw std::invalid_argument("the reference frame is for scheme " + options.reference->scheme_name +
+                                  ", not " + scheme.name);
+    model.frame = *options.reference;
+  } else {
+    if (!(options.texture_width >= 16 && options.texture_width <= 1024))
+      throw std::invalid_argument("texture width must be between 16 and 1024 pixels");
+    model.frame.scheme_name = scheme.name;
+    model.frame.reference_shape = procrustes_mean(shapes, scheme.normalising_a, scheme.normalising_b);
+    model.frame.triangles = delaunay_triangulation(model.frame.reference_shape);
+    model.frame.texture_width = options.texture_width;
+  }
+  model.texture_frame = std::make_shared<TextureFrame>(model.frame.reference_shape, model.frame.triangles,
+                                                       model.frame.texture_width);
+  const TextureFrame& tf = *model.texture_frame;
+
+  // Shape model.
+  const int n_samples = static_cast<int>(shapes.size());
+  Eigen::MatrixXd shape_samples(n_samples, 2 * scheme.point_count);
+  for (int i = 0; i < n_samples; ++i) shape_samples.row(i) = flat(align_to_frame(model.frame, shapes[i])).transpose();
+  PcaResult sp = pca(shape_samples, options.shape_modes);
+  model.shape = {sp.mean, sp.basis, sp.variances, sp.total_variance};
+
+  // Texture model.
+  const int texture_dim = 3 * tf.pixel_count();
+  Eigen::MatrixXd texture_samples(n_samples, texture_dim);
+  done = 0;
+  parallel_for(
+      n_images,
+      [&](int i) {
+        Eigen::VectorXf tex(texture_dim);
+        sample_rgb(tf, shapes[copies * i], loaded[i], PixelLayout::bgr(), tex.data());
+        texture_samples.row(copies * i) = tex.cast<double>().transpose();
+        if (options.mirror) {
+          cv::Mat flipped;
+          cv::flip(loaded[i], flipped, 1);
+          sample_rgb(tf, shapes[copies * i + 1], flipped, PixelLayout::bgr(), tex.data());
+          texture_samples.row(copies * i + 1) = tex.cast<double>().transpose();
+        }
+        loaded[i].release();
+        report("sampling textures", ++done, n_images);
+      },
+      options.threads);
+  report("texture PCA", 0, 1);
+  PcaResult tp = pca(texture_samples, options.texture_modes);
+  model.texture = {tp.mean.cast<float>(), tp.basis.cast<float>(), tp.variances, tp.total_variance};
+  report("texture PCA", 1, 1);
+
+  // Shape weight: shape and texture carry equal total variance (Cootes et al.).
+  if (!options.reference) {
+    if (!(model.shape.total_variance > 0)) throw std::runtime_error("the training shapes do not vary");
+    model.frame.shape_weight = std::sqrt(model.texture.total_variance / model.shape.total_variance);
+    if (!(model.frame.shape_weight > 0)) model.frame.shape_weight = 1.0;
+  }
+
+  // Combined model over b = [w·p_s; p_t].
+  const int ks = model.shape.modes(), kt = model.texture.modes();
+  Eigen::MatrixXd b(n_samples, ks + kt);
+  b.leftCols(ks) = model.frame.shape_weight * (shape_samples.rowwise() - sp.mean.transpose()) * sp.basis;
+  b.rightCols(kt) = (texture_samples.rowwise() - tp.mean.transpose()) * tp.basis;
+  PcaResult cp = pca_zero_mean(b, options.combined_modes);
+  model.combined = {cp.basis, cp.variances, cp.total_variance};
+
+  model.info.image_count = n_images;
+  model.info.mirrored = options.mirror;
+  model.info.created = utc_now();
+  model.info.tool_version = AAM_VERSION;
+  model.info.command = options.command;
+  model.info.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return model;
+}
+
+}  // namespace aam

@@ -1,0 +1,52 @@
+// Training an appearance model from annotated images (menpofit's "builder").
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "aam/model.h"
+#include "aam/pca.h"
+
+namespace aam {
+
+struct TrainingImage {
+  std::string image_path;
+  Shape shape;  // landmarks in image coordinates (0-based)
+};
+
+struct TrainingOptions {
+  ModeSelection shape_modes = ModeSelection::fraction(0.98);
+  ModeSelection texture_modes = ModeSelection::fraction(0.98);
+  ModeSelection combined_modes = ModeSelection::fraction(0.99);
+  // Width in pixels of the reference shape in the texture frame (new frames).
+  double texture_width = 80;
+  // Build in this frame instead of a new one (models meant to be used together).
+  std::optional<ReferenceFrame> reference;
+  // Add left-right mirrored copies of every image.
+  bool mirror = false;
+  // Threads for image loading and sampling (0: one per core).
+  int threads = 0;
+  // Called as work proceeds: stage name, items done, items in all.
+  std::function<void(const std::string&, int, int)> progress;
+  std::string command;  // recorded in the model's training info
+};
+
+// Generalised Procrustes alignment: the mean of `shapes` after aligning them
+// to each other, centred at the origin, scaled to unit RMS radius, and turned
+// so that the scheme's normalising points lie on a horizontal line.
+Shape procrustes_mean(const std::vector<Shape>& shapes, int level_a, int level_b, int iterations = 30);
+
+// The shape expressed in the reference frame (similarity removed).
+Shape align_to_frame(const ReferenceFrame& frame, const Shape& shape);
+
+// Trains a model. Throws std::runtime_error for unreadable images or too few
+// samples, and std::invalid_argument for inconsistent options.
+Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>& images,
+                  const TrainingOptions& options);
+
+// A left-right mirrored copy of `shape` in an image of width `image_width`.
+Shape mirror_shape(const LandmarkScheme& scheme, const Shape& shape, int image_width);
+
+}  // namespace aam

@@ -1,0 +1,355 @@
+#include "aam/model_io.h"
+
+#include <zlib.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <unistd.h>
+
+#include "aam/binary_io.h"
+
+namespace fs = std::filesystem;
+
+namespace aam {
+namespace {
+
+constexpr char kModelMagic[8] = {'A', 'A', 'M', 'M', 'O', 'D', 'E', 'L'};
+constexpr char kFrameMagic[8] = {'A', 'A', 'M', 'F', 'R', 'A', 'M', 'E'};
+constexpr size_t kHeaderSize = 24;
+constexpr size_t kSectionHeaderSize = 16;
+
+using Sections = std::map<std::string, std::vector<uint8_t>>;
+
+uint32_t crc_of(const uint8_t* data, size_t n) {
+  return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), data, static_cast<uInt>(n)));
+}
+
+std::vector<uint8_t> container(const char magic[8], const std::vector<std::pair<std::string, ByteWriter>>& sections) {
+  ByteWriter out;
+  out.raw(magic, 8);
+  out.u32(kModelFormatVersion);
+  out.u32(static_cast<uint32_t>(sections.size()));
+  uint64_t total = kHeaderSize;
+  for (const auto& s : sections) total += kSectionHeaderSize + s.second.bytes().size();
+  out.u64(total);
+  for (const auto& [tag, payload] : sections) {
+    out.raw(tag.data(), 4);
+    out.u32(crc_of(payload.bytes().data(), payload.bytes().size()));
+    out.u64(payload.bytes().size());
+    out.raw(payload.bytes().data(), payload.bytes().size());
+  }
+  return out.bytes();
+}
+
+// Splits a file into its sections, checking magic, version, size and CRCs.
+Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model) {
+  if (size < kHeaderSize) throw ModelFileError(name, "file is too short to be a model (" + std::to_string(size) + " bytes)");
+  if (std::memcmp(data, kModelMagic, 8) == 0)
+    is_model = true;
+  else if (std::memcmp(data, kFrameMagic, 8) == 0)
+    is_model = false;
+  else
+    throw ModelFileError(name, "not an aamfaceswap model file (wrong magic)");
+  ByteReader header(data + 8, kHeaderSize - 8);
+  const uint32_t version = header.u32();
+  const uint32_t count = header.u32();
+  const uint64_t total = header.u64();
+  if (version == 0 || version > kModelFormatVersion)
+    throw ModelFileError(name, "unsupported format version " + std::to_string(version) + " (this build reads up to " +
+                                   std::to_string(kModelFormatVersion) + ")");
+  if (total > size) throw ModelFileError(name, "file is truncated (" + std::to_string(size) + " of " +
+                                                   std::to_string(total) + " bytes)");
+  if (total < size) throw ModelFileError(name, "file has " + std::to_string(size - total) + " bytes of trailing data");
+  if (count > 64) throw ModelFileError(name, "corrupt header (" + std::to_string(count) + " sections)");
+  Sections sections;
+  size_t at = kHeaderSize;
+  for (uint32_t k = 0; k < count; ++k) {
+    if (size - at < kSectionHeaderSize) throw ModelFileError(name, "file is truncated inside section table");
+    std::string tag(reinterpret_cast<const char*>(data + at), 4);
+    ByteReader sh(data + at + 4, kSectionHeaderSize - 4);
+    const uint32_t crc = sh.u32();
+    const uint64_t length = sh.u64();
+    at += kSectionHeaderSize;
+    for (char c : tag)
+      if (!std::isalnum(static_cast<unsigned char>(c))) throw ModelFileError(name, "corrupt section table");
+    if (length > size - at) throw ModelFileError(name, "section " + tag + " runs past the end of the file");
+    if (crc_of(data + at, length) != crc)
+      throw ModelFileError(name, "section " + tag + " is corrupt (checksum mismatch)");
+    if (!sections.emplace(tag, std::vector<uint8_t>(data + at, data + at + length)).second)
+      throw ModelFileError(name, "section " + tag + " appears twice");
+    at += length;
+  }
+  if (at != size) throw ModelFileError(name, "section sizes do not add up to the file size");
+  return sections;
+}
+
+template <typename M>
+void require_finite(const M& m, const std::string& what) {
+  if (!m.allFinite()) throw FormatError(what + " holds NaN or infinite values");
+}
+
+void write_frame(ByteWriter& w, const ReferenceFrame& f) {
+  w.str(f.scheme_name);
+  w.matrix(Eigen::MatrixXd(f.reference_shape));
+  w.u32(static_cast<uint32_t>(f.triangles.size()));
+  for (const auto& t : f.triangles)
+    for (int k : t) w.u32(static_cast<uint32_t>(k));
+  w.f64(f.texture_width);
+  w.f64(f.shape_weight);
+  w.u64(f.id());
+}
+
+ReferenceFrame read_frame(ByteReader& r) {
+  ReferenceFrame f;
+  f.scheme_name = r.str(64);
+  const LandmarkScheme& scheme = [&]() -> const LandmarkScheme& {
+    try {
+      return scheme_by_name(f.scheme_name);
+    } catch (const std::invalid_argument& e) {
+      throw FormatError(e.what());
+    }
+  }();
+  const Eigen::MatrixXd ref = r.matrix<double>();
+  if (ref.rows() != scheme.point_count || ref.cols() != 2)
+    throw FormatError("reference shape is " + std::to_string(ref.rows()) + "x" + std::to_string(ref.cols()) +
+                      ", scheme " + scheme.name + " needs " + std::to_string(scheme.point_count) + "x2");
+  require_finite(ref, "reference shape");
+  f.reference_shape = ref;
+  const uint32_t n_tri = r.u32();
+  if (n_tri == 0 || n_tri > 8u * scheme.point_count) throw FormatError("implausible triangle count " + std::to_string(n_tri));
+  f.triangles.resize(n_tri);
+  for (auto& t : f.triangles)
+    for (int& k : t) {
+      const uint32_t v = r.u32();
+      if (v >= static_cast<uint32_t>(scheme.point_count)) throw FormatError("triangle index " + std::to_string(v) + " out of range");
+      k = static_cast<int>(v);
+    }
+  f.texture_width = r.f64();
+  f.shape_weight = r.f64();
+  if (!(f.texture_width >= 8 && f.texture_width <= 2048)) throw FormatError("texture width out of range");
+  if (!(f.shape_weight > 0) || !std::isfinite(f.shape_weight)) throw FormatError("shape weight is not positive");
+  const uint64_t stored_id = r.u64();
+  if (stored_id != f.id()) throw FormatError("reference frame id does not match its contents");
+  return f;
+}
+
+void write_info(ByteWriter& w, const TrainingInfo& info) {
+  w.u32(static_cast<uint32_t>(info.image_count));
+  w.u8(info.mirrored ? 1 : 0);
+  w.f64(info.seconds);
+  w.str(info.created);
+  w.str(info.tool_version);
+  w.str(info.command);
+}
+
+TrainingInfo read_info(ByteReader& r) {
+  TrainingInfo info;
+  info.image_count = static_cast<int>(r.u32());
+  info.mirrored = r.u8() != 0;
+  info.seconds = r.f64();
+  info.created = r.str();
+  info.tool_version = r.str();
+  info.command = r.str();
+  return info;
+}
+
+// Basis, variances and total variance of one PCA part.
+template <typename Scalar>
+void read_pca_part(ByteReader& r, int dimension, const std::string& what,
+                   Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& basis, Eigen::VectorXd& variances,
+                   double& total) {
+  basis = r.matrix<Scalar>();
+  variances = r.vector<double>();
+  total = r.f64();
+  if (basis.rows() != dimension)
+    throw FormatError(what + " basis has " + std::to_string(basis.rows()) + " rows, expected " + std::to_string(dimension));
+  if (basis.cols() != variances.size())
+    throw FormatError(what + " has " + std::to_string(basis.cols()) + " modes but " + std::to_string(variances.size()) +
+                      " variances");
+  if (basis.cols() == 0) throw FormatError(what + " has no modes");
+  require_finite(basis, what + " basis");
+  require_finite(variances, what + " variances");
+  if ((variances.array() < 0).any()) throw FormatError(what + " has a negative variance");
+  if (!std::isfinite(total) || total < variances.sum() * (1 - 1e-6))
+    throw FormatError(what + " total variance is smaller than its modes' variance");
+  for (Eigen::Index k = 0; k < basis.cols(); ++k)
+    if (std::abs(static_cast<double>(basis.col(k).norm()) - 1.0) > 1e-3)
+      throw FormatError(what + " basis column " + std::to_string(k) + " is not of unit length");
+}
+
+Model parse_sections(const Sections& sections, const std::string& name) {
+  auto section = [&](const char* tag) -> ByteReader {
+    auto it = sections.find(tag);
+    if (it == sections.end()) throw ModelFileError(name, std::string("missing section ") + tag);
+    return ByteReader(it->second.data(), it->second.size());
+  };
+  std::string current;
+  try {
+    Model m;
+    current = "FRAM";
+    ByteReader fr = section("FRAM");
+    m.frame = read_frame(fr);
+    m.scheme = &scheme_by_name(m.frame.scheme_name);
+    try {
+      m.texture_frame = std::make_shared<TextureFrame>(m.frame.reference_shape, m.frame.triangles, m.frame.texture_width);
+    } catch (const std::invalid_argument& e) {
+      throw FormatError(e.what());
+    }
+    const int shape_dim = 2 * m.scheme->point_count;
+    const int texture_dim = 3 * m.texture_frame->pixel_count();
+
+    current = "INFO";
+    ByteReader ir = section("INFO");
+    m.info = read_info(ir);
+
+    current = "SHAP";
+    ByteReader sr = section("SHAP");
+    m.shape.mean = sr.vector<double>();
+    if (m.shape.mean.size() != shape_dim)
+      throw FormatError("shape mean has " + std::to_string(m.shape.mean.size()) + " values, expected " + std::to_string(shape_dim));
+    require_finite(m.shape.mean, "shape mean");
+    read_pca_part<double>(sr, shape_dim, "shape model", m.shape.basis, m.shape.variances, m.shape.total_variance);
+
+    current = "TEXT";
+    ByteReader tr = section("TEXT");
+    m.texture.mean = tr.vector<float>();
+    if (m.texture.mean.size() != texture_dim)
+      throw FormatError("texture mean has " + std::to_string(m.texture.mean.size()) + " values, the texture frame needs " +
+                        std::to_string(texture_dim));
+    require_finite(m.texture.mean, "texture mean");
+    read_pca_part<float>(tr, texture_dim, "texture model", m.texture.basis, m.texture.variances,
+                         m.texture.total_variance);
+
+    current = "COMB";
+    ByteReader cr = section("COMB");
+    read_pca_part<double>(cr, m.shape.modes() + m.texture.modes(), "combined model", m.combined.basis,
+                          m.combined.variances, m.combined.total_variance);
+    for (const auto* r : {&fr, &ir, &sr, &tr, &cr})
+      if (r->remaining() != 0) throw FormatError("a section has unexpected trailing bytes");
+    for (const auto& [tag, bytes] : sections) {
+      current = tag;
+      const bool known = tag == "FRAM" || tag == "INFO" || tag == "SHAP" || tag == "TEXT" || tag == "COMB";
+      // Upper-case first letter: needed to use the model; lower-case: may be skipped.
+      if (!known && std::isupper(static_cast<unsigned char>(tag[0])))
+        throw FormatError("unknown required section (written by a newer version?)");
+    }
+    return m;
+  } catch (const FormatError& e) {
+    throw ModelFileError(name, "section " + current + ": " + e.what());
+  }
+}
+
+std::vector<uint8_t> read_file(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw ModelFileError(path, "no such file");
+  if (fs::is_directory(path, ec)) throw ModelFileError(path, "is a folder, not a model file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ModelFileError(path, "cannot open for reading (permission denied?)");
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) throw ModelFileError(path, "cannot read");
+  if (size > (std::streamoff(1) << 31)) throw ModelFileError(path, "file is too large to be a model");
+  in.seekg(0);
+  std::vector<uint8_t> data(static_cast<size_t>(size));
+  if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), size)) throw ModelFileError(path, "read error");
+  return data;
+}
+
+void write_file_atomically(const std::vector<uint8_t>& bytes, const std::string& path) {
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw ModelFileError(path, "cannot write (no such folder or permission denied?)");
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      throw ModelFileError(path, "write failed (disk full?)");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    throw ModelFileError(path, "cannot replace file: " + ec.message());
+  }
+}
+
+}  // namespace
+
+std::vector<uint8_t> serialise_model(const Model& model) {
+  std::vector<std::pair<std::string, ByteWriter>> sections(5);
+  sections[0].first = "FRAM";
+  write_frame(sections[0].second, model.frame);
+  sections[1].first = "INFO";
+  write_info(sections[1].second, model.info);
+  sections[2].first = "SHAP";
+  {
+    ByteWriter& w = sections[2].second;
+    w.matrix(model.shape.mean);
+    w.matrix(model.shape.basis);
+    w.matrix(model.shape.variances);
+    w.f64(model.shape.total_variance);
+  }
+  sections[3].first = "TEXT";
+  {
+    ByteWriter& w = sections[3].second;
+    w.matrix(model.texture.mean);
+    w.matrix(model.texture.basis);
+    w.matrix(model.texture.variances);
+    w.f64(model.texture.total_variance);
+  }
+  sections[4].first = "COMB";
+  {
+    ByteWriter& w = sections[4].second;
+    w.matrix(model.combined.basis);
+    w.matrix(model.combined.variances);
+    w.f64(model.combined.total_variance);
+  }
+  return container(kModelMagic, sections);
+}
+
+Model parse_model(const uint8_t* data, size_t size, const std::string& name) {
+  bool is_model = false;
+  const Sections sections = read_container(data, size, name, is_model);
+  if (!is_model) throw ModelFileError(name, "is a reference-frame file, not a model");
+  return parse_sections(sections, name);
+}
+
+void save_model(const Model& model, const std::string& path) { write_file_atomically(serialise_model(model), path); }
+
+Model load_model(const std::string& path) {
+  const std::vector<uint8_t> data = read_file(path);
+  return parse_model(data.data(), data.size(), path);
+}
+
+void save_frame(const ReferenceFrame& frame, const std::string& path) {
+  std::vector<std::pair<std::string, ByteWriter>> sections(1);
+  sections[0].first = "FRAM";
+  write_frame(sections[0].second, frame);
+  write_file_atomically(container(kFrameMagic, sections), path);
+}
+
+ReferenceFrame load_frame(const std::string& path) {
+  const std::vector<uint8_t> data = read_file(path);
+  bool is_model = false;
+  const Sections sections = read_container(data.data(), data.size(), path, is_model);
+  if (is_model) return parse_sections(sections, path).frame;
+  auto it = sections.find("FRAM");
+  if (it == sections.end()) throw ModelFileError(path, "missing section FRAM");
+  try {
+    ByteReader r(it->second.data(), it->second.size());
+    ReferenceFrame f = read_frame(r);
+    TextureFrame check(f.reference_shape, f.triangles, f.texture_width);
+    return f;
+  } catch (const FormatError& e) {
+    throw ModelFileError(path, std::string("section FRAM: ") + e.what());
+  } catch (const std::invalid_argument& e) {
+    throw ModelFileError(path, std::string("section FRAM: ") + e.what());
+  }
+}
+
+}  // namespace aam

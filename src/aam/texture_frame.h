@@ -1,0 +1,68 @@
+// The shape-free texture frame: a reference shape scaled into a small image,
+// triangulated once, with the triangle and barycentric weights of every pixel
+// inside the triangulation precomputed. Textures are vectors over these pixels
+// in row-major order.
+#pragma once
+
+#include <array>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "aam/shape.h"
+
+namespace aam {
+
+using Triangle = std::array<int, 3>;
+
+// Delaunay triangulation of a shape (OpenCV Subdiv2D), as point indices with
+// counter-clockwise vertex order in image coordinates (y down).
+std::vector<Triangle> delaunay_triangulation(const Shape& shape);
+
+class TextureFrame {
+ public:
+  struct Pixel {
+    int x, y;
+    int triangle;
+    float w0, w1, w2;  // barycentric weights of the triangle's vertices
+  };
+
+  // `reference` is in reference units; the frame scales it so that its width
+  // spans `width_px` pixels, with a margin of `margin` pixels on every side.
+  TextureFrame(const Shape& reference, std::vector<Triangle> triangles, double width_px, int margin = 2);
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  int pixel_count() const { return static_cast<int>(pixels_.size()); }
+  const std::vector<Pixel>& pixels() const { return pixels_; }
+  const std::vector<Triangle>& triangles() const { return triangles_; }
+  // The reference shape in frame pixel coordinates.
+  const Shape& vertices() const { return vertices_; }
+  // Frame pixels per reference unit, and where the reference origin lies.
+  double scale() const { return scale_; }
+  Eigen::Vector2d origin() const { return origin_; }
+  // Frame pixel index of (x, y), or -1 outside the triangulation.
+  int index_at(int x, int y) const { return index_map_[static_cast<size_t>(y) * width_ + x]; }
+
+  // Pixels outside the triangulation but next to it, each with the inside
+  // pixel it copies, so that a frame image can be sampled bilinearly right up
+  // to the edge of the region.
+  struct BorderFill {
+    int x, y, source_pixel;
+  };
+  const std::vector<BorderFill>& border_fill() const { return border_fill_; }
+
+  // Frame-sized image (CV_8UC1, 255 inside) of the triangulated region.
+  cv::Mat region_mask() const;
+
+ private:
+  int width_ = 0, height_ = 0;
+  double scale_ = 1;
+  Eigen::Vector2d origin_ = Eigen::Vector2d::Zero();
+  Shape vertices_;
+  std::vector<Triangle> triangles_;
+  std::vector<Pixel> pixels_;
+  std::vector<int> index_map_;
+  std::vector<BorderFill> border_fill_;
+};
+
+}  // namespace aam

@@ -1,0 +1,214 @@
+#include "aam/warp.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace aam {
+namespace {
+
+struct BilinearTap {
+  int x0, x1, y0, y1;
+  float fx, fy;
+};
+
+inline BilinearTap bilinear_tap(float x, float y, int w, int h) {
+  x = std::min(std::max(x, 0.0f), static_cast<float>(w - 1));
+  y = std::min(std::max(y, 0.0f), static_cast<float>(h - 1));
+  BilinearTap t;
+  t.x0 = static_cast<int>(x);
+  t.y0 = static_cast<int>(y);
+  t.x1 = std::min(t.x0 + 1, w - 1);
+  t.y1 = std::min(t.y0 + 1, h - 1);
+  t.fx = x - static_cast<float>(t.x0);
+  t.fy = y - static_cast<float>(t.y0);
+  return t;
+}
+
+inline uint8_t to_byte(float v) {
+  const float r = v + 0.5f;
+  return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
+}
+
+void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
+  if (image.depth() != CV_8U || image.channels() != layout.channels || (layout.channels != 3 && layout.channels != 4))
+    throw std::invalid_argument("colour image must be 8-bit with 3 or 4 channels matching its layout");
+  if (image.rows < 1 || image.cols < 1) throw std::invalid_argument("colour image is empty");
+}
+
+}  // namespace
+
+void frame_positions(const TextureFrame& frame, const Shape& shape, float* xy) {
+  const auto& tris = frame.triangles();
+  for (const auto& p : frame.pixels()) {
+    const Triangle& t = tris[p.triangle];
+    *xy++ = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
+    *xy++ = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
+  }
+}
+
+void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
+                float* texture) {
+  check_colour_image(image, layout);
+  const auto& tris = frame.triangles();
+  const int c = layout.channels;
+  const float inv = 1.0f / 255.0f;
+  for (const auto& p : frame.pixels()) {
+    const Triangle& t = tris[p.triangle];
+    const float x = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
+    const float y = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
+    const BilinearTap b = bilinear_tap(x, y, image.cols, image.rows);
+    const uint8_t* r0 = image.ptr<uint8_t>(b.y0);
+    const uint8_t* r1 = image.ptr<uint8_t>(b.y1);
+    const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy, w11 = b.fx * b.fy;
+    for (int ch : {layout.r, layout.g, layout.b}) {
+      *texture++ = inv * (w00 * r0[b.x0 * c + ch] + w01 * r0[b.x1 * c + ch] + w10 * r1[b.x0 * c + ch] +
+                          w11 * r1[b.x1 * c + ch]);
+    }
+  }
+}
+
+void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture) {
+  if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
+    throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
+  const auto& tris = frame.triangles();
+  const bool is_float = grey.depth() == CV_32F;
+  for (const auto& p : frame.pixels()) {
+    const Triangle& t = tris[p.triangle];
+    const float x = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
+    const float y = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
+    const BilinearTap b = bilinear_tap(x, y, grey.cols, grey.rows);
+    float v00, v01, v10, v11;
+    if (is_float) {
+      const float* r0 = grey.ptr<float>(b.y0);
+      const float* r1 = grey.ptr<float>(b.y1);
+      v00 = r0[b.x0], v01 = r0[b.x1], v10 = r1[b.x0], v11 = r1[b.x1];
+    } else {
+      const uint8_t* r0 = grey.ptr<uint8_t>(b.y0);
+      const uint8_t* r1 = grey.ptr<uint8_t>(b.y1);
+      v00 = r0[b.x0], v01 = r0[b.x1], v10 = r1[b.x0], v11 = r1[b.x1];
+    }
+    *texture++ = (1 - b.fy) * ((1 - b.fx) * v00 + b.fx * v01) + b.fy * ((1 - b.fx) * v10 + b.fx * v11);
+  }
+}
+
+void texture_to_frame_image(const TextureFrame& frame, const float* texture, const cv::Mat& alpha,
+                            cv::Mat& frame_image) {
+  if (!alpha.empty() && (alpha.type() != CV_32FC1 || alpha.rows != frame.height() || alpha.cols != frame.width()))
+    throw std::invalid_argument("alpha must be a frame-sized CV_32FC1 image");
+  frame_image.create(frame.height(), frame.width(), CV_32FC4);
+  frame_image.setTo(cv::Scalar::all(0));
+  const auto& pixels = frame.pixels();
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    float* out = frame_image.ptr<float>(pixels[k].y) + 4 * pixels[k].x;
+    out[0] = texture[3 * k];
+    out[1] = texture[3 * k + 1];
+    out[2] = texture[3 * k + 2];
+    out[3] = alpha.empty() ? 1.0f : alpha.at<float>(pixels[k].y, pixels[k].x);
+  }
+  for (const auto& f : frame.border_fill()) {
+    const auto& src = pixels[f.source_pixel];
+    const float* in = frame_image.ptr<float>(src.y) + 4 * src.x;
+    float* out = frame_image.ptr<float>(f.y) + 4 * f.x;
+    std::copy(in, in + 4, out);
+  }
+}
+
+cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+                            cv::Mat& image, const PixelLayout& layout, const ColourTransform* colour,
+                            cv::Rect clip) {
+  check_colour_image(image, layout);
+  if (frame_image.type() != CV_32FC4 || frame_image.rows != frame.height() || frame_image.cols != frame.width())
+    throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
+  const cv::Rect whole(0, 0, image.cols, image.rows);
+  clip = clip.area() > 0 ? (clip & whole) : whole;
+  Eigen::Matrix3f colour_linear = Eigen::Matrix3f::Identity();
+  Eigen::Vector3f colour_shift = Eigen::Vector3f::Zero();
+  if (colour) {
+    colour_linear = colour->linear().cast<float>();
+    colour_shift = colour->translation.cast<float>();
+  }
+  const int c = layout.channels;
+  const int fw = frame_image.cols, fh = frame_image.rows;
+  int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
+  const Shape& uv = frame.vertices();
+
+  for (const Triangle& tri : frame.triangles()) {
+    int i0 = tri[0], i1 = tri[1], i2 = tri[2];
+    Eigen::Vector2d p0 = shape.row(i0), p1 = shape.row(i1), p2 = shape.row(i2);
+    double area2 = (p1 - p0).x() * (p2 - p0).y() - (p1 - p0).y() * (p2 - p0).x();
+    if (!std::isfinite(area2) || std::abs(area2) < 1e-9) continue;
+    if (area2 < 0) {
+      std::swap(p1, p2);
+      std::swap(i1, i2);
+      area2 = -area2;
+    }
+    // Affine map from image to frame coordinates for this triangle.
+    Eigen::Matrix3d P;
+    P << p0.x(), p1.x(), p2.x(), p0.y(), p1.y(), p2.y(), 1, 1, 1;
+    Eigen::Matrix<double, 2, 3> U;
+    U << uv(i0, 0), uv(i1, 0), uv(i2, 0), uv(i0, 1), uv(i1, 1), uv(i2, 1);
+    const Eigen::Matrix<double, 2, 3> A = U * P.inverse();
+    if (!A.allFinite()) continue;
+
+    const int x0 = std::max(clip.x, static_cast<int>(std::ceil(std::min({p0.x(), p1.x(), p2.x()}))));
+    const int x1 = std::min(clip.x + clip.width - 1, static_cast<int>(std::floor(std::max({p0.x(), p1.x(), p2.x()}))));
+    const int y0 = std::max(clip.y, static_cast<int>(std::ceil(std::min({p0.y(), p1.y(), p2.y()}))));
+    const int y1 = std::min(clip.y + clip.height - 1, static_cast<int>(std::floor(std::max({p0.y(), p1.y(), p2.y()}))));
+    if (x0 > x1 || y0 > y1) continue;
+
+    // Edge functions with a tie rule: a pixel centre exactly on an edge
+    // belongs to one of the two triangles sharing that edge, never both.
+    const Eigen::Vector2d e_from[3] = {p1, p2, p0}, e_to[3] = {p2, p0, p1};
+    bool include_on_edge[3];
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector2d d = e_to[k] - e_from[k];
+      include_on_edge[k] = d.y() > 0 || (d.y() == 0 && d.x() > 0);
+    }
+    for (int y = y0; y <= y1; ++y) {
+      uint8_t* row = image.ptr<uint8_t>(y);
+      for (int x = x0; x <= x1; ++x) {
+        bool inside = true;
+        for (int k = 0; k < 3 && inside; ++k) {
+          const Eigen::Vector2d d = e_to[k] - e_from[k];
+          const double e = d.x() * (y - e_from[k].y()) - d.y() * (x - e_from[k].x());
+          inside = e > 0 || (e == 0 && include_on_edge[k]);
+        }
+        if (!inside) continue;
+        const float u = static_cast<float>(A(0, 0) * x + A(0, 1) * y + A(0, 2));
+        const float v = static_cast<float>(A(1, 0) * x + A(1, 1) * y + A(1, 2));
+        const BilinearTap b = bilinear_tap(u, v, fw, fh);
+        const float* r0 = frame_image.ptr<float>(b.y0);
+        const float* r1 = frame_image.ptr<float>(b.y1);
+        const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
+                    w11 = b.fx * b.fy;
+        float s[4];
+        for (int ch = 0; ch < 4; ++ch)
+          s[ch] = w00 * r0[4 * b.x0 + ch] + w01 * r0[4 * b.x1 + ch] + w10 * r1[4 * b.x0 + ch] +
+                  w11 * r1[4 * b.x1 + ch];
+        const float a = s[3];
+        if (a <= 0.0f) continue;
+        Eigen::Vector3f rgb(s[0], s[1], s[2]);
+        if (colour) rgb = colour_linear * rgb + colour_shift;
+        uint8_t* px = row + x * c;
+        px[layout.r] = to_byte(a * 255.0f * rgb[0] + (1 - a) * px[layout.r]);
+        px[layout.g] = to_byte(a * 255.0f * rgb[1] + (1 - a) * px[layout.g]);
+        px[layout.b] = to_byte(a * 255.0f * rgb[2] + (1 - a) * px[layout.b]);
+        touched_x0 = std::min(touched_x0, x), touched_x1 = std::max(touched_x1, x);
+        touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
+      }
+    }
+  }
+  if (touched_x1 < 0) return {};
+  return {touched_x0, touched_y0, touched_x1 - touched_x0 + 1, touched_y1 - touched_y0 + 1};
+}
+
+cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,
+                        const PixelLayout& layout) {
+  cv::Mat frame_image;
+  texture_to_frame_image(frame, texture, cv::Mat(), frame_image);
+  return render_frame_image(frame, frame_image, shape, image, layout);
+}
+
+}  // namespace aam

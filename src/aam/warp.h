@@ -1,0 +1,60 @@
+// Piecewise-affine warps between an image and a texture frame: sampling the
+// texture of a face at a shape (image → frame), and drawing a texture back at
+// a shape (frame → image).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "aam/shape.h"
+#include "aam/similarity.h"
+#include "aam/texture_frame.h"
+
+namespace aam {
+
+// Byte layout of a packed 8-bit colour pixel: channel count (3 or 4) and the
+// byte offsets of red, green and blue. Other bytes (alpha, padding) are never
+// written.
+struct PixelLayout {
+  int channels = 3;
+  int r = 2, g = 1, b = 0;
+
+  static PixelLayout bgr() { return {3, 2, 1, 0}; }
+  static PixelLayout rgb() { return {3, 0, 1, 2}; }
+  bool operator==(const PixelLayout& o) const {
+    return channels == o.channels && r == o.r && g == o.g && b == o.b;
+  }
+};
+
+// Image positions (x, y interleaved, 2 floats per frame pixel) of every frame
+// pixel when the frame's reference shape is placed at `shape`.
+void frame_positions(const TextureFrame& frame, const Shape& shape, float* xy);
+
+// Samples the RGB texture (values in [0, 1], r g b per pixel) of `image`
+// (CV_8UC3 / CV_8UC4 in `layout`) at `shape`. Positions outside the image take
+// the nearest edge pixel.
+void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
+                float* texture);
+
+// Samples a single-channel image (CV_8UC1 or CV_32FC1) at `shape`.
+void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture);
+
+// A texture vector laid out as a frame-sized CV_32FC4 image (r, g, b, alpha),
+// extended two pixels beyond the region so that bilinear lookups at the edge
+// are clean. `alpha` (frame-sized CV_32FC1) may be empty for an opaque face.
+void texture_to_frame_image(const TextureFrame& frame, const float* texture, const cv::Mat& alpha,
+                            cv::Mat& frame_image);
+
+// Draws a frame image (from texture_to_frame_image) at `shape` into `image`,
+// blending each pixel with the interpolated alpha and mapping colours through
+// `colour` (on [0, 1] RGB) when given. Only pixels inside the shape's triangles
+// and inside `clip` are touched; every other byte of `image` is left as it was.
+// Returns the bounding box of the touched pixels.
+cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+                            cv::Mat& image, const PixelLayout& layout, const ColourTransform* colour = nullptr,
+                            cv::Rect clip = cv::Rect());
+
+// Convenience: texture_to_frame_image + render_frame_image, opaque.
+cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,
+                        const PixelLayout& layout);
+
+}  // namespace aam

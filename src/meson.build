@@ -1,0 +1,39 @@
+# aam/version.h is generated into the build tree's src/aam/.
+subdir('aam')
+
+zlib_dep = dependency('zlib')
+
+aamcore_sources = files(
+  'aam/dataset.cpp',
+  'aam/landmark_io.cpp',
+  'aam/model.cpp',
+  'aam/model_builder.cpp',
+  'aam/model_io.cpp',
+  'aam/pca.cpp',
+  'aam/render.cpp',
+  'aam/scheme.cpp',
+  'aam/similarity.cpp',
+  'aam/texture_frame.cpp',
+  'aam/warp.cpp',
+)
+
+aamcore_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
+
+aamcore_inc = include_directories('.')
+
+# Static and position-independent: linked into aamtool, the tests and the
+# GStreamer plugin alike.
+aamcore = static_library('aamcore', aamcore_sources, version_h,
+  include_directories : aamcore_inc,
+  dependencies : aamcore_deps,
+  pic : true)
+
+aamcore_dep = declare_dependency(
+  link_with : aamcore,
+  include_directories : aamcore_inc,
+  dependencies : aamcore_deps,
+  sources : version_h)
+
+aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/cmd_train.cpp', 'tools/cmd_inspect.cpp'),
+  dependencies : aamcore_dep,
+  install : true)

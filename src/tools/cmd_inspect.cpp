@@ -1,0 +1,136 @@
+// aamtool inspect: print a model's facts; render its mean and modes.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <functional>
+
+#include "aam/model_io.h"
+#include "aam/render.h"
+#include "cli.h"
+#include "commands.h"
+
+namespace fs = std::filesystem;
+
+namespace aamtool {
+namespace {
+
+void write_png(const std::string& path, const cv::Mat& image) {
+  if (!cv::imwrite(path, image)) throw std::runtime_error(path + ": cannot write image");
+}
+
+std::string fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// A picture of one mode: the instance at −k σ, the mean, and +k σ.
+cv::Mat mode_strip(const aam::Model& m, const std::function<std::pair<aam::Shape, Eigen::VectorXf>(double)>& at,
+                   double sd, double zoom, const std::string& label) {
+  std::vector<cv::Mat> panels;
+  for (double k : {-2.5, 0.0, 2.5}) {
+    auto [shape, texture] = at(k * sd);
+    cv::Mat p = aam::render_instance(m, shape, texture, zoom);
+    aam::put_caption(p, k == 0 ? "mean" : (k < 0 ? "-2.5 sd" : "+2.5 sd"));
+    panels.push_back(p);
+  }
+  cv::Mat strip = aam::hconcat_images(panels);
+  cv::Mat out(strip.rows + 24, strip.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  strip.copyTo(out(cv::Rect(0, 24, strip.cols, strip.rows)));
+  cv::putText(out, label, cv::Point(4, 17), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  return out;
+}
+
+}  // namespace
+
+int cmd_inspect(int argc, char** argv) {
+  CommandLine cl("inspect", "FILE [--render DIR] [--modes N]",
+                 "Prints what a model file holds. With --render, writes PNG pictures of the mean face and of\n"
+                 "the first modes (appearance, shape and texture) at -2.5, 0 and +2.5 standard deviations.",
+                 {
+                     {"render", "DIR", "write pictures into DIR (created if missing)"},
+                     {"modes", "N", "how many modes of each kind to render (default 4)"},
+                     {"zoom", "Z", "picture size as a multiple of the texture frame (default 3)"},
+                 });
+  if (!cl.parse(argc, argv)) return 0;
+  if (cl.positional().size() != 1) throw UsageError("give exactly one model file");
+  const std::string path = cl.positional()[0];
+  const aam::Model m = aam::load_model(path);
+  const auto& tf = *m.texture_frame;
+  const auto bytes = fs::file_size(path);
+
+  std::cout << path << " (" << human_bytes(static_cast<double>(bytes)) << ")\n"
+            << "  scheme:          " << m.scheme->name << " (" << m.scheme->description << ", " << m.point_count()
+            << " points)\n"
+            << "  reference frame: " << m.frame.id_string() << ", " << m.frame.triangles.size()
+            << " triangles, shape weight " << fixed(m.frame.shape_weight, 3) << "\n"
+            << "  texture frame:   " << tf.width() << "x" << tf.height() << " pixels, " << tf.pixel_count()
+            << " inside (" << 3 * tf.pixel_count() << " RGB values)\n"
+            << "  shape model:     " << m.shape.modes() << " modes, "
+            << fixed(100 * m.shape.variances.sum() / m.shape.total_variance, 1) << "% of variance\n"
+            << "  texture model:   " << m.texture.modes() << " modes, "
+            << fixed(100 * m.texture.variances.sum() / m.texture.total_variance, 1) << "% of variance\n"
+            << "  appearance:      " << m.combined.modes() << " modes, "
+            << fixed(100 * m.combined.variances.sum() / m.combined.total_variance, 1) << "% of variance\n"
+            << "  trained:         " << m.info.image_count << " images" << (m.info.mirrored ? " + mirror images" : "")
+            << ", " << fixed(m.info.seconds, 1) << " s, " << m.info.created << ", aamfaceswap "
+            << m.info.tool_version << "\n";
+  if (!m.info.command.empty()) std::cout << "  command:         " << m.info.command << "\n";
+  std::cout << "  shape sd (first modes):";
+  for (int k = 0; k < std::min(6, m.shape.modes()); ++k) std::cout << " " << fixed(std::sqrt(m.shape.variances[k]), 4);
+  std::cout << "\n";
+
+  if (!cl.has("render")) return 0;
+  const std::string dir = cl.get("render");
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (!fs::is_directory(dir)) throw std::runtime_error(dir + ": cannot create folder");
+  const int modes = cl.get_int("modes", 4, 1, 100);
+  const double zoom = cl.get_double("zoom", 3, 1, 16);
+
+  const Eigen::VectorXd zero_c = Eigen::VectorXd::Zero(m.combined.modes());
+  cv::Mat mean = aam::render_instance(m, m.shape_instance(zero_c), m.texture_instance(zero_c), zoom);
+  write_png((fs::path(dir) / "mean.png").string(), mean);
+  int written = 1;
+  char name[64];
+  for (int k = 0; k < std::min(modes, m.combined.modes()); ++k) {
+    auto at = [&](double v) {
+      Eigen::VectorXd c = zero_c;
+      c[k] = v;
+      return std::make_pair(m.shape_instance(c), m.texture_instance(c));
+    };
+    std::snprintf(name, sizeof name, "appearance_mode_%02d.png", k + 1);
+    write_png((fs::path(dir) / name).string(),
+              mode_strip(m, at, std::sqrt(m.combined.variances[k]), zoom, "appearance mode " + std::to_string(k + 1)));
+    ++written;
+  }
+  for (int k = 0; k < std::min(modes, m.shape.modes()); ++k) {
+    auto at = [&](double v) {
+      Eigen::VectorXd p = Eigen::VectorXd::Zero(m.shape.modes());
+      p[k] = v;
+      return std::make_pair(m.shape.instance(p), Eigen::VectorXf(m.texture.mean));
+    };
+    std::snprintf(name, sizeof name, "shape_mode_%02d.png", k + 1);
+    write_png((fs::path(dir) / name).string(),
+              mode_strip(m, at, std::sqrt(m.shape.variances[k]), zoom, "shape mode " + std::to_string(k + 1)));
+    ++written;
+  }
+  for (int k = 0; k < std::min(modes, m.texture.modes()); ++k) {
+    auto at = [&](double v) {
+      Eigen::VectorXd p = Eigen::VectorXd::Zero(m.texture.modes());
+      p[k] = v;
+      return std::make_pair(aam::shape_from_flat(m.shape.mean), m.texture.instance(p));
+    };
+    std::snprintf(name, sizeof name, "texture_mode_%02d.png", k + 1);
+    write_png((fs::path(dir) / name).string(),
+              mode_strip(m, at, std::sqrt(m.texture.variances[k]), zoom, "texture mode " + std::to_string(k + 1)));
+    ++written;
+  }
+  std::cout << "wrote " << written << " pictures to " << dir << "\n";
+  return 0;
+}
+
+}  // namespace aamtool

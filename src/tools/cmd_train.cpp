@@ -1,0 +1,182 @@
+// aamtool train: build a model from annotated images.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+
+#include "aam/dataset.h"
+#include "aam/landmark_io.h"
+#include "aam/model_builder.h"
+#include "aam/model_io.h"
+#include "cli.h"
+#include "commands.h"
+
+namespace aamtool {
+namespace {
+
+aam::ModeSelection mode_selection(const CommandLine& cl, const std::string& count_opt, const std::string& fraction_opt,
+                                  double default_fraction) {
+  if (cl.has(count_opt) && cl.has(fraction_opt))
+    throw UsageError("give --" + count_opt + " or --" + fraction_opt + ", not both");
+  if (cl.has(count_opt)) return aam::ModeSelection::count(cl.get_int(count_opt, 0, 1, 10000));
+  return aam::ModeSelection::fraction(cl.get_double(fraction_opt, default_fraction, 0.01, 1.0));
+}
+
+// "A:B" → [A, B) over the sorted images; either end may be left out.
+std::pair<int, int> parse_range(const std::string& text, int size) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) throw UsageError("--range must look like A:B (got '" + text + "')");
+  auto number = [&](const std::string& s, int fallback) {
+    if (s.empty()) return fallback;
+    char* end = nullptr;
+    const long v = std::strtol(s.c_str(), &end, 10);
+    if (*end != '\0' || v < 0) throw UsageError("--range must look like A:B with whole numbers (got '" + text + "')");
+    return static_cast<int>(std::min<long>(v, size));
+  };
+  const int a = number(text.substr(0, colon), 0), b = number(text.substr(colon + 1), size);
+  if (a >= b) throw UsageError("--range " + text + " selects no image of the " + std::to_string(size));
+  return {a, b};
+}
+
+std::set<std::string> read_stem_list(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot read the image list");
+  std::set<std::string> stems;
+  for (std::string line; std::getline(in, line);) {
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (!line.empty() && line[0] != '#') stems.insert(aam::file_stem(line));
+  }
+  return stems;
+}
+
+std::string percent(double f) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%.1f%%", 100 * f);
+  return buf;
+}
+
+}  // namespace
+
+int cmd_train(int argc, char** argv) {
+  CommandLine cl(
+      "train", "--scheme SCHEME --images DIR --output FILE [options]",
+      "Trains an Active Appearance Model (shape, texture and combined PCA) from annotated images.\n"
+      "Annotations are matched to images by file stem (.pts or .asf), in --annotations DIR or\n"
+      "beside the images; images without one are reported and skipped. Coordinates follow the\n"
+      "scheme's dataset convention (ibug68: 1-based .pts, fgnet68: 0-based .pts, imm58: .asf).",
+      {
+          {"scheme", "SCHEME", "landmark scheme: ibug68, fgnet68 or imm58"},
+          {"images", "DIR", "folder of training images"},
+          {"annotations", "DIR", "folder of landmark files (default: beside the images)"},
+          {"output", "FILE", "model file to write"},
+          {"reference", "FILE", "build in the reference frame of this model or frame file"},
+          {"texture-size", "PX", "width of the texture frame in pixels, for a new frame (default 80)"},
+          {"shape-modes", "N", "keep N shape modes"},
+          {"variance", "F", "keep shape modes up to this fraction of variance (default 0.98)"},
+          {"texture-modes", "N", "keep N texture modes"},
+          {"texture-variance", "F", "keep texture modes up to this fraction (default 0.98)"},
+          {"appearance-modes", "N", "keep N combined appearance modes"},
+          {"appearance-variance", "F", "keep appearance modes up to this fraction (default 0.99)"},
+          {"range", "A:B", "use only the annotated images A to B-1, in name order"},
+          {"list", "FILE", "use only the images whose stems are listed in FILE, one a line"},
+          {"mirror", "", "add left-right mirrored copies of every image"},
+          {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
+          {"threads", "N", "threads for loading images (default: one per core)"},
+          {"quiet", "", "print only the summary"},
+      });
+  if (!cl.parse(argc, argv)) return 0;
+  if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
+
+  aam::LandmarkScheme scheme = [&] {
+    try {
+      return aam::scheme_by_name(cl.require("scheme"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }();
+  const aam::LandmarkScheme& registered = aam::scheme_by_name(scheme.name);
+  if (cl.has("point-origin")) scheme.file_origin = cl.get_int("point-origin", 0, 0, 1);
+  const std::string images_dir = cl.require("images");
+  const std::string output = cl.require("output");
+
+  aam::TrainingOptions options;
+  options.shape_modes = mode_selection(cl, "shape-modes", "variance", 0.98);
+  options.texture_modes = mode_selection(cl, "texture-modes", "texture-variance", 0.98);
+  options.combined_modes = mode_selection(cl, "appearance-modes", "appearance-variance", 0.99);
+  options.texture_width = cl.get_double("texture-size", 80, 16, 1024);
+  options.mirror = cl.has("mirror");
+  options.threads = cl.get_int("threads", 0, 0, 256);
+  if (cl.has("reference")) {
+    if (cl.has("texture-size")) throw UsageError("--texture-size comes from the reference frame; give one or the other");
+    options.reference = aam::load_frame(cl.get("reference"));
+  }
+  {
+    std::string cmd = "aamtool train";
+    for (int i = 0; i < argc; ++i) cmd += std::string(" ") + argv[i];
+    options.command = cmd;
+  }
+
+  aam::DatasetListing listing = aam::list_dataset(images_dir, cl.get("annotations"));
+  if (cl.has("list")) {
+    const auto stems = read_stem_list(cl.get("list"));
+    std::vector<aam::AnnotatedImage> kept;
+    for (const auto& a : listing.annotated)
+      if (stems.count(aam::file_stem(a.image))) kept.push_back(a);
+    listing.annotated = kept;
+  }
+  if (cl.has("range")) {
+    const auto [a, b] = parse_range(cl.get("range"), static_cast<int>(listing.annotated.size()));
+    listing.annotated = std::vector<aam::AnnotatedImage>(listing.annotated.begin() + a, listing.annotated.begin() + b);
+  }
+  const bool quiet = cl.has("quiet");
+  if (!listing.unannotated.empty()) {
+    std::cerr << "skipping " << listing.unannotated.size() << " image(s) without annotations:";
+    for (size_t i = 0; i < listing.unannotated.size() && i < 5; ++i)
+      std::cerr << " " << std::filesystem::path(listing.unannotated[i]).filename().string();
+    std::cerr << (listing.unannotated.size() > 5 ? " ...\n" : "\n");
+  }
+  if (listing.annotated.size() < 2)
+    throw std::runtime_error(images_dir + ": found " + std::to_string(listing.annotated.size()) +
+                             " annotated image(s); training needs at least two");
+
+  std::vector<aam::TrainingImage> images;
+  Progress progress(!quiet);
+  for (size_t i = 0; i < listing.annotated.size(); ++i) {
+    const auto& a = listing.annotated[i];
+    int w = 0, h = 0;
+    if (a.annotation.size() > 4 && a.annotation.compare(a.annotation.size() - 4, 4, ".asf") == 0) {
+      const cv::Mat img = cv::imread(a.image, cv::IMREAD_UNCHANGED);
+      if (img.empty()) throw std::runtime_error(a.image + ": cannot read image");
+      w = img.cols, h = img.rows;
+    }
+    images.push_back({a.image, aam::read_landmarks(a.annotation, scheme, w, h)});
+    progress.update("reading annotations", static_cast<int>(i + 1), static_cast<int>(listing.annotated.size()));
+  }
+  options.progress = [&](const std::string& stage, int done, int total) { progress.update(stage, done, total); };
+
+  aam::Model model = aam::build_model(registered, images, options);
+  progress.finish();
+  aam::save_model(model, output);
+  const auto bytes = std::filesystem::file_size(output);
+
+  const auto& tf = *model.texture_frame;
+  std::cout << "trained " << scheme.name << " model on " << model.info.image_count << " images"
+            << (options.mirror ? " (and their mirror images)" : "") << " in " << std::fixed;
+  std::cout.precision(1);
+  std::cout << model.info.seconds << " s\n"
+            << "  shape:      " << model.shape.modes() << " modes, "
+            << percent(model.shape.variances.sum() / model.shape.total_variance) << " of variance\n"
+            << "  texture:    " << model.texture.modes() << " modes, "
+            << percent(model.texture.variances.sum() / model.texture.total_variance) << " of variance\n"
+            << "  appearance: " << model.combined.modes() << " modes, "
+            << percent(model.combined.variances.sum() / model.combined.total_variance) << " of variance\n"
+            << "  texture frame: " << tf.width() << "x" << tf.height() << " pixels, " << tf.pixel_count()
+            << " inside the mesh of " << model.frame.triangles.size() << " triangles\n"
+            << "  reference frame: " << model.frame.id_string() << (options.reference ? " (given)" : " (new)") << "\n"
+            << "  wrote " << output << " (" << human_bytes(static_cast<double>(bytes)) << ")\n";
+  return 0;
+}
+
+}  // namespace aamtool

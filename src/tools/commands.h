@@ -1,0 +1,9 @@
+// The aamtool subcommands. Each returns the process exit status.
+#pragma once
+
+namespace aamtool {
+
+int cmd_train(int argc, char** argv);
+int cmd_inspect(int argc, char** argv);
+
+}  // namespace aamtool
