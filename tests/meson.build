@@ -1,1 +1,41 @@
-# Tests
+gtest_dep = dependency('gtest', main : true, required : get_option('tests'))
+gtest_nomain_dep = dependency('gtest', main : false, required : get_option('tests'))
+if not gtest_dep.found()
+  subdir_done()
+endif
+
+test_env = environment()
+test_env.set('AAM_SHARED_DATA', shared_data_dir)
+test_env.set('AAMTOOL', aamtool.full_path())
+test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
+test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
+
+test_support = static_library('test_support', 'support/test_support.cpp',
+  dependencies : [aamcore_dep, gtest_nomain_dep])
+test_support_dep = declare_dependency(link_with : test_support,
+  include_directories : include_directories('support'),
+  dependencies : [aamcore_dep])
+
+# Unit tests: no shared data needed.
+foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io']
+  exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
+    dependencies : [test_support_dep, gtest_dep, zlib_dep])
+  test(name, exe, env : test_env, suite : 'unit', timeout : 120)
+endforeach
+
+make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthetic_dataset.cpp',
+  dependencies : [test_support_dep, gtest_nomain_dep])
+test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
+
+bash = find_program('bash')
+test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',
+  depends : [aamtool, make_synthetic_dataset], timeout : 120)
+
+# Data tests: skip (exit 77) when ../shared/data is absent.
+foreach name : ['training']
+  exe = executable('data_' + name, 'data/test_' + name + '.cpp',
+    dependencies : [test_support_dep, gtest_nomain_dep])
+  test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
+endforeach
+test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
+  depends : [aamtool], timeout : 600)

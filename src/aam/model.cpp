@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "aam/warp.h"
+
 namespace aam {
 namespace {
 
@@ -100,6 +102,18 @@ Eigen::MatrixXd Model::appearance_basis() const {
 
 Similarity2 alignment_to_reference(const ReferenceFrame& frame, const Shape& shape) {
   return umeyama<2>(shape, frame.reference_shape);
+}
+
+FaceProjection project_face(const Model& model, const cv::Mat& image, const PixelLayout& layout,
+                            const Shape& shape) {
+  FaceProjection p;
+  p.pose = alignment_to_reference(model.frame, shape);
+  p.shape_params = model.shape.project(p.pose.apply(shape));
+  Eigen::VectorXf texture(3 * model.pixel_count());
+  sample_rgb(*model.texture_frame, shape, image, layout, texture.data());
+  p.texture_params = model.texture.project(texture);
+  p.appearance = model.appearance_params(p.shape_params, p.texture_params);
+  return p;
 }
 
 bool compatible(const Model& a, const Model& b, std::string* why) {

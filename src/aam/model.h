@@ -107,6 +107,20 @@ struct Model {
   Eigen::MatrixXd appearance_basis() const;
 };
 
+struct PixelLayout;
+
+// Shape and texture parameters of the face at `shape` (image coordinates) in
+// `image`: the shape aligned to the reference frame and projected, the texture
+// sampled by the piecewise-affine warp and projected.
+struct FaceProjection {
+  Similarity2 pose;            // image → reference frame
+  Eigen::VectorXd shape_params;
+  Eigen::VectorXd texture_params;
+  Eigen::VectorXd appearance;  // c
+};
+FaceProjection project_face(const Model& model, const cv::Mat& image, const PixelLayout& layout,
+                            const Shape& shape);
+
 // The similarity that maps `shape` (image coordinates) onto the frame's
 // reference shape, least squares with uniform weights.
 Similarity2 alignment_to_reference(const ReferenceFrame& frame, const Shape& shape);

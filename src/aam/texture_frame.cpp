@@ -13,6 +13,8 @@ std::vector<Triangle> delaunay_triangulation(const Shape& shape) {
   if (n < 3) throw std::invalid_argument("triangulation needs at least three points");
   const double x0 = shape.col(0).minCoeff(), x1 = shape.col(0).maxCoeff();
   const double y0 = shape.col(1).minCoeff(), y1 = shape.col(1).maxCoeff();
+  if (!(x1 > x0) || !(y1 > y0) || !shape.allFinite())
+    throw std::invalid_argument("triangulation needs points that span an area");
   const double pad = 0.1 * std::max(x1 - x0, y1 - y0) + 1.0;
   // Subdiv2D works in float; scale the shape to a comfortable size first.
   const double s = 1000.0 / std::max(x1 - x0, y1 - y0);

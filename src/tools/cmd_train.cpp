@@ -111,6 +111,9 @@ int cmd_train(int argc, char** argv) {
   if (cl.has("reference")) {
     if (cl.has("texture-size")) throw UsageError("--texture-size comes from the reference frame; give one or the other");
     options.reference = aam::load_frame(cl.get("reference"));
+    if (options.reference->scheme_name != scheme.name)
+      throw std::runtime_error(cl.get("reference") + " is a frame of scheme " + options.reference->scheme_name +
+                               ", not " + scheme.name);
   }
   {
     std::string cmd = "aamtool train";

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# aamtool train / inspect on synthetic faces: what a user types and reads.
+set -u
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+# run EXPECTED_STATUS PATTERN -- command...: checks the exit status and that
+# the combined output matches PATTERN (grep -E).
+run() {
+  local want=$1 pattern=$2
+  shift 3
+  local out status
+  out=$("$@" 2>&1)
+  status=$?
+  [ "$status" -eq "$want" ] || fail "'$*' exited $status, expected $want: $out"
+  echo "$out" | grep -Eq -- "$pattern" || fail "'$*' output lacks /$pattern/: $out"
+}
+
+"$MAKE_SYNTHETIC_DATASET" "$T/faces" 20 3 || { echo "FAIL: cannot make synthetic data"; exit 1; }
+
+run 0 "train +train a model" -- "$AAMTOOL" --help
+run 0 "--texture-size" -- "$AAMTOOL" train --help
+run 0 "--render DIR" -- "$AAMTOOL" inspect --help
+run 2 "unknown command 'fly'" -- "$AAMTOOL" fly
+run 2 "--scheme is required" -- "$AAMTOOL" train --images "$T/faces" --output "$T/m.aam"
+run 2 "unknown landmark scheme 'dlib5'" -- "$AAMTOOL" train --scheme dlib5 --images "$T/faces" --output "$T/m.aam"
+run 2 "unknown option --colour" -- "$AAMTOOL" train --scheme ibug68 --colour --images "$T/faces" --output "$T/m.aam"
+run 2 "not both" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --shape-modes 3 --variance 0.9
+run 2 "must be a number from" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --variance 1.5
+run 1 "nowhere: not a folder" -- "$AAMTOOL" train --scheme ibug68 --images "$T/nowhere" --output "$T/m.aam"
+mkdir "$T/empty"
+run 1 "found 0 annotated image" -- "$AAMTOOL" train --scheme ibug68 --images "$T/empty" --output "$T/m.aam"
+[ -e "$T/m.aam" ] && fail "a failed training left a model file"
+
+# An image without annotation is reported and skipped.
+cp "$T/faces/face_000.png" "$T/faces/lonely.png"
+run 0 "skipping 1 image\(s\) without annotations: lonely.png" -- \
+  "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48
+run 0 "trained ibug68 model on 20 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48
+[ -s "$T/m.aam" ] || fail "no model written"
+run 0 "shape: +3 modes" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m3.aam" --shape-modes 3 --texture-size 48
+run 0 "on 10 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/r.aam" --range 0:10 --texture-size 48
+run 2 "selects no image" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/r.aam" --range 30:40
+
+# Models trained with --reference share the frame; inspect says so.
+frame=$("$AAMTOOL" inspect "$T/m.aam" | sed -n 's/.*reference frame: \([0-9a-f]*\),.*/\1/p')
+[ -n "$frame" ] || fail "inspect prints no reference frame"
+run 0 "reference frame: $frame \(given\)" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/same.aam" --reference "$T/m.aam"
+run 2 "comes from the reference frame" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam" --texture-size 64
+run 1 "is a frame of scheme ibug68, not imm58" -- "$AAMTOOL" train --scheme imm58 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam"
+
+run 0 "scheme: +ibug68" -- "$AAMTOOL" inspect "$T/m.aam"
+run 0 "wrote 13 pictures" -- "$AAMTOOL" inspect "$T/m.aam" --render "$T/pictures" --modes 4
+for f in mean appearance_mode_01 shape_mode_04 texture_mode_02; do
+  head -c 8 "$T/pictures/$f.png" | od -An -tx1 | grep -q "89 50 4e 47" || fail "$f.png is not a PNG"
+done
+run 2 "exactly one model file" -- "$AAMTOOL" inspect
+run 1 "no such file" -- "$AAMTOOL" inspect "$T/none.aam"
+cp "$T/m.aam" "$T/bad.aam"
+printf '\xff\xff\xff\xff' | dd of="$T/bad.aam" bs=1 seek=2000 conv=notrunc status=none
+run 1 "is corrupt \(checksum mismatch\)" -- "$AAMTOOL" inspect "$T/bad.aam"
+head -c 1000 "$T/m.aam" > "$T/short.aam"
+run 1 "truncated" -- "$AAMTOOL" inspect "$T/short.aam"
+run 1 "wrong magic" -- "$AAMTOOL" inspect "$T/faces/face_000.pts"
+
+if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
+echo "all aamtool checks passed"

@@ -1,0 +1,56 @@
+// Helpers shared by the unit and data tests: temporary folders, the shared
+// data folder, and synthetic faces that need no data at all.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+#include <string>
+
+#include "aam/model_builder.h"
+#include "aam/scheme.h"
+#include "aam/shape.h"
+
+namespace testing_support {
+
+namespace fs = std::filesystem;
+
+// A fresh folder under the system temp dir, removed when the object goes.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const fs::path& path() const { return path_; }
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  fs::path path_;
+};
+
+// The shared face data folder (AAM_SHARED_DATA, set by meson), or "" when it
+// is absent.
+std::string shared_data_dir();
+
+// For a test binary that needs the shared data: returns the folder, or prints
+// why the tests skip and exits with meson's skip status (77).
+std::string require_shared_data(const std::vector<std::string>& subfolders);
+
+// A plausible 68-point iBUG face layout, about 100 px wide, centred at the
+// origin: jaw, brows, nose, eyes and lips as arcs and ellipses.
+aam::Shape synthetic_ibug68_shape();
+
+// A smooth, face-sized colour image with structure at several scales, so that
+// warps and fits have something to lock on to.
+cv::Mat synthetic_texture_image(int width, int height, unsigned seed);
+
+// Writes `count` synthetic annotated images (PNG + 1-based .pts, the ibug68
+// convention) into `dir`: the base shape with random similarity and smooth
+// non-rigid deformation, over textures mixed from a few random components.
+std::vector<aam::TrainingImage> write_synthetic_dataset(const fs::path& dir, int count, unsigned seed,
+                                                         int image_size = 200);
+
+}  // namespace testing_support
