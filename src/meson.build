@@ -5,6 +5,9 @@ zlib_dep = dependency('zlib')
 
 aamcore_sources = files(
   'aam/dataset.cpp',
+  'aam/detector.cpp',
+  'aam/fitter.cpp',
+  'aam/fitter_training.cpp',
   'aam/landmark_io.cpp',
   'aam/model.cpp',
   'aam/model_builder.cpp',
@@ -14,7 +17,9 @@ aamcore_sources = files(
   'aam/scheme.cpp',
   'aam/similarity.cpp',
   'aam/texture_frame.cpp',
+  'aam/tracker.cpp',
   'aam/warp.cpp',
+  'aam/working_image.cpp',
 )
 
 aamcore_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
@@ -34,6 +39,7 @@ aamcore_dep = declare_dependency(
   dependencies : aamcore_deps,
   sources : version_h)
 
-aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/cmd_train.cpp', 'tools/cmd_inspect.cpp'),
+aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/frames.cpp', 'tools/cmd_train.cpp',
+  'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp'),
   dependencies : aamcore_dep,
   install : true)

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "aam/fitting_data.h"
 #include "aam/scheme.h"
 #include "aam/shape.h"
 #include "aam/similarity.h"
@@ -83,6 +84,7 @@ struct Model {
   TextureModel texture;
   CombinedModel combined;
   TrainingInfo info;
+  std::optional<FittingData> fitting;  // learnt fitting and detection data (section FITD)
 
   int point_count() const { return scheme ? scheme->point_count : 0; }
   int pixel_count() const { return texture_frame ? texture_frame->pixel_count() : 0; }

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "aam/binary_io.h"
+#include "aam/fitter.h"
 
 namespace fs = std::filesystem;
 
@@ -136,6 +137,112 @@ ReferenceFrame read_frame(ByteReader& r) {
   return f;
 }
 
+void write_fitting(ByteWriter& w, const FittingData& fd) {
+  w.f64(fd.working_face_width);
+  w.f64(fd.outline_margin);
+  w.f64(fd.shape_limit);
+  w.u32(static_cast<uint32_t>(fd.samples_per_image));
+  w.f64(fd.training_seconds);
+  w.f64(fd.validation_error);
+  w.u32(static_cast<uint32_t>(fd.stages.size()));
+  for (const auto& s : fd.stages) {
+    w.f64(s.frame_width);
+    w.matrix(s.weights);
+  }
+  const QualityModel& q = fd.quality;
+  w.f64(q.frame_width);
+  w.matrix(q.mean);
+  w.matrix(q.basis);
+  w.f64(q.threshold);
+  w.f64(q.good_median);
+  w.f64(q.bad_median);
+  const DetectorCalibration& d = fd.detector;
+  w.str(d.cascade);
+  w.f64(d.detection_width);
+  w.f64(d.scale_factor);
+  w.u32(static_cast<uint32_t>(d.min_neighbours));
+  w.f64(d.min_face_fraction);
+  for (double v : {d.scale_ratio, d.offset_x, d.offset_y, d.scale_sd, d.offset_sd, d.rotation_sd}) w.f64(v);
+  w.u32(static_cast<uint32_t>(d.calibration_images));
+  w.u32(static_cast<uint32_t>(d.training_images));
+}
+
+void check_range(double v, double lo, double hi, const std::string& what) {
+  if (!(v >= lo && v <= hi)) throw FormatError(what + " is out of range");
+}
+
+FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const LandmarkScheme& scheme, int shape_modes) {
+  FittingData fd;
+  fd.working_face_width = r.f64();
+  check_range(fd.working_face_width, 8, 1024, "working face width");
+  fd.outline_margin = r.f64();
+  check_range(fd.outline_margin, 0, 1, "outline margin");
+  fd.shape_limit = r.f64();
+  check_range(fd.shape_limit, 0.1, 100, "shape limit");
+  fd.samples_per_image = static_cast<int>(r.u32());
+  fd.training_seconds = r.f64();
+  fd.validation_error = r.f64();
+  const uint32_t n_stages = r.u32();
+  if (n_stages == 0 || n_stages > 64) throw FormatError("implausible number of fitting stages " + std::to_string(n_stages));
+  std::map<double, int> pixels_of_width;
+  auto pixels = [&](double width) {
+    check_range(width, 8, 512, "feature frame width");
+    auto it = pixels_of_width.find(width);
+    if (it != pixels_of_width.end()) return it->second;
+    try {
+      const int n = feature_frame(frame.reference_shape, scheme, width, fd.outline_margin)->pixel_count();
+      pixels_of_width[width] = n;
+      return n;
+    } catch (const std::invalid_argument& e) {
+      throw FormatError(e.what());
+    }
+  };
+  for (uint32_t k = 0; k < n_stages; ++k) {
+    RegressionStage s;
+    s.frame_width = r.f64();
+    s.weights = r.matrix<float>();
+    const int n = pixels(s.frame_width);
+    if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
+      throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
+                        std::to_string(s.weights.cols()) + ", expected " + std::to_string(4 + shape_modes) + "x" +
+                        std::to_string(n + 1));
+    require_finite(s.weights, "fitting stage " + std::to_string(k));
+    fd.stages.push_back(std::move(s));
+  }
+  QualityModel& q = fd.quality;
+  q.frame_width = r.f64();
+  q.mean = r.vector<float>();
+  q.basis = r.matrix<float>();
+  const int nq = pixels(q.frame_width);
+  if (q.mean.size() != nq || q.basis.rows() != nq || q.basis.cols() < 1)
+    throw FormatError("fit-quality model does not match its frame of " + std::to_string(nq) + " pixels");
+  require_finite(q.mean, "fit-quality mean");
+  require_finite(q.basis, "fit-quality basis");
+  q.threshold = r.f64();
+  check_range(q.threshold, 0, 1, "fit-quality threshold");
+  q.good_median = r.f64();
+  q.bad_median = r.f64();
+  DetectorCalibration& d = fd.detector;
+  d.cascade = r.str(256);
+  if (d.cascade.empty()) throw FormatError("no detector cascade named");
+  d.detection_width = r.f64();
+  check_range(d.detection_width, 32, 4096, "detection width");
+  d.scale_factor = r.f64();
+  check_range(d.scale_factor, 1.01, 2.0, "detector scale factor");
+  d.min_neighbours = static_cast<int>(r.u32());
+  if (d.min_neighbours > 100) throw FormatError("detector neighbour count is out of range");
+  d.min_face_fraction = r.f64();
+  check_range(d.min_face_fraction, 0.001, 1.0, "smallest detected face");
+  for (double* v : {&d.scale_ratio, &d.offset_x, &d.offset_y, &d.scale_sd, &d.offset_sd, &d.rotation_sd}) {
+    *v = r.f64();
+    if (!std::isfinite(*v)) throw FormatError("detector calibration holds NaN or infinite values");
+  }
+  if (!(d.scale_ratio > 0)) throw FormatError("detector calibration scale is not positive");
+  d.calibration_images = static_cast<int>(r.u32());
+  d.training_images = static_cast<int>(r.u32());
+  return fd;
+}
+
 void write_info(ByteWriter& w, const TrainingInfo& info) {
   w.u32(static_cast<uint32_t>(info.image_count));
   w.u8(info.mirrored ? 1 : 0);
@@ -229,9 +336,16 @@ Model parse_sections(const Sections& sections, const std::string& name) {
                           m.combined.variances, m.combined.total_variance);
     for (const auto* r : {&fr, &ir, &sr, &tr, &cr})
       if (r->remaining() != 0) throw FormatError("a section has unexpected trailing bytes");
+    if (sections.count("FITD")) {
+      current = "FITD";
+      ByteReader dr = section("FITD");
+      m.fitting = read_fitting(dr, m.frame, *m.scheme, m.shape.modes());
+      if (dr.remaining() != 0) throw FormatError("unexpected trailing bytes");
+    }
     for (const auto& [tag, bytes] : sections) {
       current = tag;
-      const bool known = tag == "FRAM" || tag == "INFO" || tag == "SHAP" || tag == "TEXT" || tag == "COMB";
+      const bool known =
+          tag == "FRAM" || tag == "INFO" || tag == "SHAP" || tag == "TEXT" || tag == "COMB" || tag == "FITD";
       // Upper-case first letter: needed to use the model; lower-case: may be skipped.
       if (!known && std::isupper(static_cast<unsigned char>(tag[0])))
         throw FormatError("unknown required section (written by a newer version?)");
@@ -308,6 +422,10 @@ std::vector<uint8_t> serialise_model(const Model& model) {
     w.matrix(model.combined.basis);
     w.matrix(model.combined.variances);
     w.f64(model.combined.total_variance);
+  }
+  if (model.fitting) {
+    sections.emplace_back("FITD", ByteWriter());
+    write_fitting(sections.back().second, *model.fitting);
   }
   return container(kModelMagic, sections);
 }

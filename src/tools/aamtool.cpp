@@ -18,6 +18,8 @@ struct Subcommand {
 const Subcommand kSubcommands[] = {
     {"train", aamtool::cmd_train, "train a model from annotated images"},
     {"inspect", aamtool::cmd_inspect, "print a model's facts and render its modes"},
+    {"track", aamtool::cmd_track, "track a face through a video or images, write landmarks"},
+    {"eval", aamtool::cmd_eval, "track and compare with ground-truth landmarks"},
 };
 
 void print_usage(std::ostream& out) {

@@ -5,8 +5,10 @@
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
+#include <sstream>
 
 #include "aam/dataset.h"
+#include "aam/fitter_training.h"
 #include "aam/landmark_io.h"
 #include "aam/model_builder.h"
 #include "aam/model_io.h"
@@ -73,7 +75,7 @@ int cmd_train(int argc, char** argv) {
           {"output", "FILE", "model file to write"},
           {"reference", "FILE", "build in the reference frame of this model or frame file"},
           {"texture-size", "PX", "width of the texture frame in pixels, for a new frame (default 80)"},
-          {"shape-modes", "N", "keep N shape modes"},
+          {"shape-modes", "N|auto", "keep N shape modes; auto (the default with fitting) chooses by validation"},
           {"variance", "F", "keep shape modes up to this fraction of variance (default 0.98)"},
           {"texture-modes", "N", "keep N texture modes"},
           {"texture-variance", "F", "keep texture modes up to this fraction (default 0.98)"},
@@ -83,6 +85,16 @@ int cmd_train(int argc, char** argv) {
           {"list", "FILE", "use only the images whose stems are listed in FILE, one a line"},
           {"mirror", "", "add left-right mirrored copies of every image"},
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
+          {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
+          {"stages", "W,W,...", "feature frame width of each fitting stage (default 24,32,40,48,48,48)"},
+          {"samples", "N", "simulated starts per image for learning the fitting (default 10)"},
+          {"working-width", "PX", "face width the fitter works at (default 64)"},
+          {"ridge", "R", "regularisation of the fitting regression (default 0.05)"},
+          {"cascade", "NAME", "OpenCV face cascade (default haarcascade_frontalface_alt2.xml)"},
+          {"validation-every", "K", "for --shape-modes auto: validate on every K-th image (default 5)"},
+          {"seed", "N", "random seed of the simulated starts (default 1)"},
+          {"outline-margin", "F", "fitting features also see this far outside the face outline (default 0.2)"},
+          {"shape-limit", "SD", "how far fitted shape parameters may go, in standard deviations (default 3)"},
           {"threads", "N", "threads for loading images (default: one per core)"},
           {"quiet", "", "print only the summary"},
       });
@@ -102,7 +114,13 @@ int cmd_train(int argc, char** argv) {
   const std::string output = cl.require("output");
 
   aam::TrainingOptions options;
-  options.shape_modes = mode_selection(cl, "shape-modes", "variance", 0.98);
+  const bool fitting = !cl.has("no-fitting");
+  const bool auto_modes = cl.get("shape-modes") == "auto" || (fitting && !cl.has("shape-modes") && !cl.has("variance"));
+  if (auto_modes && !fitting) throw UsageError("--shape-modes auto chooses by fitting validation: not with --no-fitting");
+  if (auto_modes && cl.has("variance")) throw UsageError("give --shape-modes or --variance, not both");
+  const std::vector<int> mode_candidates = {4, 6, 8, 10, 12, 14, 16, 20, 24};
+  options.shape_modes = auto_modes ? aam::ModeSelection{mode_candidates.back(), 1.0}
+                                   : mode_selection(cl, "shape-modes", "variance", 0.98);
   options.texture_modes = mode_selection(cl, "texture-modes", "texture-variance", 0.98);
   options.combined_modes = mode_selection(cl, "appearance-modes", "appearance-variance", 0.99);
   options.texture_width = cl.get_double("texture-size", 80, 16, 1024);
@@ -160,6 +178,45 @@ int cmd_train(int argc, char** argv) {
   options.progress = [&](const std::string& stage, int done, int total) { progress.update(stage, done, total); };
 
   aam::Model model = aam::build_model(registered, images, options);
+
+  aam::FitterTrainingReport fit_report;
+  aam::ShapeModeChoice choice;
+  if (fitting) {
+    aam::FitterTrainingOptions fo;
+    if (cl.has("stages")) {
+      fo.stage_widths.clear();
+      std::stringstream list(cl.get("stages"));
+      for (std::string item; std::getline(list, item, ',');) {
+        char* end = nullptr;
+        const double w = std::strtod(item.c_str(), &end);
+        if (item.empty() || *end != '\0' || !(w >= 8 && w <= 256))
+          throw UsageError("--stages must list frame widths from 8 to 256 (got '" + cl.get("stages") + "')");
+        fo.stage_widths.push_back(w);
+      }
+    }
+    fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
+    fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
+    fo.ridge = cl.get_double("ridge", fo.ridge, 1e-6, 100);
+    fo.cascade = cl.get("cascade", fo.cascade);
+    fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
+    fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
+    fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
+    fo.threads = options.threads;
+    fo.mirror = options.mirror;
+    fo.progress = options.progress;
+    const aam::FittingTrainingSet set(model, images, fo);
+    if (auto_modes) {
+      std::vector<int> candidates;
+      for (int k : mode_candidates)
+        if (k <= model.shape.modes()) candidates.push_back(k);
+      choice = aam::choose_shape_modes(model, set, fo, candidates, cl.get_int("validation-every", 5, 2, 1000));
+      // The final model keeps the chosen modes, in the same frame.
+      options.shape_modes = aam::ModeSelection::count(choice.modes);
+      options.reference = model.frame;
+      model = aam::build_model(registered, images, options);
+    }
+    model.fitting = aam::train_fitting(model, set, fo, {}, {}, &fit_report);
+  }
   progress.finish();
   aam::save_model(model, output);
   const auto bytes = std::filesystem::file_size(output);
@@ -177,7 +234,27 @@ int cmd_train(int argc, char** argv) {
             << percent(model.combined.variances.sum() / model.combined.total_variance) << " of variance\n"
             << "  texture frame: " << tf.width() << "x" << tf.height() << " pixels, " << tf.pixel_count()
             << " inside the mesh of " << model.frame.triangles.size() << " triangles\n"
-            << "  reference frame: " << model.frame.id_string() << (options.reference ? " (given)" : " (new)") << "\n"
+            << "  reference frame: " << model.frame.id_string() << (cl.has("reference") ? " (given)" : " (new)") << "\n";
+  if (model.fitting) {
+    const aam::FittingData& fd = *model.fitting;
+    std::cout.precision(4);
+    if (!choice.errors.empty()) {
+      std::cout << "  shape modes chosen by validation: " << choice.modes << " (validation error";
+      for (const auto& [k, e] : choice.errors) std::cout << " " << k << ":" << e;
+      std::cout << ")\n";
+    }
+    std::cout << "  fitting:    " << fd.stages.size() << " stages, " << fd.samples_per_image
+              << " starts per image; error " << fit_report.start_error;
+    for (double e : fit_report.stage_errors) std::cout << " -> " << e;
+    std::cout << "\n";
+    std::cout << "  fit quality: threshold " << fd.quality.threshold << " (good fits " << fd.quality.good_median
+              << ", wrong fits " << fd.quality.bad_median << ", " << fit_report.bad_samples << " wrong fits seen, " << 100 * fit_report.quality_error_rate << "% misjudged)\n";
+    std::cout << "  detector:   " << fd.detector.cascade << " found the face in " << fd.detector.calibration_images
+              << " of " << fd.detector.training_images << " images\n";
+    std::cout.precision(1);
+    std::cout << "  fitting trained in " << fd.training_seconds << " s\n";
+  }
+  std::cout
             << "  wrote " << output << " (" << human_bytes(static_cast<double>(bytes)) << ")\n";
   return 0;
 }

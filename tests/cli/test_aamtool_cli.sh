@@ -36,17 +36,17 @@ run 1 "found 0 annotated image" -- "$AAMTOOL" train --scheme ibug68 --images "$T
 # An image without annotation is reported and skipped.
 cp "$T/faces/face_000.png" "$T/faces/lonely.png"
 run 0 "skipping 1 image\(s\) without annotations: lonely.png" -- \
-  "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48
-run 0 "trained ibug68 model on 20 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48
+  "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48 --no-fitting
+run 0 "trained ibug68 model on 20 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m.aam" --texture-size 48 --no-fitting
 [ -s "$T/m.aam" ] || fail "no model written"
-run 0 "shape: +3 modes" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m3.aam" --shape-modes 3 --texture-size 48
-run 0 "on 10 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/r.aam" --range 0:10 --texture-size 48
+run 0 "shape: +3 modes" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/m3.aam" --shape-modes 3 --texture-size 48 --no-fitting
+run 0 "on 10 images" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/r.aam" --range 0:10 --texture-size 48 --no-fitting
 run 2 "selects no image" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/r.aam" --range 30:40
 
 # Models trained with --reference share the frame; inspect says so.
 frame=$("$AAMTOOL" inspect "$T/m.aam" | sed -n 's/.*reference frame: \([0-9a-f]*\),.*/\1/p')
 [ -n "$frame" ] || fail "inspect prints no reference frame"
-run 0 "reference frame: $frame \(given\)" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/same.aam" --reference "$T/m.aam"
+run 0 "reference frame: $frame \(given\)" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/same.aam" --reference "$T/m.aam" --no-fitting
 run 2 "comes from the reference frame" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam" --texture-size 64
 run 1 "is a frame of scheme ibug68, not imm58" -- "$AAMTOOL" train --scheme imm58 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam"
 

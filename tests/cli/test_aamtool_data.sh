@@ -8,7 +8,7 @@ if [ -z "$D" ] || [ ! -d "$D/imm_face_db" ]; then
 fi
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
-out=$("$AAMTOOL" train --scheme imm58 --images "$D/imm_face_db" --output "$T/imm.aam" 2>&1) || { echo "FAIL: $out"; exit 1; }
+out=$("$AAMTOOL" train --scheme imm58 --images "$D/imm_face_db" --output "$T/imm.aam" --shape-modes 12 --samples 6 2>&1) || { echo "FAIL: $out"; exit 1; }
 echo "$out"
 echo "$out" | grep -q "trained imm58 model on 192 images" || { echo "FAIL: unexpected summary"; exit 1; }
 out=$("$AAMTOOL" inspect "$T/imm.aam" --render "$T/render" 2>&1) || { echo "FAIL: $out"; exit 1; }

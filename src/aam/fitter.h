@@ -1,0 +1,103 @@
+// Discriminative-iterative AAM fitting: the learnt regression cascade applied
+// to an image (NOTES.md section 4). The model holds the learnt data; the
+// classes here hold only what is derived from it and per-fit buffers.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "aam/model.h"
+#include "aam/working_image.h"
+
+namespace aam {
+
+// Where the model is on the image: pose (reference frame → image) and shape
+// parameters. The shape is pose(s̄ + Φ p).
+struct FitState {
+  Similarity2 pose;
+  Eigen::VectorXd params;
+};
+
+Shape shape_in_image(const Model& model, const FitState& state);
+// Pose and parameters of a shape given in image coordinates.
+FitState state_of_shape(const Model& model, const Shape& image_shape);
+
+// The whole factor that shrinks a face of this pose to about `working_width`
+// pixels (between 1 and 2 times it).
+int shrink_factor(double pose_scale, double reference_width, double working_width);
+
+// The shape with a ring of points around it: its outline pushed out from the
+// centre by `margin` (a fraction of each point's distance), so that fitting
+// features see the edge of the face and not only its inside.
+Shape extend_outline(const Shape& shape, const std::vector<int>& outline, double margin);
+
+// The frame fitting features are sampled in: the extended reference shape,
+// scaled so that the face itself is `face_width` pixels wide.
+std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
+                                            double outline_margin);
+
+// Fitting features: grey values sampled at a shape in a texture frame of the
+// extended shape whose face is a given width, from the pyramid level of the
+// working image where the face is closest to that width, normalised to zero
+// mean and unit variance.
+class FeatureSampler {
+ public:
+  FeatureSampler(const Model& model, const std::vector<double>& frame_widths, double working_face_width,
+                 double outline_margin);
+
+  // The working image for a fit starting at `start`: the region around the
+  // start shape, in grey, shrunk so the face is about the working width.
+  // Returns false if the region misses the frame.
+  bool prepare(const cv::Mat& frame, const PixelLayout& layout, const FitState& start, WorkingImage& wi) const;
+  bool prepare_grey(const cv::Mat& grey, const FitState& start, WorkingImage& wi) const;
+
+  // Features at `state`; false (and zeros) where the image is flat.
+  bool sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const;
+  int count(double frame_width) const { return frame(frame_width).pixel_count(); }
+  int max_count() const { return max_count_; }
+  const TextureFrame& frame(double width) const;
+  double reference_width() const { return reference_width_; }
+
+ private:
+  const Model& model_;
+  std::map<double, std::unique_ptr<TextureFrame>> frames_;
+  double reference_width_ = 1;
+  double working_face_width_ = 80;
+  double outline_margin_ = 0;
+  int max_count_ = 0;
+};
+
+// Runs a model's learnt cascade and measures fit quality.
+class Fitter {
+ public:
+  // Throws std::invalid_argument if the model has no (consistent) fitting data.
+  explicit Fitter(std::shared_ptr<const Model> model);
+
+  const Model& model() const { return *model_; }
+  const FeatureSampler& sampler() const { return sampler_; }
+
+  bool prepare(const cv::Mat& frame, const PixelLayout& layout, const FitState& start, WorkingImage& wi) const {
+    return sampler_.prepare(frame, layout, start, wi);
+  }
+
+  // Runs stages [first, last) of the cascade (all by default) from `state`.
+  void run(WorkingImage& wi, FitState& state, int first = 0, int last = -1);
+  // Fit quality in [0, 1] at `state` (see QualityModel).
+  double quality(WorkingImage& wi, const FitState& state);
+
+ private:
+  std::shared_ptr<const Model> model_;
+  FeatureSampler sampler_;
+  Eigen::VectorXd limits_;
+  Eigen::VectorXf feature_;
+};
+
+// One regression step: features → update of `state` (pose composed, shape
+// parameters added and kept within ±limits).
+void apply_update(const Eigen::VectorXf& delta, const Eigen::VectorXd& limits, FitState& state);
+
+// Fit quality of features under a quality model, in [0, 1].
+double quality_of_features(const QualityModel& q, const Eigen::Ref<const Eigen::VectorXf>& features);
+
+}  // namespace aam

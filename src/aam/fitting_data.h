@@ -1,0 +1,71 @@
+// Learnt fitting and detection data stored in a model (section FITD):
+// a cascade of linear regressors learnt through simulation (Saragih & Goecke
+// 2009), a fit-quality model with its learnt threshold, and the calibration
+// that turns a face detector's box into a starting pose.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace aam {
+
+// One stage of the cascade: features are grey values sampled in a texture
+// frame of `frame_width` pixels at the current shape, normalised to zero mean
+// and unit variance; the update is Δ = W [f; 1], with Δ = [a, b, tx, ty, δp]:
+// a similarity (linear parameters, reference-frame units) composed onto the
+// current pose, and a shape-parameter step.
+struct RegressionStage {
+  double frame_width = 0;
+  Eigen::MatrixXf weights;  // (4 + k_s) × (features + 1); the last column is the bias
+};
+
+// Fit quality: how well the PCA of correctly fitted features reconstructs the
+// features at a fit, 1 − ‖residual‖² / ‖f‖², in [0, 1]. A fit is trusted when
+// its quality is at least `threshold`, learnt from good and bad fits.
+struct QualityModel {
+  double frame_width = 0;
+  Eigen::VectorXf mean;
+  Eigen::MatrixXf basis;  // orthonormal
+  double threshold = 0;
+  double good_median = 0;  // median quality of correct fits at training
+  double bad_median = 0;   // median quality of wrong fits at training
+};
+
+// How a face detector's box relates to the model's pose, learnt by running the
+// same detector on the training images: pose scale = box width × scale_ratio,
+// pose centre = box centre + box width × (offset_x, offset_y).
+struct DetectorCalibration {
+  std::string cascade;          // file name in the cascade folder
+  double detection_width = 256; // frames are shrunk by a whole factor to at most this width to detect
+  double scale_factor = 1.1;
+  int min_neighbours = 3;
+  double min_face_fraction = 0.08;  // smallest face, as a fraction of the shrunk width
+  double scale_ratio = 0;
+  double offset_x = 0, offset_y = 0;
+  double scale_sd = 0, offset_sd = 0, rotation_sd = 0;  // spread of the truth about the prediction
+  int calibration_images = 0;   // images whose face the detector found at training
+  int training_images = 0;
+};
+
+struct FittingData {
+  // The face is shrunk by a whole factor so that it is this wide (pixels) or
+  // up to twice as wide in the working image all stages sample.
+  double working_face_width = 80;
+  // Features also cover a ring outside the face outline, this far out (a
+  // fraction of each outline point's distance from the shape's centre).
+  double outline_margin = 0.2;
+  // Each stage's frame width picks the pyramid level of the working image
+  // where the face is closest to it.
+  std::vector<RegressionStage> stages;
+  QualityModel quality;
+  DetectorCalibration detector;
+  // How far (in shape standard deviations) fitted shape parameters may go.
+  double shape_limit = 3.0;
+  // Training facts, for `aamtool inspect`.
+  int samples_per_image = 0;
+  double training_seconds = 0;
+  double validation_error = 0;  // mean normalised point error on held-out starts
+};
+
+}  // namespace aam

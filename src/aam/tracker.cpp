@@ -1,0 +1,119 @@
+#include "aam/tracker.h"
+
+#include <chrono>
+
+namespace aam {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::unique_ptr<FaceDetector> cascade_for(const std::shared_ptr<const Model>& model) {
+  if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
+  return std::make_unique<CascadeDetector>(model->fitting->detector);
+}
+
+}  // namespace
+
+Tracker::Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options)
+    : Tracker(model, cascade_for(model), options) {}
+
+Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
+                 const TrackerOptions& options)
+    : model_(model), options_(options), fitter_(model), detector_(std::move(detector)) {
+  threshold_ = options_.quality_threshold >= 0 ? options_.quality_threshold : model_->fitting->quality.threshold;
+  texture_.resize(3 * model_->pixel_count());
+}
+
+void Tracker::reset() {
+  tracking_ = false;
+  frames_since_detection_ = 0;
+  result_ = TrackResult();
+}
+
+bool Tracker::fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start) {
+  if (!fitter_.prepare(frame, layout, start, working_)) return false;
+  fitter_.run(working_, start);
+  result_.state = start;
+  result_.quality = fitter_.quality(working_, start);
+  // The face must lie mostly inside the frame to be believed.
+  const Shape s = shape_in_image(*model_, start);
+  const double cx = s.col(0).mean(), cy = s.col(1).mean();
+  const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
+  return inside && result_.quality >= threshold_;
+}
+
+void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
+  result_.tracked = tracking_;
+  if (!tracking_) {
+    result_.landmarks.resize(0, 2);
+    result_.texture_params.resize(0);
+    result_.appearance.resize(0);
+    return;
+  }
+  result_.landmarks = shape_in_image(*model_, result_.state);
+  if (options_.compute_appearance) {
+    sample_rgb(*model_->texture_frame, result_.landmarks, frame, layout, texture_.data());
+    result_.texture_params = model_->texture.project(texture_);
+    result_.appearance = model_->appearance_params(result_.state.params, result_.texture_params);
+  }
+}
+
+const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layout) {
+  result_.detected = false;
+  result_.fit_ms = result_.detect_ms = 0;
+  if (tracking_) {
+    const auto t0 = std::chrono::steady_clock::now();
+    tracking_ = fit_from(frame, layout, result_.state);
+    result_.fit_ms = ms_since(t0);
+  }
+  if (!tracking_) {
+    if (frames_since_detection_ % std::max(1, options_.detect_interval) == 0) {
+      const TrackResult& r = detect(frame, layout, result_.fit_ms);
+      frames_since_detection_ = tracking_ ? 0 : frames_since_detection_ + 1;
+      return r;
+    }
+    ++frames_since_detection_;
+  }
+  finish(frame, layout);
+  return result_;
+}
+
+const TrackResult& Tracker::detect_and_fit(const cv::Mat& frame, const PixelLayout& layout) {
+  result_.detected = false;
+  result_.fit_ms = result_.detect_ms = 0;
+  return detect(frame, layout, 0.0);
+}
+
+const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box) {
+  result_.detected = false;
+  result_.detect_ms = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  tracking_ = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box));
+  result_.detected = tracking_;
+  result_.fit_ms = ms_since(t0);
+  finish(frame, layout);
+  return result_;
+}
+
+const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Rect> boxes = detector_->detect(frame, layout);
+  result_.detect_ms = ms_since(t0);
+  tracking_ = false;
+  const auto t1 = std::chrono::steady_clock::now();
+  // The largest face first; the first that fits well is taken.
+  for (const auto& box : boxes) {
+    if (fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box))) {
+      tracking_ = true;
+      result_.detected = true;
+      break;
+    }
+  }
+  result_.fit_ms = earlier_fit_ms + ms_since(t1);
+  finish(frame, layout);
+  return result_;
+}
+
+}  // namespace aam

@@ -1,0 +1,76 @@
+// Tracking a face through a video: each frame starts from the previous fit;
+// the fit quality decides whether the face is still there; on a loss the
+// detector runs again. Frames without a face are reported as such.
+#pragma once
+
+#include <memory>
+
+#include "aam/detector.h"
+#include "aam/fitter.h"
+
+namespace aam {
+
+struct TrackerOptions {
+  // Fit quality below this loses the face; negative: the model's learnt threshold.
+  double quality_threshold = -1;
+  // Also compute texture and appearance parameters of every tracked frame
+  // (needed for expression transfer; costs a texture sample and projection).
+  bool compute_appearance = false;
+  // When no face is tracked, run the detector only every this many frames.
+  int detect_interval = 1;
+};
+
+struct TrackResult {
+  bool tracked = false;      // a face is tracked in this frame
+  bool detected = false;     // the detector ran and (re)started the track in this frame
+  Shape landmarks;           // image coordinates (0-based); empty when not tracked
+  FitState state;            // pose and shape parameters
+  double quality = 0;        // fit quality in [0, 1]
+  Eigen::VectorXd texture_params, appearance;  // when compute_appearance is set
+  double fit_ms = 0;         // fitting, pre-processing included
+  double detect_ms = 0;      // detection (0 when it did not run)
+};
+
+class Tracker {
+ public:
+  // Uses the model's cascade detector. Throws if the model has no fitting
+  // data or the cascade cannot be loaded.
+  explicit Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options = {});
+  // With another detector (tests, or an application's own).
+  Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
+          const TrackerOptions& options = {});
+
+  // Tracks the face in the next frame (CV_8UC3/CV_8UC4 in `layout`).
+  const TrackResult& track(const cv::Mat& frame, const PixelLayout& layout);
+  // Treats `frame` as unrelated to the previous one: detects afresh.
+  const TrackResult& detect_and_fit(const cv::Mat& frame, const PixelLayout& layout);
+  // Fits starting from a face box (from any detector); tracked if the fit is good.
+  const TrackResult& fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box);
+  FaceDetector& detector() { return *detector_; }
+  // Forgets the face (after a seek, a flush or a change of frame size).
+  void reset();
+
+  bool tracking() const { return tracking_; }
+  double threshold() const { return threshold_; }
+  const TrackResult& last() const { return result_; }
+  const Model& model() const { return *model_; }
+  Fitter& fitter() { return fitter_; }
+
+ private:
+  bool fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start);
+  const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
+  void finish(const cv::Mat& frame, const PixelLayout& layout);
+
+  std::shared_ptr<const Model> model_;
+  TrackerOptions options_;
+  Fitter fitter_;
+  std::unique_ptr<FaceDetector> detector_;
+  WorkingImage working_;
+  double threshold_ = 0;
+  bool tracking_ = false;
+  int frames_since_detection_ = 0;
+  TrackResult result_;
+  Eigen::VectorXf texture_;
+};
+
+}  // namespace aam
