@@ -10,14 +10,14 @@ test_env.set('AAMTOOL', aamtool.full_path())
 test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
 test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
 
-test_support = static_library('test_support', 'support/test_support.cpp',
+test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
   dependencies : [aamcore_dep, gtest_nomain_dep])
 test_support_dep = declare_dependency(link_with : test_support,
   include_directories : include_directories('support'),
   dependencies : [aamcore_dep])
 
 # Unit tests: no shared data needed.
-foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io']
+foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)
@@ -32,10 +32,18 @@ test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_
   depends : [aamtool, make_synthetic_dataset], timeout : 120)
 
 # Data tests: skip (exit 77) when ../shared/data is absent.
-foreach name : ['training']
+foreach name : ['training', 'tracking']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
 endforeach
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
+
+# Benchmarks: print figures, never fail on speed. Skip without the shared data.
+foreach name : ['tracking']
+  exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
+    dependencies : [test_support_dep, gtest_nomain_dep])
+  benchmark('bench_' + name, exe, env : test_env, timeout : 1200)
+  test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200)
+endforeach

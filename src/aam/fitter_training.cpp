@@ -131,7 +131,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
   // One detector per worker: cascades are not safe to share between threads.
   std::mutex pool_mutex;
   std::vector<std::unique_ptr<CascadeDetector>> pool;
-  pool.push_back(std::make_unique<CascadeDetector>(calibration_, cascade_dir));
+  if (!options.calibration) pool.push_back(std::make_unique<CascadeDetector>(calibration_, cascade_dir));
   std::atomic<int> done{0};
   parallel_for(
       image_count_,
@@ -140,14 +140,15 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
         if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
         cv::Mat grey;
         to_grey(colour, PixelLayout::bgr(), grey);
-        std::unique_ptr<CascadeDetector> det;
-        {
-          std::lock_guard<std::mutex> lock(pool_mutex);
-          if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
-        }
-        if (!det) det = std::make_unique<CascadeDetector>(calibration_, cascade_dir);
-        const auto boxes = det->detect_grey(grey);
-        {
+        std::vector<cv::Rect> boxes;
+        if (!options.calibration) {
+          std::unique_ptr<CascadeDetector> det;
+          {
+            std::lock_guard<std::mutex> lock(pool_mutex);
+            if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
+          }
+          if (!det) det = std::make_unique<CascadeDetector>(calibration_, cascade_dir);
+          boxes = det->detect_grey(grey);
           std::lock_guard<std::mutex> lock(pool_mutex);
           pool.push_back(std::move(det));
         }
@@ -176,6 +177,12 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
       m.origin = i;
       crops_.push_back(std::move(m));
     }
+
+  if (options.calibration) {
+    calibration_ = *options.calibration;
+    calibration_.training_images = image_count_;
+    return;
+  }
 
   // Detector calibration: the truth's pose relative to the detector's box.
   // With too few detections (e.g. synthetic faces) the landmarks' bounding

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -31,10 +32,15 @@ struct FitterTrainingOptions {
   // quality threshold is chosen.
   double quality_miss_weight = 3.0;
   std::string cascade = "haarcascade_frontalface_alt2.xml";
+  // A calibration to use instead of learning one by running the cascade on
+  // the training images (for faces no cascade finds, such as test renderings).
+  std::optional<DetectorCalibration> calibration;
   std::string cascade_dir;     // empty: default_cascade_dir()
-  // How far fitted shape parameters may go, in standard deviations: modes
-  // with little training variance can legitimately go far beyond 3.
-  double shape_limit = 20.0;
+  // How far fitted shape parameters may go, in standard deviations. 3 keeps
+  // a generic model's shapes plausible; a person-specific model whose minor
+  // modes saw little variance in training may need much more (the Talking
+  // Face frames reach 20).
+  double shape_limit = 3.0;
   unsigned seed = 1;
   int threads = 0;
   // Learn the fit-quality model (not needed when only measuring errors).

@@ -37,8 +37,8 @@ struct QualityModel {
 // pose centre = box centre + box width × (offset_x, offset_y).
 struct DetectorCalibration {
   std::string cascade;          // file name in the cascade folder
-  double detection_width = 256; // frames are shrunk by a whole factor to at most this width to detect
-  double scale_factor = 1.1;
+  double detection_width = 200; // frames are shrunk by a whole factor to at most this width to detect
+  double scale_factor = 1.2;
   int min_neighbours = 3;
   double min_face_fraction = 0.08;  // smallest face, as a fraction of the shrunk width
   double scale_ratio = 0;

@@ -1,0 +1,88 @@
+#include "data_sets.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+
+#include "aam/dataset.h"
+#include "aam/landmark_io.h"
+
+namespace testing_support {
+
+std::vector<aam::TrainingImage> load_annotated(const std::string& images, const std::string& annotations,
+                                               const aam::LandmarkScheme& scheme) {
+  std::vector<aam::TrainingImage> out;
+  for (const auto& a : aam::list_dataset(images, annotations).annotated) {
+    int w = 0, h = 0;
+    if (scheme.file_format == aam::PointFileFormat::Asf) {
+      const cv::Mat img = cv::imread(a.image);
+      w = img.cols, h = img.rows;
+    }
+    out.push_back({a.image, aam::read_landmarks(a.annotation, scheme, w, h)});
+  }
+  if (out.empty()) throw std::runtime_error(images + ": no annotated images");
+  return out;
+}
+
+aam::Model train_tracking_model(const aam::LandmarkScheme& scheme, const std::vector<aam::TrainingImage>& images,
+                                const aam::FitterTrainingOptions& fitting, int shape_modes, bool mirror) {
+  const std::vector<int> candidates = {4, 6, 8, 10, 12, 14, 16, 20, 24};
+  aam::TrainingOptions o;
+  o.mirror = mirror;
+  o.texture_modes = aam::ModeSelection{60, 0.98};
+  o.shape_modes = shape_modes > 0 ? aam::ModeSelection::count(shape_modes) : aam::ModeSelection{candidates.back(), 1.0};
+  aam::Model model = aam::build_model(scheme, images, o);
+  aam::FitterTrainingOptions fo = fitting;
+  fo.mirror = mirror;
+  const aam::FittingTrainingSet set(model, images, fo);
+  if (shape_modes <= 0) {
+    std::vector<int> usable;
+    for (int k : candidates)
+      if (k <= model.shape.modes()) usable.push_back(k);
+    const aam::ShapeModeChoice choice = aam::choose_shape_modes(model, set, fo, usable);
+    o.shape_modes = aam::ModeSelection::count(choice.modes);
+    o.reference = model.frame;
+    model = aam::build_model(scheme, images, o);
+  }
+  model.fitting = aam::train_fitting(model, set, fo);
+  return model;
+}
+
+SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames) {
+  SequenceResult r;
+  const aam::LandmarkScheme& scheme = *tracker.model().scheme;
+  for (const auto& f : frames) {
+    const cv::Mat img = cv::imread(f.image_path, cv::IMREAD_COLOR);
+    if (img.empty()) throw std::runtime_error(f.image_path + ": cannot read");
+    const bool was_tracking = tracker.tracking();
+    const auto t0 = std::chrono::steady_clock::now();
+    const aam::TrackResult& t = tracker.track(img, aam::PixelLayout::bgr());
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ++r.frames;
+    if (t.fit_ms > 0) r.fit_ms.push_back(t.fit_ms);
+    if (t.detect_ms > 0) r.detect_ms.push_back(t.detect_ms);
+    if (was_tracking && t.tracked && t.detect_ms == 0) r.step_ms.push_back(ms);
+    if (t.tracked)
+      r.errors.push_back(aam::normalised_error(scheme, t.landmarks, f.shape));
+    else
+      ++r.lost;
+  }
+  return r;
+}
+
+double mean_of(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / v.size();
+}
+
+double percentile_of(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t rank = static_cast<size_t>(std::ceil(p / 100.0 * v.size()));
+  return v[std::min(v.size() - 1, rank == 0 ? 0 : rank - 1)];
+}
+
+}  // namespace testing_support

@@ -1,0 +1,36 @@
+// The shared data sets as the data tests and benchmarks use them.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "aam/fitter_training.h"
+#include "aam/model_builder.h"
+#include "aam/tracker.h"
+
+namespace testing_support {
+
+// Annotated images of a folder (annotations beside them or in `annotations`),
+// in name order, read in `scheme`'s convention.
+std::vector<aam::TrainingImage> load_annotated(const std::string& images, const std::string& annotations,
+                                               const aam::LandmarkScheme& scheme);
+
+// Trains a model with fitting data the way `aamtool train` does by default
+// (shape modes chosen by validation unless `shape_modes` > 0).
+aam::Model train_tracking_model(const aam::LandmarkScheme& scheme, const std::vector<aam::TrainingImage>& images,
+                                const aam::FitterTrainingOptions& fitting, int shape_modes = 0,
+                                bool mirror = false);
+
+struct SequenceResult {
+  std::vector<double> errors;   // per annotated frame with a tracked face
+  int frames = 0, lost = 0;     // lost: annotated frames without a tracked face
+  std::vector<double> fit_ms, detect_ms, step_ms;  // step: the whole track() call while tracking
+};
+
+// Tracks the images in order and compares each with its annotation.
+SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames);
+
+double mean_of(const std::vector<double>& v);
+double percentile_of(std::vector<double> v, double p);
+
+}  // namespace testing_support

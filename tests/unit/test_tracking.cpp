@@ -1,0 +1,390 @@
+// Fitting and tracking on synthetic faces: feature sampling, a regression
+// stage, fits from perturbed starts, and the tracked → lost → re-detected
+// state machine, on frames rendered from a model at known parameters.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "aam/fitter_training.h"
+#include "aam/model_builder.h"
+#include "aam/model_io.h"
+#include "aam/tracker.h"
+#include "test_support.h"
+
+using namespace aam;
+using testing_support::TempDir;
+
+namespace {
+
+FitterTrainingOptions small_fitting_options() {
+  FitterTrainingOptions o;
+  // A fixed calibration: boxes as wide as the reference shape's scale,
+  // centred on the face, with the spread of a typical detector.
+  DetectorCalibration c;
+  c.cascade = o.cascade;
+  c.scale_ratio = 0.4;
+  c.scale_sd = 0.06;
+  c.offset_sd = 0.06;
+  c.rotation_sd = 0.08;
+  o.calibration = c;
+  o.stage_widths = {24, 32, 40, 40};
+  o.samples_per_image = 16;
+  o.quality_width = 32;
+  o.shape_limit = 3;
+  return o;
+}
+
+// A frame with the model's face drawn at `state` over a textured background.
+cv::Mat render_frame(const Model& m, const FitState& state, cv::Size size, unsigned seed,
+                     const Eigen::VectorXd& texture_params = Eigen::VectorXd()) {
+  cv::Mat frame = testing_support::synthetic_texture_image(size.width, size.height, seed);
+  const Eigen::VectorXf texture =
+      texture_params.size() ? m.texture.instance(texture_params) : Eigen::VectorXf(m.texture.mean);
+  render_texture(*m.texture_frame, texture.data(), shape_in_image(m, state), frame, PixelLayout::bgr());
+  return frame;
+}
+
+// Model parameters drawn at random: shape and texture within ±1.5 sd, pose
+// around the middle of a 240 × 220 frame.
+FitState random_state(const Model& m, std::mt19937& gen, Eigen::VectorXd& texture_params) {
+  std::normal_distribution<double> z(0, 1);
+  FitState s;
+  const double angle = 0.1 * z(gen);
+  s.pose.scale = 62 * std::exp(0.1 * z(gen));
+  s.pose.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  s.pose.translation << 120 + 6 * z(gen), 110 + 6 * z(gen);
+  s.params.resize(m.shape.modes());
+  for (int k = 0; k < s.params.size(); ++k)
+    s.params[k] = std::clamp(z(gen), -1.5, 1.5) * std::sqrt(m.shape.variances[k]);
+  texture_params.resize(m.texture.modes());
+  for (int k = 0; k < texture_params.size(); ++k)
+    texture_params[k] = std::clamp(z(gen), -1.5, 1.5) * std::sqrt(m.texture.variances[k]);
+  return s;
+}
+
+// The world of these tests: an appearance model of synthetic faces, and
+// frames rendered from that model at random parameters, on which its fitting
+// is learnt, so that test frames rendered from it come from the same world.
+struct SyntheticWorld {
+  TempDir dir;
+  Model appearance;                   // without fitting data
+  std::vector<TrainingImage> rendered;
+  std::shared_ptr<const Model> model;  // with fitting data
+};
+
+const SyntheticWorld& world() {
+  static SyntheticWorld instance;  // its folder is removed when the tests end
+  static const SyntheticWorld* w = [] {
+    SyntheticWorld* world = &instance;
+    const auto faces = testing_support::write_synthetic_dataset(world->dir.path() / "faces", 40, 31);
+    TrainingOptions o;
+    o.texture_width = 60;
+    o.shape_modes = ModeSelection::count(6);
+    o.texture_modes = ModeSelection::count(8);
+    world->appearance = build_model(scheme_by_name("ibug68"), faces, o);
+    const Model& m = world->appearance;
+    std::mt19937 gen(32);
+    std::filesystem::create_directories(world->dir.path() / "rendered");
+    for (int i = 0; i < 120; ++i) {
+      Eigen::VectorXd texture_params;
+      const FitState s = random_state(m, gen, texture_params);
+      const std::string path = (world->dir.path() / "rendered" / ("r" + std::to_string(i) + ".png")).string();
+      cv::imwrite(path, render_frame(m, s, {240, 220}, 2000 + i, texture_params));
+      world->rendered.push_back({path, shape_in_image(m, s)});
+    }
+    Model with_fitting = m;
+    with_fitting.fitting = train_fitting(m, world->rendered, small_fitting_options());
+    world->model = std::make_shared<const Model>(std::move(with_fitting));
+    return world;
+  }();
+  return *w;
+}
+
+std::shared_ptr<const Model> synthetic_model() { return world().model; }
+
+FitState state_at(const Model& m, double scale, double angle, double x, double y, const Eigen::VectorXd& params) {
+  FitState s;
+  s.pose.scale = scale;
+  s.pose.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  s.pose.translation << x, y;
+  s.params = params.size() ? params : Eigen::VectorXd::Zero(m.shape.modes());
+  return s;
+}
+
+double error_of(const Model& m, const Shape& a, const Shape& b) { return normalised_error(*m.scheme, a, b); }
+
+// The detector of these tests: a box wherever the face was drawn (the box the
+// model's calibration maps to that face), or nothing for a frame without one.
+class KnownFaceDetector : public FaceDetector {
+ public:
+  std::vector<cv::Rect> boxes;
+  int calls = 0;
+  std::vector<cv::Rect> detect(const cv::Mat&, const PixelLayout&) override {
+    ++calls;
+    return boxes;
+  }
+};
+
+cv::Rect box_for(const Model& m, const FitState& face) {
+  const DetectorCalibration& c = m.fitting->detector;
+  const double w = face.pose.scale / c.scale_ratio;
+  const double cx = face.pose.translation.x() - w * c.offset_x, cy = face.pose.translation.y() - w * c.offset_y;
+  return {static_cast<int>(std::lround(cx - 0.5 * w)), static_cast<int>(std::lround(cy - 0.5 * w)),
+          static_cast<int>(std::lround(w)), static_cast<int>(std::lround(w))};
+}
+
+}  // namespace
+
+TEST(WorkingImage, ColourAndGreyPathsAgreeAndMapCoordinates) {
+  const cv::Mat colour = testing_support::synthetic_texture_image(101, 77, 5);
+  cv::Mat grey;
+  to_grey(colour, PixelLayout::bgr(), grey);
+  const cv::Vec3b px = colour.at<cv::Vec3b>(10, 20);
+  EXPECT_EQ(grey.at<uint8_t>(10, 20), grey_level(px[2], px[1], px[0]));
+  for (int factor : {1, 2, 3}) {
+    WorkingImage a, b;
+    const cv::Rect roi(7, 5, 80, 61);
+    a.build(colour, PixelLayout::bgr(), roi, factor);
+    b.build_from_grey(grey, roi, factor);
+    ASSERT_EQ(a.level(0).size(), b.level(0).size());
+    EXPECT_EQ(cv::norm(a.level(0), b.level(0), cv::NORM_INF), 0.0) << "factor " << factor;
+    // A block of level 0 is the mean of the pixels it covers, and to_level
+    // maps that block's centre onto its index.
+    const int j = 4, i = 3;
+    int sum = 0;
+    for (int dy = 0; dy < factor; ++dy)
+      for (int dx = 0; dx < factor; ++dx) sum += grey.at<uint8_t>(roi.y + i * factor + dy, roi.x + j * factor + dx);
+    EXPECT_NEAR(a.level(0).at<uint8_t>(i, j), sum / double(factor * factor), 0.5 + 1e-9);
+    Shape p(1, 2);
+    p << roi.x + j * factor + 0.5 * (factor - 1), roi.y + i * factor + 0.5 * (factor - 1);
+    const Shape q = a.to_level(p, 0);
+    EXPECT_NEAR(q(0, 0), j, 1e-12);
+    EXPECT_NEAR(q(0, 1), i, 1e-12);
+    EXPECT_NEAR(a.to_level(p, 1)(0, 0), j / 2.0, 1e-12);
+  }
+  // A region off the frame gives an empty working image, not a crash.
+  WorkingImage off;
+  off.build(colour, PixelLayout::bgr(), cv::Rect(500, 500, 40, 40), 1);
+  EXPECT_TRUE(off.empty());
+}
+
+TEST(FeatureSampling, FeaturesAreNormalisedAndIgnoreBrightnessAndContrast) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const FeatureSampler sampler(m, {32}, m.fitting->working_face_width, m.fitting->outline_margin);
+  const FitState s = state_at(m, 70, 0.1, 100, 100, {});
+  const cv::Mat frame = render_frame(m, s, {200, 200}, 3);
+  std::vector<float> f(sampler.count(32)), g(f.size());
+  WorkingImage wi;
+  ASSERT_TRUE(sampler.prepare(frame, PixelLayout::bgr(), s, wi));
+  ASSERT_TRUE(sampler.sample(wi, s, 32, f.data()));
+  Eigen::Map<Eigen::VectorXf> fv(f.data(), f.size());
+  EXPECT_NEAR(fv.mean(), 0.0f, 1e-4f);
+  EXPECT_NEAR(fv.squaredNorm() / fv.size(), 1.0f, 1e-3f);
+  // Halving the contrast and adding light leaves the features (almost) alone.
+  cv::Mat dimmer;
+  frame.convertTo(dimmer, -1, 0.5, 60);
+  WorkingImage wj;
+  ASSERT_TRUE(sampler.prepare(dimmer, PixelLayout::bgr(), s, wj));
+  ASSERT_TRUE(sampler.sample(wj, s, 32, g.data()));
+  const double diff = (fv - Eigen::Map<Eigen::VectorXf>(g.data(), g.size())).norm() / fv.norm();
+  EXPECT_LT(diff, 0.05);
+  // The same face in an RGBA frame (another layout) gives the same features.
+  cv::Mat rgba;
+  cv::cvtColor(frame, rgba, cv::COLOR_BGR2RGBA);
+  WorkingImage wk;
+  ASSERT_TRUE(sampler.prepare(rgba, PixelLayout{4, 0, 1, 2}, s, wk));
+  ASSERT_TRUE(sampler.sample(wk, s, 32, g.data()));
+  EXPECT_LT((fv - Eigen::Map<Eigen::VectorXf>(g.data(), g.size())).norm(), 1e-4);
+  // A flat region has nothing to fit.
+  const cv::Mat flat(200, 200, CV_8UC3, cv::Scalar(90, 90, 90));
+  WorkingImage wf;
+  ASSERT_TRUE(sampler.prepare(flat, PixelLayout::bgr(), s, wf));
+  EXPECT_FALSE(sampler.sample(wf, s, 32, g.data()));
+}
+
+TEST(RegressionStage, OneStageRemovesMostOfTheErrorOfSimulatedStarts) {
+  FitterTrainingOptions fo = small_fitting_options();
+  fo.stage_widths = {32};
+  FitterTrainingReport report;
+  const FittingData fd = train_fitting(world().appearance, world().rendered, fo, &report);
+  ASSERT_EQ(fd.stages.size(), 1u);
+  EXPECT_EQ(fd.stages[0].weights.rows(), 4 + world().appearance.shape.modes());
+  ASSERT_EQ(report.stage_errors.size(), 1u);
+  EXPECT_LT(report.stage_errors[0], 0.5 * report.start_error)
+      << "start " << report.start_error << ", after one stage " << report.stage_errors[0];
+}
+
+TEST(Fitting, RecoversKnownLandmarksFromPerturbedStarts) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  Fitter fitter(model);
+  std::mt19937 gen(7);
+  std::normal_distribution<double> z(0, 1);
+  double start_sum = 0, end_sum = 0;
+  const int trials = 20;
+  for (int t = 0; t < trials; ++t) {
+    Eigen::VectorXd texture_params;
+    const FitState truth = random_state(m, gen, texture_params);
+    const cv::Mat frame = render_frame(m, truth, {240, 220}, 100 + t, texture_params);
+    const Shape target = shape_in_image(m, truth);
+    // Start with the mean shape, 6% off in position and scale, tilted.
+    FitState start = truth;
+    start.params.setZero();
+    start.pose.scale *= 1.06;
+    start.pose.translation += Eigen::Vector2d(0.06 * 60 * z(gen), 0.06 * 60 * z(gen));
+    WorkingImage wi;
+    ASSERT_TRUE(fitter.prepare(frame, PixelLayout::bgr(), start, wi));
+    start_sum += error_of(m, shape_in_image(m, start), target);
+    FitState fitted = start;
+    fitter.run(wi, fitted);
+    end_sum += error_of(m, shape_in_image(m, fitted), target);
+    EXPECT_GT(fitter.quality(wi, fitted), m.fitting->quality.threshold);
+  }
+  EXPECT_LT(end_sum / trials, 0.025) << "mean start error " << start_sum / trials;
+  EXPECT_LT(end_sum, 0.35 * start_sum);
+}
+
+TEST(Tracker, TracksLosesAndFindsTheFaceAgain) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  auto detector = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *detector;
+  Tracker tracker(model, std::move(detector));
+  const cv::Size size(260, 220);
+  auto truth_at = [&](int frame) {
+    return state_at(m, 62, 0.05 * std::sin(frame * 0.3), 120 + 2.0 * frame, 110 + std::sin(frame * 0.2) * 4, {});
+  };
+  // Frames 0-9: the face moves right; 10-14: no face; 15-19: back again.
+  int detections_when_tracking = 0;
+  for (int f = 0; f < 20; ++f) {
+    const bool present = f < 10 || f >= 15;
+    const FitState truth = truth_at(f);
+    const cv::Mat frame = present ? render_frame(m, truth, size, 500 + f)
+                                  : testing_support::synthetic_texture_image(size.width, size.height, 500 + f);
+    det.boxes = present ? std::vector<cv::Rect>{box_for(m, truth)} : std::vector<cv::Rect>{};
+    const int calls_before = det.calls;
+    const bool was_tracking = tracker.tracking();
+    const TrackResult& r = tracker.track(frame, PixelLayout::bgr());
+    SCOPED_TRACE("frame " + std::to_string(f));
+    if (present) {
+      ASSERT_TRUE(r.tracked);
+      EXPECT_EQ(r.landmarks.rows(), 68);
+      EXPECT_LT(error_of(m, r.landmarks, shape_in_image(m, truth)), 0.03);
+      EXPECT_GE(r.quality, tracker.threshold());
+      if (was_tracking && r.tracked) detections_when_tracking += det.calls - calls_before;
+    } else {
+      EXPECT_FALSE(r.tracked) << "quality " << r.quality;
+      EXPECT_EQ(r.landmarks.rows(), 0) << "no made-up points for a frame without a face";
+    }
+    if (f == 0 || f == 15) EXPECT_TRUE(r.detected) << "the detector starts the track";
+  }
+  EXPECT_EQ(detections_when_tracking, 0) << "while tracking, the detector does not run";
+  // After a reset the next frame is detected afresh.
+  tracker.reset();
+  EXPECT_FALSE(tracker.tracking());
+  const FitState truth = truth_at(3);
+  det.boxes = {box_for(m, truth)};
+  const int calls = det.calls;
+  EXPECT_TRUE(tracker.track(render_frame(m, truth, size, 900), PixelLayout::bgr()).tracked);
+  EXPECT_EQ(det.calls, calls + 1);
+}
+
+TEST(Tracker, FollowsExpressionChanges) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  auto detector = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *detector;
+  Tracker tracker(model, std::move(detector));
+  double worst = 0;
+  for (int f = 0; f < 15; ++f) {
+    Eigen::VectorXd params = Eigen::VectorXd::Zero(m.shape.modes());
+    params[0] = 1.5 * std::sqrt(m.shape.variances[0]) * std::sin(f * 0.5);
+    params[1] = 1.5 * std::sqrt(m.shape.variances[1]) * std::cos(f * 0.4);
+    const FitState truth = state_at(m, 60, 0, 120, 110, params);
+    det.boxes = {box_for(m, truth)};
+    const TrackResult& r = tracker.track(render_frame(m, truth, {240, 220}, 700 + f), PixelLayout::bgr());
+    ASSERT_TRUE(r.tracked) << "frame " << f;
+    worst = std::max(worst, error_of(m, r.landmarks, shape_in_image(m, truth)));
+  }
+  EXPECT_LT(worst, 0.03);
+}
+
+TEST(Tracker, ComputesAppearanceParametersOnRequest) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  auto detector = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *detector;
+  TrackerOptions o;
+  o.compute_appearance = true;
+  Tracker tracker(model, std::move(detector), o);
+  const FitState truth = state_at(m, 60, 0, 120, 110, {});
+  det.boxes = {box_for(m, truth)};
+  const TrackResult& r = tracker.track(render_frame(m, truth, {240, 220}, 11), PixelLayout::bgr());
+  ASSERT_TRUE(r.tracked);
+  EXPECT_EQ(r.texture_params.size(), m.texture.modes());
+  EXPECT_EQ(r.appearance.size(), m.appearance_modes());
+  // The mean texture was drawn: its parameters are near zero.
+  EXPECT_LT(r.texture_params.norm(), 0.35 * std::sqrt(m.texture.variances.sum()));
+}
+
+TEST(Tracker, RefusesAModelWithoutFittingData) {
+  auto plain = std::make_shared<Model>(*synthetic_model());
+  plain->fitting.reset();
+  EXPECT_THROW(Tracker(plain, std::make_unique<KnownFaceDetector>()), std::invalid_argument);
+}
+
+TEST(FittingFile, FittingDataRoundTripsAndIsValidated) {
+  TempDir tmp;
+  const Model& m = *synthetic_model();
+  save_model(m, tmp.file("m.aam"));
+  const Model r = load_model(tmp.file("m.aam"));
+  ASSERT_TRUE(r.fitting.has_value());
+  ASSERT_EQ(r.fitting->stages.size(), m.fitting->stages.size());
+  for (size_t s = 0; s < m.fitting->stages.size(); ++s) EXPECT_EQ(r.fitting->stages[s].weights, m.fitting->stages[s].weights);
+  EXPECT_EQ(r.fitting->quality.threshold, m.fitting->quality.threshold);
+  EXPECT_EQ(r.fitting->detector.cascade, m.fitting->detector.cascade);
+  EXPECT_EQ(r.fitting->detector.scale_ratio, m.fitting->detector.scale_ratio);
+  EXPECT_NO_THROW(Fitter(std::make_shared<const Model>(r)));
+
+  auto expect_rejected = [&](Model bad, const std::string& words) {
+    save_model(bad, tmp.file("bad.aam"));
+    try {
+      load_model(tmp.file("bad.aam"));
+      ADD_FAILURE() << "accepted: " << words;
+    } catch (const ModelFileError& e) {
+      EXPECT_NE(std::string(e.what()).find("section FITD"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  Model bad = m;
+  bad.fitting->stages[1].weights.conservativeResize(Eigen::NoChange, bad.fitting->stages[1].weights.cols() - 1);
+  expect_rejected(bad, "fitting stage 1 is");
+  bad = m;
+  bad.fitting->stages[0].weights(2, 3) = std::nanf("");
+  expect_rejected(bad, "fitting stage 0 holds NaN");
+  bad = m;
+  bad.fitting->quality.threshold = 1.5;
+  expect_rejected(bad, "fit-quality threshold is out of range");
+  bad = m;
+  bad.fitting->detector.scale_ratio = -1;
+  expect_rejected(bad, "scale is not positive");
+  bad = m;
+  bad.fitting->detector.cascade.clear();
+  expect_rejected(bad, "no detector cascade");
+}
+
+TEST(CascadeDetector, MissingCascadeIsAClearError) {
+  DetectorCalibration c;
+  c.cascade = "no_such_cascade.xml";
+  try {
+    CascadeDetector d(c, "/nonexistent");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_cascade.xml"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("opencv-data"), std::string::npos);
+  }
+}
