@@ -64,5 +64,25 @@ head -c 1000 "$T/m.aam" > "$T/short.aam"
 run 1 "truncated" -- "$AAMTOOL" inspect "$T/short.aam"
 run 1 "wrong magic" -- "$AAMTOOL" inspect "$T/faces/face_000.pts"
 
+# track and eval: help, refusals, and a run that writes landmark files.
+run 0 "--output-dir DIR" -- "$AAMTOOL" track --help
+run 0 "--annotations DIR" -- "$AAMTOOL" eval --help
+run 2 "--model is required" -- "$AAMTOOL" track --input "$T/faces" --output-dir "$T/out"
+run 1 "has no fitting data" -- "$AAMTOOL" track --model "$T/m.aam" --input "$T/faces" --output-dir "$T/out"
+run 0 "fitting: +2 stages" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/fit.aam" \
+  --texture-size 48 --shape-modes 4 --samples 4 --stages 24,32
+run 1 "nowhere: no such file or folder" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/nowhere" --output-dir "$T/out"
+run 1 "empty: no images" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/empty" --output-dir "$T/out"
+echo "not a video" > "$T/fake.mp4"
+run 1 "fake.mp4: cannot open as a video" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/fake.mp4" --output-dir "$T/out"
+run 2 "--range must look like A:B" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/faces" --output-dir "$T/out" --range 5
+run 0 "^frames 21, tracked [0-9]+, lost [0-9]+; fitting median" -- \
+  "$AAMTOOL" track --model "$T/fit.aam" --input "$T/faces" --output-dir "$T/out" --stills
+tracked=$(ls "$T/out"/*.pts 2>/dev/null | wc -l)
+lost=$(wc -l < "$T/out/lost.txt")
+[ $((tracked + lost)) -eq 21 ] || fail "track wrote $tracked landmark files and $lost lost frames for 21 images"
+run 0 "evaluated 20 of 21 frames \(stills\)" -- "$AAMTOOL" eval --model "$T/fit.aam" --images "$T/faces" --stills
+run 1 "no image has a ground-truth annotation" -- "$AAMTOOL" eval --model "$T/fit.aam" --images "$T/empty"
+
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
 echo "all aamtool checks passed"
