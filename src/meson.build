@@ -4,8 +4,10 @@ subdir('aam')
 zlib_dep = dependency('zlib')
 
 aamcore_sources = files(
+  'aam/compositor.cpp',
   'aam/dataset.cpp',
   'aam/detector.cpp',
+  'aam/face_swap.cpp',
   'aam/fitter.cpp',
   'aam/fitter_training.cpp',
   'aam/landmark_io.cpp',
@@ -18,6 +20,7 @@ aamcore_sources = files(
   'aam/similarity.cpp',
   'aam/texture_frame.cpp',
   'aam/tracker.cpp',
+  'aam/transfer.cpp',
   'aam/warp.cpp',
   'aam/working_image.cpp',
 )
@@ -40,6 +43,6 @@ aamcore_dep = declare_dependency(
   sources : version_h)
 
 aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/frames.cpp', 'tools/cmd_train.cpp',
-  'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp'),
+  'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp', 'tools/cmd_swap.cpp'),
   dependencies : aamcore_dep,
   install : true)

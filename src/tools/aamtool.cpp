@@ -20,6 +20,7 @@ const Subcommand kSubcommands[] = {
     {"inspect", aamtool::cmd_inspect, "print a model's facts and render its modes"},
     {"track", aamtool::cmd_track, "track a face through a video or images, write landmarks"},
     {"eval", aamtool::cmd_eval, "track and compare with ground-truth landmarks"},
+    {"swap", aamtool::cmd_swap, "face swap or expression transfer over a video or images"},
 };
 
 void print_usage(std::ostream& out) {

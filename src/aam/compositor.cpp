@@ -1,0 +1,167 @@
+#include "aam/compositor.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace aam {
+
+Eigen::VectorXd checked_weights(const LandmarkScheme& scheme, const std::vector<double>& weights) {
+  if (static_cast<int>(weights.size()) != scheme.point_count)
+    throw std::invalid_argument("landmark weights: " + std::to_string(weights.size()) + " values given, scheme " +
+                                scheme.name + " has " + std::to_string(scheme.point_count) + " landmarks");
+  int positive = 0;
+  double total = 0;
+  for (size_t i = 0; i < weights.size(); ++i) {
+    if (!std::isfinite(weights[i])) throw std::invalid_argument("landmark weights: value " + std::to_string(i) + " is not a number");
+    if (weights[i] < 0)
+      throw std::invalid_argument("landmark weights: value " + std::to_string(i) + " (" + scheme.point_names[i] +
+                                  ") is negative");
+    positive += weights[i] > 0;
+    total += weights[i];
+  }
+  if (positive == 0) throw std::invalid_argument("landmark weights: all are zero");
+  if (positive < 2) throw std::invalid_argument("landmark weights: at least two landmarks need a weight above zero");
+  Eigen::VectorXd w(weights.size());
+  for (size_t i = 0; i < weights.size(); ++i) w[static_cast<Eigen::Index>(i)] = weights[i] / total;
+  return w;
+}
+
+Similarity2 place_face(const Shape& face, const Shape& head, const Eigen::VectorXd& weights) {
+  return umeyama<2>(face, head, weights);
+}
+
+cv::Mat feathered_mask(const TextureFrame& frame, const LandmarkScheme& scheme, double feather) {
+  // Drawn 4× finer and shrunk, so that the outline is smooth.
+  const int up = 4;
+  cv::Mat fine(frame.height() * up, frame.width() * up, CV_8UC1, cv::Scalar(0));
+  std::vector<cv::Point> polygon;
+  for (int i : scheme.outline)
+    polygon.emplace_back(cvRound((frame.vertices()(i, 0) + 0.5) * up), cvRound((frame.vertices()(i, 1) + 0.5) * up));
+  cv::fillPoly(fine, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255), cv::LINE_AA);
+  cv::Mat inside;
+  cv::resize(fine, inside, frame.region_mask().size(), 0, 0, cv::INTER_AREA);
+  cv::Mat mask;
+  inside.convertTo(mask, CV_32F, 1.0 / 255.0);
+  const double face_width = frame.vertices().col(0).maxCoeff() - frame.vertices().col(0).minCoeff();
+  const double sigma = std::max(0.0, feather) * face_width;
+  if (sigma > 0.05) {
+    // Shrink by two standard deviations so that the blurred edge reaches 0 at the outline.
+    const int r = std::max(1, static_cast<int>(std::lround(2 * sigma)));
+    cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
+    cv::GaussianBlur(mask, mask, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+  }
+  cv::Mat region;
+  frame.region_mask().convertTo(region, CV_32F, 1.0 / 255.0);
+  return mask.mul(region);
+}
+
+Compositor::Compositor(std::shared_ptr<const Model> target, const CompositorOptions& options)
+    : target_(std::move(target)) {
+  if (!target_) throw std::invalid_argument("compositing needs a target model");
+  set_options(options);
+}
+
+void Compositor::set_options(const CompositorOptions& options) {
+  if (!(options.feather >= 0 && options.feather <= 0.5)) throw std::invalid_argument("feather must be between 0 and 0.5");
+  if (!(options.placement_smoothing >= 0 && options.placement_smoothing < 1) ||
+      !(options.colour_smoothing >= 0 && options.colour_smoothing < 1))
+    throw std::invalid_argument("smoothing must be in [0, 1)");
+  const bool new_mask = mask_.empty() || options.feather != options_.feather;
+  options_ = options;
+  const TextureFrame& tf = *target_->texture_frame;
+  if (new_mask) mask_ = feathered_mask(tf, *target_->scheme, options_.feather);
+  // Colour is matched on pixels well inside the face, evenly spread.
+  std::vector<int> inside;
+  for (int k = 0; k < tf.pixel_count(); ++k)
+    if (mask_.at<float>(tf.pixels()[k].y, tf.pixels()[k].x) > 0.95f) inside.push_back(k);
+  colour_pixels_.clear();
+  const int want = std::max(3, options_.colour_samples);
+  const double step = std::max(1.0, static_cast<double>(inside.size()) / want);
+  for (double at = 0; at < inside.size(); at += step) colour_pixels_.push_back(inside[static_cast<size_t>(at)]);
+  synth_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
+  under_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
+}
+
+void Compositor::reset() { have_previous_ = false; }
+
+void Compositor::estimate_colour(const Eigen::VectorXf& texture, const cv::Mat& frame, const PixelLayout& layout) {
+  const TextureFrame& tf = *target_->texture_frame;
+  const int c = layout.channels;
+  for (size_t s = 0; s < colour_pixels_.size(); ++s) {
+    const auto& p = tf.pixels()[colour_pixels_[s]];
+    const Triangle& t = tf.triangles()[p.triangle];
+    const double x = p.w0 * placed_(t[0], 0) + p.w1 * placed_(t[1], 0) + p.w2 * placed_(t[2], 0);
+    const double y = p.w0 * placed_(t[0], 1) + p.w1 * placed_(t[1], 1) + p.w2 * placed_(t[2], 1);
+    const int xi = std::clamp(static_cast<int>(std::lround(x)), 0, frame.cols - 1);
+    const int yi = std::clamp(static_cast<int>(std::lround(y)), 0, frame.rows - 1);
+    const uint8_t* px = frame.ptr<uint8_t>(yi) + static_cast<size_t>(xi) * c;
+    const Eigen::Index row = static_cast<Eigen::Index>(s);
+    for (int ch = 0; ch < 3; ++ch) synth_rgb_(row, ch) = texture[3 * colour_pixels_[s] + ch];
+    under_rgb_(row, 0) = px[layout.r] / 255.0;
+    under_rgb_(row, 1) = px[layout.g] / 255.0;
+    under_rgb_(row, 2) = px[layout.b] / 255.0;
+  }
+  ColourTransform fresh;
+  try {
+    fresh = umeyama<3>(synth_rgb_, under_rgb_);
+  } catch (const DegenerateAlignment&) {
+    // A flat synthesised face has no colour axes to turn: match the means only.
+    fresh = ColourTransform();
+    fresh.translation = (under_rgb_.colwise().mean() - synth_rgb_.colwise().mean()).transpose();
+  }
+  if (!have_previous_ || options_.colour_smoothing <= 0) {
+    colour_ = fresh;
+    return;
+  }
+  // Smoothed as an affine colour map (the blend of two similarities).
+  const double s = options_.colour_smoothing;
+  const Eigen::Matrix3d linear = s * colour_.linear() + (1 - s) * fresh.linear();
+  colour_.rotation = linear;
+  colour_.scale = 1.0;
+  colour_.translation = s * colour_.translation + (1 - s) * fresh.translation;
+}
+
+namespace {
+double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+}  // namespace
+
+cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
+                          const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout) {
+  const auto t0 = std::chrono::steady_clock::now();
+  timings_ = CompositeTimings();
+  const TextureFrame& tf = *target_->texture_frame;
+  if (texture.size() != 3 * tf.pixel_count() || shape.rows() != target_->point_count() ||
+      head.rows() != target_->point_count())
+    throw std::invalid_argument("compositing: shape or texture does not belong to the target model");
+  Similarity2 fresh;
+  try {
+    fresh = place_face(shape, head, weights);
+  } catch (const DegenerateAlignment&) {
+    return {};
+  }
+  if (have_previous_ && options_.placement_smoothing > 0) {
+    const double s = options_.placement_smoothing;
+    placement_ = similarity_from_params(s * similarity_params(placement_) + (1 - s) * similarity_params(fresh));
+  } else {
+    placement_ = fresh;
+  }
+  placed_ = placement_.apply(shape);
+  if (!placed_.allFinite()) return {};
+  const auto t1 = std::chrono::steady_clock::now();
+  if (options_.colour_transfer) estimate_colour(texture, frame, layout);
+  have_previous_ = true;
+  const auto t2 = std::chrono::steady_clock::now();
+  texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
+  const cv::Rect touched =
+      render_frame_image(tf, frame_image_, placed_, frame, layout, options_.colour_transfer ? &colour_ : nullptr);
+  const auto t3 = std::chrono::steady_clock::now();
+  timings_ = {ms_between(t0, t1), ms_between(t1, t2), ms_between(t2, t3)};
+  return touched;
+}
+
+}  // namespace aam
