@@ -40,6 +40,8 @@ endforeach
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
 
+subdir('gst')
+
 # Benchmarks: print figures, never fail on speed. Skip without the shared data.
 foreach name : ['tracking']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',

@@ -1,0 +1,1 @@
+# Element, pipeline and embedding tests of the aamfaceswap GStreamer element (issue 5).
