@@ -17,7 +17,7 @@ test_support_dep = declare_dependency(link_with : test_support,
   dependencies : [aamcore_dep])
 
 # Unit tests: no shared data needed.
-foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking']
+foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)

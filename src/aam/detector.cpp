@@ -58,6 +58,32 @@ std::vector<cv::Rect> CascadeDetector::detect(const cv::Mat& frame, const PixelL
   return detect_small(factor);
 }
 
+std::vector<cv::Rect> FaceDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
+                                                double face_width) {
+  std::vector<cv::Rect> near;
+  for (const auto& b : detect(frame, layout)) {
+    const cv::Point c(b.x + b.width / 2, b.y + b.height / 2);
+    if (region.contains(c) && b.width > 0.4 * face_width && b.width < 2.5 * face_width) near.push_back(b);
+  }
+  return near;
+}
+
+std::vector<cv::Rect> CascadeDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout,
+                                                   const cv::Rect& region, double face_width) {
+  const cv::Rect roi = region & cv::Rect(0, 0, frame.cols, frame.rows);
+  // The cascade's own window is 20-24 pixels: shrink the face to about 40.
+  const int factor = std::max(1, static_cast<int>(face_width / 40.0));
+  shrink_to_grey(frame, layout, roi, factor, small_);
+  std::vector<cv::Rect> found;
+  if (small_.cols < 24 || small_.rows < 24) return found;
+  const double w = face_width / factor;
+  const int lo = std::max(16, static_cast<int>(0.5 * w)), hi = std::max(lo + 1, static_cast<int>(2.0 * w));
+  classifier_.detectMultiScale(small_, found, settings_.scale_factor, settings_.min_neighbours, 0, cv::Size(lo, lo),
+                               cv::Size(hi, hi));
+  for (auto& r : found) r = cv::Rect(roi.x + r.x * factor, roi.y + r.y * factor, r.width * factor, r.height * factor);
+  return found;
+}
+
 std::vector<cv::Rect> CascadeDetector::detect_grey(const cv::Mat& grey) {
   const int factor = std::max(1, static_cast<int>(std::ceil(grey.cols / settings_.detection_width)));
   shrink_grey(grey, cv::Rect(0, 0, grey.cols, grey.rows), factor, small_);

@@ -18,6 +18,10 @@ class FaceDetector {
   virtual ~FaceDetector() = default;
   // Boxes of the faces in `frame`, in frame coordinates, largest first.
   virtual std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) = 0;
+  // Boxes of faces about `face_width` wide within `region` (to confirm a
+  // tracked face cheaply). By default, detect() filtered to the region.
+  virtual std::vector<cv::Rect> detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
+                                            double face_width);
 };
 
 // The cascade folder: $AAM_CASCADE_DIR if set, else the one configured at
@@ -31,6 +35,10 @@ class CascadeDetector : public FaceDetector {
   // Throws std::runtime_error naming the file if the cascade cannot be loaded.
   explicit CascadeDetector(const DetectorCalibration& settings, const std::string& cascade_dir = default_cascade_dir());
   std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override;
+  // Searches only the region, shrunk so the face is small, over a narrow
+  // range of sizes: a fraction of the cost of a full detection.
+  std::vector<cv::Rect> detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
+                                    double face_width) override;
   // The same on a grey image (training).
   std::vector<cv::Rect> detect_grey(const cv::Mat& grey);
 

@@ -60,6 +60,19 @@ void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
   }
 }
 
+bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
+  if (result_.quality >= threshold_ + options_.verify_margin) return true;
+  // The first doubtful frame is checked at once, later ones every interval.
+  if (frames_since_verification_++ % std::max(1, options_.verify_interval) != 0) return true;
+  const Shape s = shape_in_image(*model_, result_.state);
+  const cv::Rect region = region_around(s, frame.size(), 0.4);
+  const double face_width = s.col(0).maxCoeff() - s.col(0).minCoeff();
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<cv::Rect> boxes = detector_->detect_near(frame, layout, region, face_width);
+  result_.detect_ms += ms_since(t0);
+  return box_of_face(boxes, s) != nullptr;
+}
+
 const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layout) {
   result_.detected = false;
   result_.fit_ms = result_.detect_ms = 0;
@@ -67,6 +80,8 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     const auto t0 = std::chrono::steady_clock::now();
     tracking_ = fit_from(frame, layout, result_.state);
     result_.fit_ms = ms_since(t0);
+    if (tracking_) tracking_ = confirmed(frame, layout);
+    if (result_.quality >= threshold_ + options_.verify_margin) frames_since_verification_ = 0;
   }
   if (!tracking_) {
     if (frames_since_detection_ % std::max(1, options_.detect_interval) == 0) {

@@ -18,6 +18,11 @@ struct TrackerOptions {
   bool compute_appearance = false;
   // When no face is tracked, run the detector only every this many frames.
   int detect_interval = 1;
+  // A fit whose quality is within this margin above the threshold is in
+  // doubt: the detector, run on the region around it, must confirm a face
+  // there (at most every `verify_interval` frames), or the face is lost.
+  double verify_margin = 0.08;
+  int verify_interval = 5;
 };
 
 struct TrackResult {
@@ -58,6 +63,8 @@ class Tracker {
 
  private:
   bool fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start);
+  // Whether the detector confirms a face where the fit is (for fits in doubt).
+  bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
   void finish(const cv::Mat& frame, const PixelLayout& layout);
 
@@ -69,6 +76,7 @@ class Tracker {
   double threshold_ = 0;
   bool tracking_ = false;
   int frames_since_detection_ = 0;
+  int frames_since_verification_ = 0;
   TrackResult result_;
   Eigen::VectorXf texture_;
 };

@@ -1,0 +1,199 @@
+// Placement weights, the feathered mask, colour matching and compositing.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "aam/compositor.h"
+#include "aam/model_builder.h"
+#include "test_support.h"
+
+using namespace aam;
+using testing_support::TempDir;
+
+namespace {
+
+std::shared_ptr<const Model> target_model() {
+  static const auto model = [] {
+    TempDir dir;
+    TrainingOptions o;
+    o.texture_width = 60;
+    return std::make_shared<const Model>(
+        build_model(scheme_by_name("ibug68"), testing_support::write_synthetic_dataset(dir.path(), 16, 9), o));
+  }();
+  return model;
+}
+
+Similarity2 similarity(double scale, double angle, double tx, double ty) {
+  Similarity2 t;
+  t.scale = scale;
+  t.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  t.translation << tx, ty;
+  return t;
+}
+
+const Eigen::VectorXd& default_weights() {
+  static const Eigen::VectorXd w = checked_weights(scheme_by_name("ibug68"), scheme_by_name("ibug68").default_weights);
+  return w;
+}
+
+}  // namespace
+
+TEST(Weights, AreCheckedAndNormalised) {
+  const LandmarkScheme& s = scheme_by_name("ibug68");
+  const Eigen::VectorXd w = checked_weights(s, s.default_weights);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-12);
+  auto refused = [&](std::vector<double> v, const std::string& words) {
+    try {
+      checked_weights(s, v);
+      ADD_FAILURE() << "accepted: " << words;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  refused(std::vector<double>(67, 1.0), "67 values given, scheme ibug68 has 68");
+  std::vector<double> negative(68, 1.0);
+  negative[36] = -1;
+  refused(negative, "value 36 (right_eye.outer_corner) is negative");
+  refused(std::vector<double>(68, 0.0), "all are zero");
+  std::vector<double> single(68, 0.0);
+  single[30] = 1;
+  refused(single, "at least two landmarks");
+  std::vector<double> nan(68, 1.0);
+  nan[2] = std::nan("");
+  refused(nan, "not a number");
+}
+
+TEST(Placement, PutsTheFaceWhereTheHeadIsFromItsRigidPoints) {
+  const Model& m = *target_model();
+  const Shape face = shape_from_flat(m.shape.mean);
+  const Similarity2 truth = similarity(80, 0.2, 200, 150);
+  Shape head = truth.apply(face);
+  // An open mouth and a dropped jaw on the head must not move the placement:
+  // lips and jaw carry no weight by default.
+  for (int i = 5; i <= 11; ++i) head(i, 1) += 12;
+  for (int i = 55; i <= 59; ++i) head(i, 1) += 15;
+  const Similarity2 placed = place_face(face, head, default_weights());
+  EXPECT_NEAR(placed.scale, 80, 1e-6);
+  EXPECT_LT((placed.translation - truth.translation).norm(), 1e-6);
+  // With uniform weights the same mouth does move it.
+  const Similarity2 uniform = place_face(face, head, Eigen::VectorXd::Constant(68, 1.0 / 68));
+  EXPECT_GT((uniform.translation - truth.translation).norm(), 1.0);
+}
+
+TEST(FeatheredMask, FallsToZeroAtTheOutlineAndScalesWithTheFeather) {
+  const Model& m = *target_model();
+  const TextureFrame& tf = *m.texture_frame;
+  const cv::Mat sharp = feathered_mask(tf, *m.scheme, 0.0), soft = feathered_mask(tf, *m.scheme, 0.05),
+                softer = feathered_mask(tf, *m.scheme, 0.1);
+  // The middle of the face (the nose tip) is opaque.
+  const int cx = static_cast<int>(std::lround(tf.vertices()(30, 0))), cy = static_cast<int>(std::lround(tf.vertices()(30, 1)));
+  EXPECT_NEAR(soft.at<float>(cy, cx), 1.0f, 1e-2f);
+  EXPECT_NEAR(sharp.at<float>(cy, cx), 1.0f, 1e-3f);
+  // At the chin (an outline point) the feathered masks are nearly transparent.
+  const int jx = static_cast<int>(std::lround(tf.vertices()(8, 0))), jy = static_cast<int>(std::lround(tf.vertices()(8, 1)));
+  EXPECT_LT(soft.at<float>(jy, jx), 0.1f);
+  // More feather, less total opacity; nothing outside the triangulation.
+  EXPECT_GT(cv::sum(sharp)[0], cv::sum(soft)[0]);
+  EXPECT_GT(cv::sum(soft)[0], cv::sum(softer)[0]);
+  const cv::Mat outside = tf.region_mask() == 0;
+  double max_outside;
+  cv::minMaxLoc(soft, nullptr, &max_outside, nullptr, nullptr, outside);
+  EXPECT_EQ(max_outside, 0.0);
+  double lo, hi;
+  cv::minMaxLoc(soft, &lo, &hi);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LE(hi, 1.0 + 1e-6);
+}
+
+TEST(Compositor, TouchesOnlyTheFaceAndNeverTheAlphaBytes) {
+  const auto model = target_model();
+  const Model& m = *model;
+  Compositor compositor(model);
+  const Shape face = shape_from_flat(m.shape.mean);
+  const Shape head = similarity(70, -0.1, 160, 130).apply(face);
+  cv::Mat bgr = testing_support::synthetic_texture_image(320, 260, 4), frame;
+  cv::cvtColor(bgr, frame, cv::COLOR_BGR2BGRA);
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x) frame.at<cv::Vec4b>(y, x)[3] = static_cast<uint8_t>((x * 7 + y) % 256);
+  const cv::Mat before = frame.clone();
+  const PixelLayout bgra{4, 2, 1, 0};
+  const cv::Rect touched = compositor.draw(face, m.texture.mean, head, default_weights(), frame, bgra);
+  ASSERT_GT(touched.area(), 0);
+  const cv::Rect head_box = cv::boundingRect(std::vector<cv::Point2f>{
+      cv::Point2f(head.col(0).minCoeff(), head.col(1).minCoeff()), cv::Point2f(head.col(0).maxCoeff(), head.col(1).maxCoeff())});
+  int changed = 0;
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x) {
+      const cv::Vec4b a = frame.at<cv::Vec4b>(y, x), b = before.at<cv::Vec4b>(y, x);
+      ASSERT_EQ(a[3], b[3]) << "alpha changed at " << x << "," << y;
+      if (a == b) continue;
+      ++changed;
+      ASSERT_TRUE(touched.contains({x, y}));
+      ASSERT_TRUE((head_box + cv::Size(2, 2) - cv::Point(1, 1)).contains({x, y})) << "outside the face at " << x << "," << y;
+    }
+  EXPECT_GT(changed, 1000);
+}
+
+TEST(Compositor, ColourMatchingRecoversAColourShiftOfTheSkinUnderneath) {
+  const auto model = target_model();
+  const Model& m = *model;
+  const Shape face = shape_from_flat(m.shape.mean);
+  const Shape head = similarity(70, 0.0, 160, 130).apply(face);
+  // Underneath: the same face, darker and bluer.
+  Eigen::VectorXf under = m.texture.mean;
+  for (Eigen::Index k = 0; k < under.size(); k += 3) {
+    under[k] = 0.7f * under[k];
+    under[k + 1] = 0.7f * under[k + 1];
+    under[k + 2] = 0.7f * under[k + 2] + 0.15f;
+  }
+  cv::Mat frame(260, 320, CV_8UC3, cv::Scalar(128, 128, 128));
+  render_texture(*m.texture_frame, under.data(), head, frame, PixelLayout::rgb());
+  CompositorOptions o;
+  o.colour_smoothing = 0;
+  Compositor compositor(model, o);
+  compositor.draw(face, m.texture.mean, head, default_weights(), frame, PixelLayout::rgb());
+  const Eigen::Vector3d probe(0.6, 0.5, 0.4);
+  const Eigen::Vector3d mapped = compositor.colour().apply(probe);
+  EXPECT_NEAR(mapped[0], 0.7 * 0.6, 0.05);
+  EXPECT_NEAR(mapped[2], 0.7 * 0.4 + 0.15, 0.05);
+  // Without colour matching, the pasted face keeps its own colours.
+  o.colour_transfer = false;
+  Compositor plain(model, o);
+  cv::Mat frame2(260, 320, CV_8UC3, cv::Scalar(128, 128, 128));
+  plain.draw(face, m.texture.mean, head, default_weights(), frame2, PixelLayout::rgb());
+  const cv::Point nose(static_cast<int>(head(28, 0)), static_cast<int>(head(28, 1)));
+  const cv::Vec3b px = frame2.at<cv::Vec3b>(nose);
+  const TextureFrame& tf = *m.texture_frame;
+  // The nose-bridge pixel of the mean texture.
+  const Eigen::Vector2d uv = tf.vertices().row(28);
+  const int k = tf.index_at(static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y())));
+  ASSERT_GE(k, 0);
+  EXPECT_NEAR(px[0], 255 * m.texture.mean[3 * k], 12);
+}
+
+TEST(Compositor, ImpossiblePlacementLeavesTheFrameAlone) {
+  const auto model = target_model();
+  const Model& m = *model;
+  Compositor compositor(model);
+  const Shape face = shape_from_flat(m.shape.mean);
+  Shape head = Shape::Zero(68, 2);  // every point at one place
+  cv::Mat frame = testing_support::synthetic_texture_image(100, 100, 1);
+  const cv::Mat before = frame.clone();
+  EXPECT_EQ(compositor.draw(face, m.texture.mean, head, default_weights(), frame, PixelLayout::bgr()).area(), 0);
+  EXPECT_EQ(cv::norm(frame, before, cv::NORM_INF), 0.0);
+  Shape nan_head = similarity(50, 0, 50, 50).apply(face);
+  nan_head(3, 0) = std::nan("");
+  EXPECT_NO_THROW(compositor.draw(face, m.texture.mean, nan_head, default_weights(), frame, PixelLayout::bgr()));
+  EXPECT_THROW(compositor.draw(face, Eigen::VectorXf(3), head, default_weights(), frame, PixelLayout::bgr()),
+               std::invalid_argument);
+}
+
+TEST(Compositor, FeatherAndSmoothingOptionsAreChecked) {
+  Compositor compositor(target_model());
+  CompositorOptions o;
+  o.feather = 0.8;
+  EXPECT_THROW(compositor.set_options(o), std::invalid_argument);
+  o.feather = 0.04;
+  o.placement_smoothing = 1.0;
+  EXPECT_THROW(compositor.set_options(o), std::invalid_argument);
+}

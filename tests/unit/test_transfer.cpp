@@ -1,0 +1,180 @@
+// Linear expression transfer (NOTES.md section 1): the closed form against the
+// cost it minimises, its limits, and the refusal of models in other frames.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <random>
+
+#include "aam/model_builder.h"
+#include "aam/transfer.h"
+#include "test_support.h"
+
+using namespace aam;
+using testing_support::TempDir;
+
+namespace {
+
+// Two small models of different synthetic "people" in one frame, and a third
+// in a frame of its own. Small texture frames keep the dense checks cheap.
+struct SmallModels {
+  std::shared_ptr<const Model> source, target, stranger;
+  SmallModels() {
+    TempDir dir;
+    TrainingOptions o;
+    o.texture_width = 20;
+    o.shape_modes = ModeSelection::count(8);
+    o.texture_modes = ModeSelection::count(10);
+    o.combined_modes = ModeSelection::fraction(1.0);
+    auto s = std::make_shared<Model>(
+        build_model(scheme_by_name("ibug68"), testing_support::write_synthetic_dataset(dir.path() / "s", 24, 1), o));
+    o.reference = s->frame;
+    o.shape_modes = ModeSelection::count(6);
+    o.texture_modes = ModeSelection::count(7);
+    auto t = std::make_shared<Model>(
+        build_model(scheme_by_name("ibug68"), testing_support::write_synthetic_dataset(dir.path() / "t", 24, 2), o));
+    o.reference.reset();
+    auto x = std::make_shared<Model>(
+        build_model(scheme_by_name("ibug68"), testing_support::write_synthetic_dataset(dir.path() / "x", 24, 3), o));
+    source = s, target = t, stranger = x;
+  }
+};
+
+const SmallModels& models() {
+  static const SmallModels m;
+  return m;
+}
+
+Eigen::VectorXd random_params(const Model& m, std::mt19937& gen) {
+  std::normal_distribution<double> z(0, 1);
+  Eigen::VectorXd p(m.appearance_modes());
+  for (int k = 0; k < p.size(); ++k) p[k] = std::sqrt(m.combined.variances[k]) * z(gen);
+  return p;
+}
+
+Eigen::VectorXd transferred(const TransferMatrix& t, const Eigen::VectorXd& rho) {
+  Eigen::VectorXf y;
+  t.transfer(rho, y);
+  return y.cast<double>();
+}
+
+}  // namespace
+
+TEST(Transfer, ClosedFormMinimisesTheCost) {
+  const auto& m = models();
+  const Eigen::MatrixXd Ys = m.source->appearance_basis(), Yt = m.target->appearance_basis();
+  const Eigen::Index n = Ys.rows();
+  const Eigen::MatrixXd Qt = Yt * Yt.transpose();  // dense: fine at this size
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
+  std::mt19937 gen(4);
+  for (double alpha : {0.25, 0.6, 0.9}) {
+    const double phi = 1.0 / alpha - 1.0;
+    TransferMatrix t(m.source, m.target, alpha);
+    // C(y) = ‖y − ŷ_s‖² + φ ‖(I − Q_t) y‖², minimised where (I + φ(I − Q_t)) y = ŷ_s.
+    const Eigen::LDLT<Eigen::MatrixXd> normal(I + phi * (I - Qt));
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::VectorXd rho = random_params(*m.source, gen);
+      const Eigen::VectorXd y_hat = Ys * rho;
+      const Eigen::VectorXd y_star = transferred(t, rho);
+      const Eigen::VectorXd y_dense = normal.solve(y_hat);
+      EXPECT_LT((y_star - y_dense).norm(), 1e-4 * y_hat.norm()) << "alpha " << alpha;
+      auto cost = [&](const Eigen::VectorXd& y) {
+        return (y - y_hat).squaredNorm() + phi * ((I - Qt) * y).squaredNorm();
+      };
+      const double best = cost(y_star);
+      std::normal_distribution<double> z(0, 1);
+      for (int k = 0; k < 20; ++k) {
+        Eigen::VectorXd d(n);
+        for (Eigen::Index i = 0; i < n; ++i) d[i] = z(gen);
+        d *= 1e-3 * y_hat.norm() / d.norm();
+        EXPECT_GT(cost(y_star + d), best * (1 - 1e-7));
+      }
+    }
+  }
+}
+
+TEST(Transfer, AlphaOneIsDirectTransferAndZeroIsProjection) {
+  const auto& m = models();
+  const Eigen::MatrixXd Ys = m.source->appearance_basis(), Yt = m.target->appearance_basis();
+  std::mt19937 gen(5);
+  const Eigen::VectorXd rho = random_params(*m.source, gen);
+  const Eigen::VectorXd y_hat = Ys * rho;
+  TransferMatrix t(m.source, m.target, 1.0);
+  EXPECT_LT((transferred(t, rho) - y_hat).norm(), 1e-5 * y_hat.norm());
+  t.set_alpha(0.0);
+  const Eigen::VectorXd projection = Yt * (Yt.transpose() * y_hat);
+  EXPECT_LT((transferred(t, rho) - projection).norm(), 1e-4 * y_hat.norm());
+}
+
+TEST(Transfer, ToItselfReproducesTheSourceForEveryAlpha) {
+  const auto& m = models();
+  std::mt19937 gen(6);
+  const Eigen::VectorXd rho = random_params(*m.source, gen);
+  const Eigen::VectorXd y_hat = m.source->appearance_basis() * rho;
+  for (double alpha : {0.0, 0.3, 0.6, 1.0}) {
+    TransferMatrix t(m.source, m.source, alpha);
+    EXPECT_LT((transferred(t, rho) - y_hat).norm(), 1e-4 * y_hat.norm()) << "alpha " << alpha;
+  }
+}
+
+TEST(Transfer, OutOfTargetEnergyScalesWithAlphaSquared) {
+  const auto& m = models();
+  const Eigen::MatrixXd Yt = m.target->appearance_basis();
+  auto outside = [&](const Eigen::VectorXd& y) { return (y - Yt * (Yt.transpose() * y)).squaredNorm(); };
+  std::mt19937 gen(7);
+  const Eigen::VectorXd rho = random_params(*m.source, gen);
+  const double source_outside = outside(m.source->appearance_basis() * rho);
+  ASSERT_GT(source_outside, 0);
+  for (double alpha : {0.0, 0.2, 0.6, 1.0}) {
+    TransferMatrix t(m.source, m.target, alpha);
+    EXPECT_NEAR(outside(transferred(t, rho)), alpha * alpha * source_outside, 1e-4 * source_outside + 1e-9)
+        << "alpha " << alpha;
+  }
+}
+
+TEST(Transfer, ChangingAlphaEqualsBuildingAfresh) {
+  const auto& m = models();
+  TransferMatrix a(m.source, m.target, 0.2);
+  a.set_alpha(0.7);
+  const TransferMatrix b(m.source, m.target, 0.7);
+  EXPECT_LT((a.matrix() - b.matrix()).norm(), 1e-5 * b.matrix().norm());
+  EXPECT_THROW(a.set_alpha(1.5), std::invalid_argument);
+  EXPECT_THROW(a.set_alpha(-0.1), std::invalid_argument);
+  EXPECT_DOUBLE_EQ(a.alpha(), 0.7) << "a refused alpha leaves the old one";
+}
+
+TEST(Transfer, SynthesisIsTheTargetMeanPlusTheTransferredVector) {
+  const auto& m = models();
+  std::mt19937 gen(8);
+  const Eigen::VectorXd rho = random_params(*m.source, gen);
+  TransferMatrix t(m.source, m.target, 0.6);
+  Shape shape;
+  Eigen::VectorXf texture;
+  t.synthesise(rho, shape, texture);
+  const Eigen::VectorXd y = m.target->appearance_mean() + transferred(t, rho);
+  const int n2 = 2 * m.target->point_count();
+  EXPECT_LT((flat(shape) - y.head(n2) / m.target->frame.shape_weight).norm(), 1e-4);
+  EXPECT_LT((texture.cast<double>() - y.tail(y.size() - n2)).norm(), 1e-4);
+  // Zero source parameters (the source's mean expression) give the target's mean face.
+  t.synthesise(Eigen::VectorXd::Zero(m.source->appearance_modes()), shape, texture);
+  EXPECT_LT((flat(shape) - m.target->shape.mean).norm(), 1e-5);
+  EXPECT_THROW(t.synthesise(Eigen::VectorXd::Zero(3), shape, texture), std::invalid_argument);
+}
+
+TEST(Transfer, ModelsOfAnotherFrameOrSchemeAreRefused) {
+  const auto& m = models();
+  try {
+    TransferMatrix t(m.source, m.stranger, 0.6);
+    FAIL() << "models of different frames were accepted";
+  } catch (const IncompatibleModels& e) {
+    EXPECT_NE(std::string(e.what()).find("different reference frames"), std::string::npos) << e.what();
+  }
+  auto other_scheme = std::make_shared<Model>(*m.target);
+  other_scheme->frame.scheme_name = "fgnet68";
+  try {
+    TransferMatrix t(m.source, other_scheme, 0.6);
+    FAIL();
+  } catch (const IncompatibleModels& e) {
+    EXPECT_NE(std::string(e.what()).find("different landmark schemes"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(TransferMatrix(m.source, m.target, 2.0), std::invalid_argument);
+}
