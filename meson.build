@@ -35,7 +35,10 @@ if shared_data_dir == ''
 endif
 
 subdir('src')
-subdir('gst')
+build_plugin = not get_option('plugin').disabled()
+if build_plugin
+  subdir('gst')
+endif
 subdir('models')
 if get_option('tests').allowed()
   subdir('tests')

@@ -33,9 +33,12 @@ done
   --output "$here/generic-ibug68.aam"
 
 # Person-specific models, in the generic model's frame.
+# Features inside the face only (the ring around it changes when the face is
+# pasted on another head), and learnt at smaller sizes too: the Talking Face
+# is filmed large, but the model must also find its face small.
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
   --images "$data/fgnet_talking_face/images" --annotations "$data/fgnet_talking_face/points_ibug68_dlib" \
-  --texture-modes 40 --appearance-variance 1.0 \
+  --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 \
   --output "$here/franck-ibug68.aam"
 
 mkdir "$work/cap12"
@@ -45,5 +48,5 @@ for i in $(seq 0 2 1336); do
   ln -s "$data/webcam_cap12/points_ibug68_dlib/$n.pts" "$work/cap12/"
 done
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
-  --images "$work/cap12" --texture-modes 40 --appearance-variance 1.0 \
+  --images "$work/cap12" --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 \
   --output "$here/cap12-ibug68.aam"

@@ -40,10 +40,12 @@ endforeach
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
 
-subdir('gst')
+if build_plugin
+  subdir('gst')
+endif
 
 # Benchmarks: print figures, never fail on speed. Skip without the shared data.
-foreach name : ['tracking']
+foreach name : ['tracking', 'transfer']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)

@@ -87,26 +87,44 @@ void Compositor::set_options(const CompositorOptions& options) {
 
 void Compositor::reset() { have_previous_ = false; }
 
-void Compositor::estimate_colour(const Eigen::VectorXf& texture, const cv::Mat& frame, const PixelLayout& layout) {
+void Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout) {
   const TextureFrame& tf = *target_->texture_frame;
-  const int c = layout.channels;
+  const int ch = layout.channels;
+  // Colours are paired at a coarse scale (about 1/25 of the face): two
+  // different faces agree on where skin, brows and lips are, not on their
+  // fine detail.
+  cv::GaussianBlur(frame_image_, blurred_, cv::Size(0, 0), std::max(0.8, 0.03 * tf.width()));
+  const int r = std::max(0, static_cast<int>(std::lround(0.03 * tf.width() * placement_.scale / tf.scale())));
   for (size_t s = 0; s < colour_pixels_.size(); ++s) {
     const auto& p = tf.pixels()[colour_pixels_[s]];
     const Triangle& t = tf.triangles()[p.triangle];
     const double x = p.w0 * placed_(t[0], 0) + p.w1 * placed_(t[1], 0) + p.w2 * placed_(t[2], 0);
     const double y = p.w0 * placed_(t[0], 1) + p.w1 * placed_(t[1], 1) + p.w2 * placed_(t[2], 1);
-    const int xi = std::clamp(static_cast<int>(std::lround(x)), 0, frame.cols - 1);
-    const int yi = std::clamp(static_cast<int>(std::lround(y)), 0, frame.rows - 1);
-    const uint8_t* px = frame.ptr<uint8_t>(yi) + static_cast<size_t>(xi) * c;
+    const int xc = static_cast<int>(std::lround(x)), yc = static_cast<int>(std::lround(y));
+    double sum[3] = {0, 0, 0};
+    int n = 0;
+    // A 5 × 5 grid over the box stands for the box's mean.
+    const int step = std::max(1, r / 2);
+    for (int yy = std::max(0, yc - r); yy <= std::min(frame.rows - 1, yc + r); yy += step) {
+      const uint8_t* row = frame.ptr<uint8_t>(yy);
+      for (int xx = std::max(0, xc - r); xx <= std::min(frame.cols - 1, xc + r); xx += step) {
+        const uint8_t* px = row + static_cast<size_t>(xx) * ch;
+        sum[0] += px[layout.r], sum[1] += px[layout.g], sum[2] += px[layout.b];
+        ++n;
+      }
+    }
     const Eigen::Index row = static_cast<Eigen::Index>(s);
-    for (int ch = 0; ch < 3; ++ch) synth_rgb_(row, ch) = texture[3 * colour_pixels_[s] + ch];
-    under_rgb_(row, 0) = px[layout.r] / 255.0;
-    under_rgb_(row, 1) = px[layout.g] / 255.0;
-    under_rgb_(row, 2) = px[layout.b] / 255.0;
+    const float* synth = blurred_.ptr<float>(p.y) + 4 * p.x;
+    for (int k = 0; k < 3; ++k) {
+      synth_rgb_(row, k) = synth[k];
+      under_rgb_(row, k) = n ? sum[k] / (255.0 * n) : synth[k];
+    }
   }
   ColourTransform fresh;
   try {
-    fresh = umeyama<3>(synth_rgb_, under_rgb_);
+    // Symmetric scale: the two faces' colours correspond only loosely, and
+    // the least-squares scale would flatten the pasted face's contrast.
+    fresh = umeyama<3>(synth_rgb_, under_rgb_, Eigen::VectorXd(), ScaleEstimate::Symmetric);
   } catch (const DegenerateAlignment&) {
     // A flat synthesised face has no colour axes to turn: match the means only.
     fresh = ColourTransform();
@@ -122,6 +140,18 @@ void Compositor::estimate_colour(const Eigen::VectorXf& texture, const cv::Mat& 
   colour_.rotation = linear;
   colour_.scale = 1.0;
   colour_.translation = s * colour_.translation + (1 - s) * fresh.translation;
+}
+
+void Compositor::apply_colour() {
+  const Eigen::Matrix3f linear = colour_.linear().cast<float>();
+  const Eigen::Vector3f shift = colour_.translation.cast<float>();
+  for (int y = 0; y < frame_image_.rows; ++y) {
+    float* px = frame_image_.ptr<float>(y);
+    for (int x = 0; x < frame_image_.cols; ++x, px += 4) {
+      const Eigen::Vector3f v = linear * Eigen::Vector3f(px[0], px[1], px[2]) + shift;
+      px[0] = v[0], px[1] = v[1], px[2] = v[2];
+    }
+  }
 }
 
 namespace {
@@ -153,12 +183,16 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   placed_ = placement_.apply(shape);
   if (!placed_.allFinite()) return {};
   const auto t1 = std::chrono::steady_clock::now();
-  if (options_.colour_transfer) estimate_colour(texture, frame, layout);
+  // The colour map is applied to the texture (a few thousand pixels), not to
+  // the pixels it covers in the frame.
+  texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
+  if (options_.colour_transfer) {
+    estimate_colour(frame, layout);
+    apply_colour();
+  }
   have_previous_ = true;
   const auto t2 = std::chrono::steady_clock::now();
-  texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
-  const cv::Rect touched =
-      render_frame_image(tf, frame_image_, placed_, frame, layout, options_.colour_transfer ? &colour_ : nullptr);
+  const cv::Rect touched = render_frame_image(tf, frame_image_, placed_, frame, layout);
   const auto t3 = std::chrono::steady_clock::now();
   timings_ = {ms_between(t0, t1), ms_between(t1, t2), ms_between(t2, t3)};
   return touched;

@@ -65,12 +65,14 @@ class Compositor {
   const CompositeTimings& timings() const { return timings_; }
 
  private:
-  void estimate_colour(const Eigen::VectorXf& texture, const cv::Mat& frame, const PixelLayout& layout);
+  void estimate_colour(const cv::Mat& frame, const PixelLayout& layout);
+  void apply_colour();
 
   std::shared_ptr<const Model> target_;
   CompositorOptions options_;
   cv::Mat mask_;         // feathered alpha in the texture frame
   cv::Mat frame_image_;  // RGBA float texture in the frame, reused
+  cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
   SimilarityTransform<3>::Points synth_rgb_, under_rgb_;
   Similarity2 placement_;

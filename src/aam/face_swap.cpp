@@ -75,6 +75,7 @@ void FaceSwapper::reset() {
   tracker_.reset();
   compositor_.reset();
   identity_count_ = 0;
+  frames_without_face_ = 0;
 }
 
 void FaceSwapper::set_scene(const cv::Mat& scene) {
@@ -131,18 +132,24 @@ const TrackResult& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layou
       for (int x = 0; x < frame.cols; ++x) put_rgb(frame, layout, x, y, cv::Vec3b(src[x][2], src[x][1], src[x][0]));
     }
   }
-  if (!r.tracked) return r;
+  if (!r.tracked) {
+    ++frames_without_face_;
+    return r;
+  }
   const auto t1 = std::chrono::steady_clock::now();
   if (options_.identity_frames > 0) {
-    // Cumulative mean over the first frames, then an exponential one.
+    // A face found after a long absence may be someone else.
+    if (frames_without_face_ > options_.identity_forget_frames) identity_count_ = 0;
     if (identity_count_ == 0) identity_ = r.appearance;
-    const double w = 1.0 / std::min(identity_count_ + 1, options_.identity_frames);
-    identity_ = (1 - w) * identity_ + w * r.appearance;
-    ++identity_count_;
+    if (identity_count_ < options_.identity_frames) {
+      ++identity_count_;
+      identity_ += (r.appearance - identity_) / identity_count_;
+    }
     expression_ = r.appearance - identity_;
   } else {
     expression_ = r.appearance;
   }
+  frames_without_face_ = 0;
   transfer_.synthesise(expression_, synth_shape_, synth_texture_);
   timings_.transfer_ms = ms_since(t1);
   const Shape& head = options_.mode == SwapMode::FaceSwap ? r.landmarks : scaled_shape_;

@@ -25,12 +25,15 @@ struct SwapOptions {
   CompositorOptions compositor;
   TrackerOptions tracker;
   std::vector<double> weights;  // placement weights; empty: the scheme's defaults
-  // The source person's own average appearance, learnt over this many
-  // tracked frames and subtracted before transfer, so that what is
+  // The source person's own average appearance, learnt over the first this
+  // many frames of a track and subtracted before transfer, so that what is
   // transferred is the expression and not the person's identity (which a
-  // generic source model would otherwise carry onto the target). 0 turns it
-  // off (a person-specific source model's mean already is the person).
-  int identity_frames = 250;
+  // generic source model would otherwise carry onto the target). Learnt
+  // again when a face is found after more than `identity_forget_frames`
+  // without one (it may be someone else). 0 turns it off (a person-specific
+  // source model's mean already is the person).
+  int identity_frames = 100;
+  int identity_forget_frames = 50;
 };
 
 struct SwapTimings {
@@ -78,6 +81,7 @@ class FaceSwapper {
   Eigen::VectorXd weights_;
   Eigen::VectorXd identity_;   // running mean of the source's appearance parameters
   int identity_count_ = 0;
+  int frames_without_face_ = 0;
   Eigen::VectorXd expression_;
   Shape synth_shape_;
   Eigen::VectorXf synth_texture_;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
 #include "aam/parallel.h"
@@ -169,14 +170,30 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
         if (options.progress) options.progress("reading fitting images", ++done, image_count_);
       },
       options.threads);
-  if (options.mirror)
+  for (double s : options.extra_resolutions) {
+    if (!(s > 0.05 && s < 1)) throw std::invalid_argument("extra resolutions must be between 0.05 and 1");
     for (int i = 0; i < image_count_; ++i) {
+      Crop r;
+      cv::resize(crops_[i].grey, r.grey, cv::Size(), s, s, cv::INTER_AREA);
+      const double sx = static_cast<double>(r.grey.cols) / crops_[i].grey.cols;
+      const double sy = static_cast<double>(r.grey.rows) / crops_[i].grey.rows;
+      r.shape = crops_[i].shape;
+      r.shape.col(0) = (r.shape.col(0).array() + 0.5) * sx - 0.5;
+      r.shape.col(1) = (r.shape.col(1).array() + 0.5) * sy - 0.5;
+      r.origin = i;
+      crops_.push_back(std::move(r));
+    }
+  }
+  if (options.mirror) {
+    const size_t unmirrored = crops_.size();
+    for (size_t i = 0; i < unmirrored; ++i) {
       Crop m;
       cv::flip(crops_[i].grey, m.grey, 1);
       m.shape = mirror_shape(scheme, crops_[i].shape, m.grey.cols);
-      m.origin = i;
+      m.origin = crops_[i].origin;
       crops_.push_back(std::move(m));
     }
+  }
 
   if (options.calibration) {
     calibration_ = *options.calibration;
@@ -433,8 +450,7 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
     // The threshold that misjudges the fewest good and bad fits, a lost good
     // fit counting `quality_miss_weight` times a kept wrong one (unseen people
     // and cameras score lower than held-out training images, and a wrong fit
-    // seldom survives the next frames), in the middle of the range of equally
-    // good thresholds.
+    // seldom survives the next frames).
     std::sort(good.begin(), good.end());
     std::sort(bad.begin(), bad.end());
     double best_t = good.empty() ? 0.5 : good[good.size() / 100] * 0.9;
@@ -454,7 +470,10 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
       size_t lo = costs.size(), hi = 0;
       for (size_t i = 0; i < costs.size(); ++i)
         if (costs[i] <= best_cost + 1e-12) lo = std::min(lo, i), hi = i;
-      best_t = 0.5 * (candidates[lo] + candidates[hi]);
+      // Any threshold between values[lo] and values[hi + 1] judges as well:
+      // take one a quarter of the way up from the wrong fits, since faces of
+      // other resolutions and lighting score lower than the training frames.
+      best_t = values[lo] + 0.25 * (values[hi + 1] - values[lo]);
       rep.quality_error_rate = best_cost / 2;
     }
     fd.quality.threshold = std::clamp(best_t, 0.0, 1.0);

@@ -23,6 +23,9 @@ struct FitterTrainingOptions {
   int samples_per_image = 20;
   // Also learn from left-right mirrored copies of the images.
   bool mirror = false;
+  // Also learn from the images shrunk by these factors (each < 1), so that a
+  // model trained on large faces also fits small, blurrier ones.
+  std::vector<double> extra_resolutions;
   double working_face_width = 64;
   double outline_margin = 0.2;  // see FittingData::outline_margin
   double ridge = 0.01;         // regularisation, relative to the mean feature variance

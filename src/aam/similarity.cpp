@@ -25,7 +25,7 @@ Similarity2 similarity_from_params(const Eigen::Vector4d& p) {
 template <int D>
 SimilarityTransform<D> umeyama(const typename SimilarityTransform<D>::Points& x,
                                const typename SimilarityTransform<D>::Points& y,
-                               const Eigen::VectorXd& weights) {
+                               const Eigen::VectorXd& weights, ScaleEstimate scale) {
   using Vector = typename SimilarityTransform<D>::Vector;
   using Matrix = typename SimilarityTransform<D>::Matrix;
   const Eigen::Index n = x.rows();
@@ -65,14 +65,17 @@ SimilarityTransform<D> umeyama(const typename SimilarityTransform<D>::Points& x,
 
   SimilarityTransform<D> t;
   t.rotation = svd.matrixU() * s.asDiagonal() * svd.matrixV().transpose();
-  t.scale = svd.singularValues().dot(s) / sigma2_x;
+  if (scale == ScaleEstimate::Symmetric)
+    t.scale = std::sqrt((yc.rowwise().squaredNorm().transpose() * w).value() / sigma2_x);
+  else
+    t.scale = svd.singularValues().dot(s) / sigma2_x;
   t.translation = mu_y - t.scale * t.rotation * mu_x;
   return t;
 }
 
 template SimilarityTransform<2> umeyama<2>(const SimilarityTransform<2>::Points&,
-                                           const SimilarityTransform<2>::Points&, const Eigen::VectorXd&);
+                                           const SimilarityTransform<2>::Points&, const Eigen::VectorXd&, ScaleEstimate);
 template SimilarityTransform<3> umeyama<3>(const SimilarityTransform<3>::Points&,
-                                           const SimilarityTransform<3>::Points&, const Eigen::VectorXd&);
+                                           const SimilarityTransform<3>::Points&, const Eigen::VectorXd&, ScaleEstimate);
 
 }  // namespace aam

@@ -56,6 +56,17 @@ class DegenerateAlignment : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
+// How the scale of a similarity is estimated.
+enum class ScaleEstimate {
+  // Umeyama's least-squares scale trace(DS) / σ_x² (NOTES.md section 2).
+  LeastSquares,
+  // Horn's symmetric scale σ_y / σ_x (1987): the same whichever set is
+  // mapped onto which. Least squares shrinks the scale when the two sets
+  // correspond only loosely (as the pixel colours of two different faces do);
+  // the symmetric scale keeps the spread of the target set.
+  Symmetric,
+};
+
 // The similarity T minimising Σ w_i ‖T(x_i) − y_i‖² (NOTES.md section 2).
 // Weights are ≥ 0 and normalised internally; an empty weight vector means
 // uniform weights. Throws DegenerateAlignment for a negative or non-finite
@@ -64,13 +75,14 @@ class DegenerateAlignment : public std::invalid_argument {
 template <int D>
 SimilarityTransform<D> umeyama(const typename SimilarityTransform<D>::Points& x,
                                const typename SimilarityTransform<D>::Points& y,
-                               const Eigen::VectorXd& weights = Eigen::VectorXd());
+                               const Eigen::VectorXd& weights = Eigen::VectorXd(),
+                               ScaleEstimate scale = ScaleEstimate::LeastSquares);
 
 extern template SimilarityTransform<2> umeyama<2>(const SimilarityTransform<2>::Points&,
                                                   const SimilarityTransform<2>::Points&,
-                                                  const Eigen::VectorXd&);
+                                                  const Eigen::VectorXd&, ScaleEstimate);
 extern template SimilarityTransform<3> umeyama<3>(const SimilarityTransform<3>::Points&,
                                                   const SimilarityTransform<3>::Points&,
-                                                  const Eigen::VectorXd&);
+                                                  const Eigen::VectorXd&, ScaleEstimate);
 
 }  // namespace aam

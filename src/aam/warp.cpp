@@ -158,44 +158,66 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
     const int y1 = std::min(clip.y + clip.height - 1, static_cast<int>(std::floor(std::max({p0.y(), p1.y(), p2.y()}))));
     if (x0 > x1 || y0 > y1) continue;
 
-    // Edge functions with a tie rule: a pixel centre exactly on an edge
-    // belongs to one of the two triangles sharing that edge, never both.
+    // Each edge k is E_k(x, y) = ea·x + eb·y + ec > 0 inside. On a row the
+    // triangle is the x-span where all three hold; a pixel centre exactly on
+    // an edge belongs to one of the two triangles sharing it, never both.
     const Eigen::Vector2d e_from[3] = {p1, p2, p0}, e_to[3] = {p2, p0, p1};
+    double ea[3], eb[3], ec[3];
     bool include_on_edge[3];
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector2d d = e_to[k] - e_from[k];
+      ea[k] = -d.y();
+      eb[k] = d.x();
+      ec[k] = d.y() * e_from[k].x() - d.x() * e_from[k].y();
       include_on_edge[k] = d.y() > 0 || (d.y() == 0 && d.x() > 0);
     }
+    const float du = static_cast<float>(A(0, 0)), dv = static_cast<float>(A(1, 0));
     for (int y = y0; y <= y1; ++y) {
-      uint8_t* row = image.ptr<uint8_t>(y);
-      for (int x = x0; x <= x1; ++x) {
-        bool inside = true;
-        for (int k = 0; k < 3 && inside; ++k) {
-          const Eigen::Vector2d d = e_to[k] - e_from[k];
-          const double e = d.x() * (y - e_from[k].y()) - d.y() * (x - e_from[k].x());
-          inside = e > 0 || (e == 0 && include_on_edge[k]);
+      int lo = x0, hi = x1;
+      for (int k = 0; k < 3 && lo <= hi; ++k) {
+        const double rest = eb[k] * y + ec[k];
+        if (ea[k] == 0) {
+          if (!(rest > 0 || (rest == 0 && include_on_edge[k]))) lo = hi + 1;
+          continue;
         }
-        if (!inside) continue;
-        const float u = static_cast<float>(A(0, 0) * x + A(0, 1) * y + A(0, 2));
-        const float v = static_cast<float>(A(1, 0) * x + A(1, 1) * y + A(1, 2));
+        // Where the edge crosses this row; within 1e-9 of a pixel centre
+        // counts as on it, so that round-off does not open gaps.
+        // (Clamped to the box: a nearly horizontal edge crosses far away.)
+        const double at = std::clamp(-rest / ea[k], x0 - 2.0, x1 + 2.0), eps = 1e-9;
+        if (ea[k] > 0)
+          lo = std::max(lo, static_cast<int>(include_on_edge[k] ? std::ceil(at - eps) : std::floor(at + eps) + 1));
+        else
+          hi = std::min(hi, static_cast<int>(include_on_edge[k] ? std::floor(at + eps) : std::ceil(at - eps) - 1));
+      }
+      if (lo > hi) continue;
+      uint8_t* px = image.ptr<uint8_t>(y) + static_cast<size_t>(lo) * c;
+      float u = static_cast<float>(A(0, 0) * lo + A(0, 1) * y + A(0, 2));
+      float v = static_cast<float>(A(1, 0) * lo + A(1, 1) * y + A(1, 2));
+      bool any = false;
+      for (int x = lo; x <= hi; ++x, u += du, v += dv, px += c) {
         const BilinearTap b = bilinear_tap(u, v, fw, fh);
-        const float* r0 = frame_image.ptr<float>(b.y0);
-        const float* r1 = frame_image.ptr<float>(b.y1);
+        const float* q00 = frame_image.ptr<float>(b.y0) + 4 * b.x0;
+        const float* q01 = frame_image.ptr<float>(b.y0) + 4 * b.x1;
+        const float* q10 = frame_image.ptr<float>(b.y1) + 4 * b.x0;
+        const float* q11 = frame_image.ptr<float>(b.y1) + 4 * b.x1;
         const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
                     w11 = b.fx * b.fy;
-        float s[4];
-        for (int ch = 0; ch < 4; ++ch)
-          s[ch] = w00 * r0[4 * b.x0 + ch] + w01 * r0[4 * b.x1 + ch] + w10 * r1[4 * b.x0 + ch] +
-                  w11 * r1[4 * b.x1 + ch];
-        const float a = s[3];
+        const float a = w00 * q00[3] + w01 * q01[3] + w10 * q10[3] + w11 * q11[3];
         if (a <= 0.0f) continue;
-        Eigen::Vector3f rgb(s[0], s[1], s[2]);
-        if (colour) rgb = colour_linear * rgb + colour_shift;
-        uint8_t* px = row + x * c;
-        px[layout.r] = to_byte(a * 255.0f * rgb[0] + (1 - a) * px[layout.r]);
-        px[layout.g] = to_byte(a * 255.0f * rgb[1] + (1 - a) * px[layout.g]);
-        px[layout.b] = to_byte(a * 255.0f * rgb[2] + (1 - a) * px[layout.b]);
-        touched_x0 = std::min(touched_x0, x), touched_x1 = std::max(touched_x1, x);
+        float rgb[3];
+        for (int ch = 0; ch < 3; ++ch) rgb[ch] = w00 * q00[ch] + w01 * q01[ch] + w10 * q10[ch] + w11 * q11[ch];
+        if (colour) {
+          const Eigen::Vector3f mapped = colour_linear * Eigen::Vector3f(rgb[0], rgb[1], rgb[2]) + colour_shift;
+          rgb[0] = mapped[0], rgb[1] = mapped[1], rgb[2] = mapped[2];
+        }
+        const float keep = 1 - a, gain = a * 255.0f;
+        px[layout.r] = to_byte(gain * rgb[0] + keep * px[layout.r]);
+        px[layout.g] = to_byte(gain * rgb[1] + keep * px[layout.g]);
+        px[layout.b] = to_byte(gain * rgb[2] + keep * px[layout.b]);
+        any = true;
+      }
+      if (any) {
+        touched_x0 = std::min(touched_x0, lo), touched_x1 = std::max(touched_x1, hi);
         touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
       }
     }

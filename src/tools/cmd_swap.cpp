@@ -116,8 +116,8 @@ int cmd_swap(int argc, char** argv) {
           {"feather", "F", "mask edge softness as a fraction of the face width (default 0.04)"},
           {"smoothing", "S", "temporal smoothing of the placement, 0 to 0.95 (default 0)"},
           {"range", "A:B", "only frames A to B-1"},
-          {"identity-frames", "N", "learn the source person's average over N frames and transfer only\n"
-                                   "                            the expression (default 250; 0: transfer everything)"},
+          {"identity-frames", "N", "learn the source person's average over a track's first N frames and\n"
+                                   "                            transfer only the expression (default 100; 0: everything)"},
       });
   if (!cl.parse(argc, argv)) return 0;
   if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");

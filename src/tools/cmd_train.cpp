@@ -93,6 +93,7 @@ int cmd_train(int argc, char** argv) {
           {"cascade", "NAME", "OpenCV face cascade (default haarcascade_frontalface_alt2.xml)"},
           {"validation-every", "K", "for --shape-modes auto: validate on every K-th image (default 5)"},
           {"seed", "N", "random seed of the simulated starts (default 1)"},
+          {"resolutions", "S,S,...", "also learn fitting from the images shrunk by these factors (< 1)"},
           {"outline-margin", "F", "fitting features also see this far outside the face outline (default 0.2)"},
           {"shape-limit", "SD", "how far fitted shape parameters may go, in standard deviations (default 3)"},
           {"threads", "N", "threads for loading images (default: one per core)"},
@@ -201,6 +202,16 @@ int cmd_train(int argc, char** argv) {
     fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
     fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
     fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
+    if (cl.has("resolutions")) {
+      std::stringstream list(cl.get("resolutions"));
+      for (std::string item; std::getline(list, item, ',');) {
+        char* end = nullptr;
+        const double s = std::strtod(item.c_str(), &end);
+        if (item.empty() || *end != '\0' || !(s > 0.05 && s < 1))
+          throw UsageError("--resolutions must list factors between 0.05 and 1 (got '" + cl.get("resolutions") + "')");
+        fo.extra_resolutions.push_back(s);
+      }
+    }
     fo.threads = options.threads;
     fo.mirror = options.mirror;
     fo.progress = options.progress;
