@@ -43,6 +43,7 @@ aamcore_dep = declare_dependency(
   sources : version_h)
 
 aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/frames.cpp', 'tools/cmd_train.cpp',
-  'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp', 'tools/cmd_swap.cpp'),
+  'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp', 'tools/cmd_swap.cpp',
+  'tools/cmd_montage.cpp'),
   dependencies : aamcore_dep,
   install : true)

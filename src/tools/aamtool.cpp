@@ -21,6 +21,7 @@ const Subcommand kSubcommands[] = {
     {"track", aamtool::cmd_track, "track a face through a video or images, write landmarks"},
     {"eval", aamtool::cmd_eval, "track and compare with ground-truth landmarks"},
     {"swap", aamtool::cmd_swap, "face swap or expression transfer over a video or images"},
+    {"montage", aamtool::cmd_montage, "arrange pictures in a captioned grid (for figures)"},
 };
 
 void print_usage(std::ostream& out) {

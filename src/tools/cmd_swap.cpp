@@ -61,8 +61,9 @@ class FrameSink {
       fps_ = fps;
       return;
     }
-    if (!ext.empty() && ext != ".d") throw UsageError("--output must be a video (.mp4, .avi, .mkv, .webm, .mov) or a folder");
     std::error_code ec;
+    if (!ext.empty() && !fs::is_directory(path, ec))
+      throw UsageError("--output must be a video (.mp4, .avi, .mkv, .webm, .mov) or a folder");
     fs::create_directories(path, ec);
     if (!fs::is_directory(path)) throw std::runtime_error(path + ": cannot create folder");
   }

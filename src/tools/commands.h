@@ -8,5 +8,6 @@ int cmd_inspect(int argc, char** argv);
 int cmd_track(int argc, char** argv);
 int cmd_eval(int argc, char** argv);
 int cmd_swap(int argc, char** argv);
+int cmd_montage(int argc, char** argv);
 
 }  // namespace aamtool

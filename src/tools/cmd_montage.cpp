@@ -1,0 +1,76 @@
+// aamtool montage: images side by side in a captioned grid, for figures and
+// before/after strips.
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "aam/render.h"
+#include "cli.h"
+#include "commands.h"
+
+namespace aamtool {
+
+int cmd_montage(int argc, char** argv) {
+  CommandLine cl("montage", "--output FILE [--columns N] [--height PX] [--crop X,Y,W,H] IMAGE[=CAPTION]...",
+                 "Arranges images in a grid, each scaled to the same height, with an optional caption per\n"
+                 "image (IMAGE=CAPTION) and a title. Used by scripts/make-figures.sh.",
+                 {
+                     {"output", "FILE", "picture to write (PNG or JPEG)"},
+                     {"columns", "N", "images per row (default: all in one row)"},
+                     {"height", "PX", "height of every cell (default 240)"},
+                     {"crop", "X,Y,W,H", "crop every image to this rectangle first (fractions of its size)"},
+                     {"title", "TEXT", "a line of text above the grid"},
+                 });
+  if (!cl.parse(argc, argv)) return 0;
+  if (cl.positional().empty()) throw UsageError("give at least one image");
+  const int height = cl.get_int("height", 240, 16, 4096);
+  const int columns = cl.get_int("columns", static_cast<int>(cl.positional().size()), 1, 1000);
+  double crop[4] = {0, 0, 1, 1};
+  if (cl.has("crop")) {
+    if (std::sscanf(cl.get("crop").c_str(), "%lf,%lf,%lf,%lf", &crop[0], &crop[1], &crop[2], &crop[3]) != 4 ||
+        crop[0] < 0 || crop[1] < 0 || crop[2] <= 0 || crop[3] <= 0 || crop[0] + crop[2] > 1.0001 || crop[1] + crop[3] > 1.0001)
+      throw UsageError("--crop must be X,Y,W,H as fractions of the image (got '" + cl.get("crop") + "')");
+  }
+  std::vector<cv::Mat> cells;
+  for (const std::string& arg : cl.positional()) {
+    const auto eq = arg.find('=');
+    const std::string path = arg.substr(0, eq), caption = eq == std::string::npos ? "" : arg.substr(eq + 1);
+    cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
+    if (img.empty()) throw std::runtime_error(path + ": cannot read image");
+    const cv::Rect r(static_cast<int>(crop[0] * img.cols), static_cast<int>(crop[1] * img.rows),
+                     std::max(1, static_cast<int>(crop[2] * img.cols)), std::max(1, static_cast<int>(crop[3] * img.rows)));
+    img = img(r & cv::Rect(0, 0, img.cols, img.rows)).clone();
+    cv::Mat cell;
+    cv::resize(img, cell, cv::Size(std::max(1, img.cols * height / img.rows), height), 0, 0, cv::INTER_AREA);
+    if (!caption.empty()) aam::put_caption(cell, caption);
+    cells.push_back(cell);
+  }
+  std::vector<cv::Mat> rows;
+  for (size_t i = 0; i < cells.size(); i += columns)
+    rows.push_back(aam::hconcat_images(std::vector<cv::Mat>(cells.begin() + i, cells.begin() + std::min(cells.size(), i + columns))));
+  int width = 0, total = 0;
+  for (const auto& r : rows) width = std::max(width, r.cols), total += r.rows + 4;
+  const int title_height = cl.has("title") ? 30 : 0;
+  cv::Mat out(total - 4 + title_height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  if (title_height) {
+    // Shrunk to fit the width of the grid.
+    int baseline = 0;
+    const cv::Size text = cv::getTextSize(cl.get("title"), cv::FONT_HERSHEY_SIMPLEX, 0.6, 1, &baseline);
+    const double scale = std::min(0.6, 0.6 * (width - 12) / std::max(1, text.width));
+    cv::putText(out, cl.get("title"), cv::Point(6, 21), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  }
+  int y = title_height;
+  for (const auto& r : rows) {
+    r.copyTo(out(cv::Rect(0, y, r.cols, r.rows)));
+    y += r.rows + 4;
+  }
+  const std::string output = cl.require("output");
+  std::vector<int> params;
+  if (output.size() > 4 && (output.substr(output.size() - 4) == ".jpg" || output.substr(output.size() - 5) == ".jpeg"))
+    params = {cv::IMWRITE_JPEG_QUALITY, 90};
+  if (!cv::imwrite(output, out, params)) throw std::runtime_error(output + ": cannot write");
+  std::printf("wrote %s (%dx%d)\n", output.c_str(), out.cols, out.rows);
+  return 0;
+}
+
+}  // namespace aamtool
