@@ -28,18 +28,22 @@ for i in $(seq 0 6 599); do
   ln -s "$data/fgnet_talking_face/images/$n.jpg" "$work/generic/"
   ln -s "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/generic/"
 done
+start=$SECONDS
 "$aamtool" train --scheme ibug68 --images "$work/generic" --mirror \
   --texture-size 80 --texture-modes 50 --appearance-variance 1.0 \
   --output "$here/generic-ibug68.aam"
+echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 
 # Person-specific models, in the generic model's frame.
 # Features inside the face only (the ring around it changes when the face is
 # pasted on another head), and learnt at smaller sizes too: the Talking Face
 # is filmed large, but the model must also find its face small.
+start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
   --images "$data/fgnet_talking_face/images" --annotations "$data/fgnet_talking_face/points_ibug68_dlib" \
   --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 \
   --output "$here/franck-ibug68.aam"
+echo "franck-ibug68.aam built in $((SECONDS - start)) s"
 
 mkdir "$work/cap12"
 for i in $(seq 0 2 1336); do
@@ -47,6 +51,8 @@ for i in $(seq 0 2 1336); do
   ln -s "$data/webcam_cap12/frames/$n.jpg" "$work/cap12/"
   ln -s "$data/webcam_cap12/points_ibug68_dlib/$n.pts" "$work/cap12/"
 done
+start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
   --images "$work/cap12" --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 \
   --output "$here/cap12-ibug68.aam"
+echo "cap12-ibug68.aam built in $((SECONDS - start)) s"

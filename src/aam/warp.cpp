@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace aam {
 namespace {
@@ -202,10 +205,20 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
         const float* q11 = frame_image.ptr<float>(b.y1) + 4 * b.x1;
         const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
                     w11 = b.fx * b.fy;
-        const float a = w00 * q00[3] + w01 * q01[3] + w10 * q10[3] + w11 * q11[3];
+        float s[4];
+#if defined(__SSE2__)
+        // The four RGBA taps at once.
+        const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q00), _mm_set1_ps(w00)),
+                                                 _mm_mul_ps(_mm_loadu_ps(q01), _mm_set1_ps(w01))),
+                                      _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q10), _mm_set1_ps(w10)),
+                                                 _mm_mul_ps(_mm_loadu_ps(q11), _mm_set1_ps(w11))));
+        _mm_storeu_ps(s, sum);
+#else
+        for (int ch = 0; ch < 4; ++ch) s[ch] = w00 * q00[ch] + w01 * q01[ch] + w10 * q10[ch] + w11 * q11[ch];
+#endif
+        const float a = s[3];
         if (a <= 0.0f) continue;
-        float rgb[3];
-        for (int ch = 0; ch < 3; ++ch) rgb[ch] = w00 * q00[ch] + w01 * q01[ch] + w10 * q10[ch] + w11 * q11[ch];
+        float* rgb = s;
         if (colour) {
           const Eigen::Vector3f mapped = colour_linear * Eigen::Vector3f(rgb[0], rgb[1], rgb[2]) + colour_shift;
           rgb[0] = mapped[0], rgb[1] = mapped[1], rgb[2] = mapped[2];

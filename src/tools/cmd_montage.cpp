@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "aam/render.h"
 #include "cli.h"
@@ -13,7 +14,8 @@ namespace aamtool {
 int cmd_montage(int argc, char** argv) {
   CommandLine cl("montage", "--output FILE [--columns N] [--height PX] [--crop X,Y,W,H] IMAGE[=CAPTION]...",
                  "Arranges images in a grid, each scaled to the same height, with an optional caption per\n"
-                 "image (IMAGE=CAPTION) and a title. Used by scripts/make-figures.sh.",
+                 "image (IMAGE=CAPTION) and a title. VIDEO#N stands for frame N (0-based) of a video.\n"
+                 "Used by scripts/make-figures.sh and scripts/run.sh.",
                  {
                      {"output", "FILE", "picture to write (PNG or JPEG)"},
                      {"columns", "N", "images per row (default: all in one row)"},
@@ -35,8 +37,20 @@ int cmd_montage(int argc, char** argv) {
   for (const std::string& arg : cl.positional()) {
     const auto eq = arg.find('=');
     const std::string path = arg.substr(0, eq), caption = eq == std::string::npos ? "" : arg.substr(eq + 1);
-    cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
-    if (img.empty()) throw std::runtime_error(path + ": cannot read image");
+    cv::Mat img;
+    const auto hash = path.rfind('#');
+    if (hash != std::string::npos && hash + 1 < path.size() &&
+        path.find_first_not_of("0123456789", hash + 1) == std::string::npos) {
+      const std::string video = path.substr(0, hash);
+      const int index = std::stoi(path.substr(hash + 1));
+      cv::VideoCapture capture(video);
+      if (!capture.isOpened()) throw std::runtime_error(video + ": cannot open as a video");
+      for (int i = 0; i <= index; ++i)
+        if (!capture.read(img)) throw std::runtime_error(video + ": has no frame " + std::to_string(index));
+    } else {
+      img = cv::imread(path, cv::IMREAD_COLOR);
+      if (img.empty()) throw std::runtime_error(path + ": cannot read image");
+    }
     const cv::Rect r(static_cast<int>(crop[0] * img.cols), static_cast<int>(crop[1] * img.rows),
                      std::max(1, static_cast<int>(crop[2] * img.cols)), std::max(1, static_cast<int>(crop[3] * img.rows)));
     img = img(r & cv::Rect(0, 0, img.cols, img.rows)).clone();
