@@ -1,0 +1,342 @@
+#include "gst_test_support.h"
+
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+
+#include "aam/fitter.h"
+#include "aam/model_io.h"
+
+namespace gsttest {
+
+std::string model_path(const std::string& name) {
+  const char* dir = std::getenv("AAMFACESWAP_MODEL_DIR");
+  return std::string(dir && *dir ? dir : "models") + "/" + name;
+}
+
+std::shared_ptr<const aam::Model> generic_model() {
+  static const auto model = std::make_shared<const aam::Model>(aam::load_model(model_path("generic-ibug68.aam")));
+  return model;
+}
+
+std::shared_ptr<const aam::Model> franck_model() {
+  static const auto model = std::make_shared<const aam::Model>(aam::load_model(model_path("franck-ibug68.aam")));
+  return model;
+}
+
+aam::PixelLayout layout_of(GstVideoFormat format) {
+  switch (format) {
+    case GST_VIDEO_FORMAT_RGB: return {3, 0, 1, 2};
+    case GST_VIDEO_FORMAT_BGR: return {3, 2, 1, 0};
+    case GST_VIDEO_FORMAT_RGBx:
+    case GST_VIDEO_FORMAT_RGBA: return {4, 0, 1, 2};
+    case GST_VIDEO_FORMAT_BGRx:
+    case GST_VIDEO_FORMAT_BGRA: return {4, 2, 1, 0};
+    case GST_VIDEO_FORMAT_xRGB:
+    case GST_VIDEO_FORMAT_ARGB: return {4, 1, 2, 3};
+    case GST_VIDEO_FORMAT_xBGR:
+    case GST_VIDEO_FORMAT_ABGR: return {4, 3, 2, 1};
+    default: throw std::invalid_argument("not a format of the element");
+  }
+}
+
+const std::vector<GstVideoFormat>& element_formats() {
+  static const std::vector<GstVideoFormat> formats = {
+      GST_VIDEO_FORMAT_RGB,  GST_VIDEO_FORMAT_BGR,  GST_VIDEO_FORMAT_RGBx, GST_VIDEO_FORMAT_BGRx,
+      GST_VIDEO_FORMAT_xRGB, GST_VIDEO_FORMAT_xBGR, GST_VIDEO_FORMAT_RGBA, GST_VIDEO_FORMAT_BGRA,
+      GST_VIDEO_FORMAT_ARGB, GST_VIDEO_FORMAT_ABGR};
+  return formats;
+}
+
+namespace {
+
+aam::Shape face_shape(const aam::Model& m, double scale, double cx, double cy) {
+  aam::FitState s;
+  s.pose.scale = scale;
+  s.pose.translation << cx, cy;
+  s.params = Eigen::VectorXd::Zero(m.shape.modes());
+  return aam::shape_in_image(m, s);
+}
+
+}  // namespace
+
+GstBuffer* TestFrame::buffer(GstClockTime pts, GstClockTime duration) const {
+  GstBuffer* buf = gst_buffer_new_allocate(nullptr, bytes.size(), nullptr);
+  gst_buffer_fill(buf, 0, bytes.data(), bytes.size());
+  gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, GST_VIDEO_INFO_FORMAT(&info),
+                                 GST_VIDEO_INFO_WIDTH(&info), GST_VIDEO_INFO_HEIGHT(&info),
+                                 GST_VIDEO_INFO_N_PLANES(&info), const_cast<gsize*>(info.offset),
+                                 const_cast<gint*>(info.stride));
+  GST_BUFFER_PTS(buf) = pts;
+  GST_BUFFER_DURATION(buf) = duration;
+  return buf;
+}
+
+cv::Rect TestFrame::face_box(double margin) const {
+  if (face.rows() == 0) return {};
+  const double x0 = face.col(0).minCoeff(), x1 = face.col(0).maxCoeff();
+  const double y0 = face.col(1).minCoeff(), y1 = face.col(1).maxCoeff();
+  const double m = margin * (x1 - x0);
+  const int left = std::max(0, static_cast<int>(std::floor(x0 - m)));
+  const int top = std::max(0, static_cast<int>(std::floor(y0 - m)));
+  const int right = std::min(GST_VIDEO_INFO_WIDTH(&info), static_cast<int>(std::ceil(x1 + m)) + 1);
+  const int bottom = std::min(GST_VIDEO_INFO_HEIGHT(&info), static_cast<int>(std::ceil(y1 + m)) + 1);
+  return {left, top, right - left, bottom - top};
+}
+
+TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale, const GstVideoAlignment* align,
+                     cv::Vec3b background, const aam::Model* model, double cx, double cy) {
+  TestFrame f;
+  gst_video_info_set_format(&f.info, format, width, height);
+  if (align) {
+    GstVideoAlignment a = *align;
+    EXPECT_TRUE(gst_video_info_align(&f.info, &a));
+  }
+  f.other = 0x5a;
+  f.padding = 0xa5;
+  f.bytes.assign(GST_VIDEO_INFO_SIZE(&f.info), f.padding);
+  const aam::PixelLayout layout = layout_of(format);
+  const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&f.info, 0);
+  guint8* plane = f.bytes.data() + GST_VIDEO_INFO_PLANE_OFFSET(&f.info, 0);
+  for (int y = 0; y < height; ++y) {
+    guint8* row = plane + static_cast<size_t>(y) * stride;
+    for (int x = 0; x < width; ++x) {
+      guint8* px = row + static_cast<size_t>(x) * layout.channels;
+      for (int c = 0; c < layout.channels; ++c) px[c] = f.other;
+      px[layout.r] = background[0];
+      px[layout.g] = background[1];
+      px[layout.b] = background[2];
+    }
+  }
+  if (face_scale > 0) {
+    const aam::Model& m = model ? *model : *generic_model();
+    f.face = face_shape(m, face_scale, cx < 0 ? width / 2.0 : cx, cy < 0 ? height / 2.0 : cy);
+    cv::Mat image(height, width, layout.channels == 3 ? CV_8UC3 : CV_8UC4, plane, static_cast<size_t>(stride));
+    aam::render_texture(*m.texture_frame, m.texture.mean.data(), f.face, image, layout);
+  }
+  return f;
+}
+
+cv::Mat bgr_frame(int width, int height, double face_scale, cv::Vec3b background, const aam::Model& model) {
+  cv::Mat image(height, width, CV_8UC3, cv::Scalar(background[2], background[1], background[0]));
+  if (face_scale > 0)
+    aam::render_texture(*model.texture_frame, model.texture.mean.data(),
+                        face_shape(model, face_scale, width / 2.0, height / 2.0), image, aam::PixelLayout::bgr());
+  return image;
+}
+
+std::vector<guint8> buffer_bytes(GstBuffer* buffer) {
+  GstMapInfo map;
+  EXPECT_TRUE(gst_buffer_map(buffer, &map, GST_MAP_READ));
+  std::vector<guint8> bytes(map.data, map.data + map.size);
+  gst_buffer_unmap(buffer, &map);
+  return bytes;
+}
+
+ByteDiff compare_bytes(const TestFrame& in, const std::vector<guint8>& out, const cv::Rect& allowed) {
+  ByteDiff d;
+  EXPECT_EQ(in.bytes.size(), out.size());
+  const aam::PixelLayout layout = layout_of(GST_VIDEO_INFO_FORMAT(&in.info));
+  const size_t offset = GST_VIDEO_INFO_PLANE_OFFSET(&in.info, 0);
+  const size_t stride = GST_VIDEO_INFO_PLANE_STRIDE(&in.info, 0);
+  const size_t width = GST_VIDEO_INFO_WIDTH(&in.info), height = GST_VIDEO_INFO_HEIGHT(&in.info);
+  const size_t n = std::min(in.bytes.size(), out.size());
+  for (size_t i = 0; i < n; ++i) {
+    if (in.bytes[i] == out[i]) continue;
+    if (i < offset) {
+      ++d.padding;
+      continue;
+    }
+    const size_t y = (i - offset) / stride, col = (i - offset) % stride;
+    if (y >= height || col >= width * layout.channels) {
+      ++d.padding;
+      continue;
+    }
+    const int x = static_cast<int>(col / layout.channels), c = static_cast<int>(col % layout.channels);
+    if (c != layout.r && c != layout.g && c != layout.b)
+      ++d.other;
+    else if (allowed.contains(cv::Point(x, static_cast<int>(y))))
+      ++d.colour_inside;
+    else
+      ++d.colour_outside;
+  }
+  return d;
+}
+
+bool parse_frame_message(GstMessage* message, FrameMessage& out) {
+  if (GST_MESSAGE_TYPE(message) != GST_MESSAGE_ELEMENT) return false;
+  const GstStructure* s = gst_message_get_structure(message);
+  if (!s || !gst_structure_has_name(s, "aamfaceswap")) return false;
+  gboolean tracked = FALSE, detected = FALSE;
+  bool ok = gst_structure_get_uint64(s, "timestamp", &out.timestamp) &&
+            gst_structure_get_uint64(s, "stream-time", &out.stream_time) &&
+            gst_structure_get_uint64(s, "running-time", &out.running_time) &&
+            gst_structure_get_uint64(s, "duration", &out.duration) &&
+            gst_structure_get_boolean(s, "tracked", &tracked) &&
+            gst_structure_get_boolean(s, "detected", &detected) &&
+            gst_structure_get_double(s, "quality", &out.quality) &&
+            gst_structure_get_double(s, "alpha", &out.alpha) &&
+            gst_structure_get_double(s, "pose-scale", &out.pose_scale) &&
+            gst_structure_get_double(s, "pose-angle", &out.pose_angle) &&
+            gst_structure_get_double(s, "pose-x", &out.pose_x) &&
+            gst_structure_get_double(s, "pose-y", &out.pose_y) &&
+            gst_structure_get_int(s, "width", &out.width) && gst_structure_get_int(s, "height", &out.height);
+  EXPECT_TRUE(ok) << "a field is missing or of the wrong type in " << gst_structure_to_string(s);
+  out.tracked = tracked;
+  out.detected = detected;
+  const GValue* landmarks = gst_structure_get_value(s, "landmarks");
+  EXPECT_TRUE(landmarks && GST_VALUE_HOLDS_ARRAY(landmarks)) << "landmarks is not a GstValueArray";
+  if (landmarks && GST_VALUE_HOLDS_ARRAY(landmarks)) {
+    out.landmarks.clear();
+    for (guint i = 0; i < gst_value_array_get_size(landmarks); ++i) {
+      const GValue* v = gst_value_array_get_value(landmarks, i);
+      EXPECT_TRUE(G_VALUE_HOLDS_DOUBLE(v));
+      out.landmarks.push_back(G_VALUE_HOLDS_DOUBLE(v) ? g_value_get_double(v) : NAN);
+    }
+  }
+  return true;
+}
+
+Problem problem_of(GstMessage* message) {
+  Problem p;
+  GError* error = nullptr;
+  gchar* debug = nullptr;
+  if (GST_MESSAGE_TYPE(message) == GST_MESSAGE_ERROR)
+    gst_message_parse_error(message, &error, &debug);
+  else if (GST_MESSAGE_TYPE(message) == GST_MESSAGE_WARNING)
+    gst_message_parse_warning(message, &error, &debug);
+  if (error) {
+    p.text = error->message;
+    p.domain = error->domain;
+    p.code = error->code;
+    g_error_free(error);
+  }
+  if (debug) p.debug = debug;
+  g_free(debug);
+  return p;
+}
+
+namespace {
+
+void sort_message(GstMessage* m, BusMessages& all) {
+  FrameMessage f;
+  if (parse_frame_message(m, f))
+    all.frames.push_back(f);
+  else if (GST_MESSAGE_TYPE(m) == GST_MESSAGE_WARNING)
+    all.warnings.push_back(problem_of(m));
+  else if (GST_MESSAGE_TYPE(m) == GST_MESSAGE_ERROR)
+    all.errors.push_back(problem_of(m));
+  else if (GST_MESSAGE_TYPE(m) == GST_MESSAGE_EOS)
+    all.eos = true;
+  gst_message_unref(m);
+}
+
+}  // namespace
+
+BusMessages pop_messages(GstBus* bus) {
+  BusMessages all;
+  while (GstMessage* m = gst_bus_pop(bus)) sort_message(m, all);
+  return all;
+}
+
+BusMessages run_to_end(GstBus* bus, GstClockTime timeout) {
+  BusMessages all;
+  while (!all.eos && all.errors.empty()) {
+    GstMessage* m = gst_bus_timed_pop(bus, timeout);
+    if (!m) {
+      ADD_FAILURE() << "no message for " << timeout / GST_SECOND << " s";
+      break;
+    }
+    sort_message(m, all);
+  }
+  return all;
+}
+
+GstMessage* wait_message(GstBus* bus, GstMessageType types, GstClockTime timeout) {
+  return gst_bus_timed_pop_filtered(bus, timeout, types);
+}
+
+bool contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+
+Harness::Harness(const Properties& properties) {
+  element = gst_element_factory_make("aamfaceswap", nullptr);
+  if (!element) throw std::runtime_error("no aamfaceswap element: is GST_PLUGIN_PATH set to the plugin's folder?");
+  gst_object_ref_sink(element);
+  for (const auto& [name, value] : properties) set(name, value);
+  bus = gst_bus_new();
+  gst_element_set_bus(element, bus);
+  h = gst_harness_new_with_element(element, "sink", "src");  // starts it: loads the models
+}
+
+Harness::~Harness() {
+  gst_harness_teardown(h);
+  gst_element_set_bus(element, nullptr);
+  gst_object_unref(bus);
+  gst_object_unref(element);
+}
+
+void Harness::set_caps(const GstVideoInfo& info, int fps) {
+  GstVideoInfo i = info;
+  i.fps_n = fps;
+  i.fps_d = 1;
+  gst_harness_set_src_caps(h, gst_video_info_to_caps(&i));
+}
+
+void Harness::set(const std::string& property, const std::string& value) {
+  gst_util_set_object_arg(G_OBJECT(element), property.c_str(), value.c_str());
+}
+
+GstBuffer* Harness::process(const TestFrame& frame) {
+  const GstClockTime pts = frame_number * 40 * GST_MSECOND;
+  ++frame_number;
+  EXPECT_EQ(gst_harness_push(h, frame.buffer(pts)), GST_FLOW_OK);
+  GstBuffer* out = gst_harness_pull(h);
+  EXPECT_NE(out, nullptr) << "no output buffer";
+  return out;
+}
+
+std::vector<guint8> Harness::process_bytes(const TestFrame& frame, FrameMessage* message) {
+  GstBuffer* out = process(frame);
+  if (!out) return {};
+  std::vector<guint8> bytes = buffer_bytes(out);
+  gst_buffer_unref(out);
+  const std::vector<FrameMessage> frames = collect();
+  EXPECT_EQ(frames.size(), 1u) << "one message per frame";
+  if (message && !frames.empty()) *message = frames.back();
+  return bytes;
+}
+
+std::vector<FrameMessage> Harness::collect() {
+  BusMessages m = pop_messages(bus);
+  warnings.insert(warnings.end(), m.warnings.begin(), m.warnings.end());
+  errors.insert(errors.end(), m.errors.begin(), m.errors.end());
+  return m.frames;
+}
+
+std::vector<std::string> Harness::take_warnings() {
+  collect();
+  std::vector<std::string> texts;
+  for (const Problem& p : warnings) texts.push_back(p.text + " (" + p.debug + ")");
+  warnings.clear();
+  return texts;
+}
+
+namespace {
+
+std::atomic<int> warnings{0}, criticals{0};
+
+GLogWriterOutput count_and_write(GLogLevelFlags level, const GLogField* fields, gsize n_fields, gpointer) {
+  if (level & G_LOG_LEVEL_CRITICAL) ++criticals;
+  if (level & G_LOG_LEVEL_WARNING) ++warnings;
+  return g_log_writer_default(level, fields, n_fields, nullptr);
+}
+
+}  // namespace
+
+int glib_warnings() { return warnings; }
+int glib_criticals() { return criticals; }
+void install_log_counter() { g_log_set_writer_func(count_and_write, nullptr, nullptr); }
+
+}  // namespace gsttest
