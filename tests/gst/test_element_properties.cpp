@@ -8,6 +8,7 @@
 #include <cmath>
 #include <thread>
 
+#include "aam/face_swap.h"
 #include "aam/scheme.h"
 #include "gst_test_support.h"
 
@@ -97,7 +98,7 @@ TEST_F(ElementTest, PropertiesDocumentTheirRangesAndDefaults) {
 
   GParamSpec* frames = pspec_of(e, "identity-frames");
   ASSERT_TRUE(G_IS_PARAM_SPEC_INT(frames));
-  EXPECT_EQ(G_PARAM_SPEC_INT(frames)->default_value, 250);
+  EXPECT_EQ(G_PARAM_SPEC_INT(frames)->default_value, aam::SwapOptions().identity_frames);
   EXPECT_EQ(G_PARAM_SPEC_INT(frames)->minimum, 0);
   for (const char* b : {"color-transfer", "post-messages"}) {
     GParamSpec* p = pspec_of(e, b);
@@ -163,7 +164,7 @@ TEST_F(ElementTest, OutOfRangeValuesAreRefusedAndTheOldOnesKept) {
   EXPECT_EQ(glib_warnings(), warnings + 1);
   gint frames = 0;
   g_object_get(e, "identity-frames", &frames, nullptr);
-  EXPECT_EQ(frames, 250);
+  EXPECT_EQ(frames, aam::SwapOptions().identity_frames);
   gst_object_unref(e);
 }
 
