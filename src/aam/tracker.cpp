@@ -78,7 +78,11 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
   result_.fit_ms = result_.detect_ms = 0;
   if (tracking_) {
     const auto t0 = std::chrono::steady_clock::now();
-    tracking_ = fit_from(frame, layout, result_.state);
+    // The previous pose, but the shape pulled towards the mean: a cascade's
+    // own errors in the shape would otherwise carry on from frame to frame.
+    FitState start = result_.state;
+    start.params *= options_.shape_carry;
+    tracking_ = fit_from(frame, layout, start);
     result_.fit_ms = ms_since(t0);
     if (tracking_) tracking_ = confirmed(frame, layout);
     if (result_.quality >= threshold_ + options_.verify_margin) frames_since_verification_ = 0;

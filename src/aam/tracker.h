@@ -16,6 +16,12 @@ struct TrackerOptions {
   // Also compute texture and appearance parameters of every tracked frame
   // (needed for expression transfer; costs a texture sample and projection).
   bool compute_appearance = false;
+  // How much of the previous frame's shape a fit starts from (its pose is
+  // always the previous one): 1 starts from the previous fit as it is, 0 from
+  // the mean shape. Measured on the webcam clip with the generic model, the
+  // error against its landmarks is 0.071 at 1, 0.045 at 0.25, 0.044 at 0;
+  // on the Talking Face (person-specific) 0.0087 at 1, 0.0081 at 0.25.
+  double shape_carry = 0.25;
   // When no face is tracked, run the detector only every this many frames.
   int detect_interval = 1;
   // A fit whose quality is within this margin above the threshold is in
