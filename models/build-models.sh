@@ -1,36 +1,50 @@
 #!/usr/bin/env bash
 # Rebuilds the shipped models from the shared face data, with aamtool train.
 #
-#   models/build-models.sh [DATA_DIR] [AAMTOOL]
+#   models/build-models.sh [--output-dir DIR] [--no-fitting] [DATA_DIR] [AAMTOOL]
 #
 # DATA_DIR defaults to ../shared/data beside the source tree, AAMTOOL to
-# build/src/aamtool. All three models share the reference frame of the generic
-# model, so any of them can be a source or a target of the others.
+# build/src/aamtool, DIR to models/. All three models share the reference frame
+# of the generic model, so any of them can be a source or a target of the
+# others. --no-fitting builds the appearance models only (seconds, not
+# minutes): the test that the shipped models reproduce uses it.
 set -euo pipefail
-here=$(cd "$(dirname "$0")" && pwd)
-root=$(dirname "$here")
-data=${1:-$root/../shared/data}
-aamtool=${2:-$root/build/src/aamtool}
+root=$(cd "$(dirname "$0")/.." && pwd)
+here=models
+extra=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --output-dir) here=$(realpath -m "$2"); shift 2 ;;
+    --no-fitting) extra+=(--no-fitting); shift ;;
+    *) break ;;
+  esac
+done
+# Paths are relative to the source tree, so that the training commands the
+# models record do not name this machine's folders.
+cd "$root"
+mkdir -p "$here"
+data=${1:-../shared/data}
+aamtool=${2:-build/src/aamtool}
 [ -d "$data/ibug_300w_helen_testset" ] || { echo "no shared data at $data" >&2; exit 1; }
 [ -x "$aamtool" ] || { echo "no aamtool at $aamtool (build first: meson setup build && meson compile -C build)" >&2; exit 1; }
-work=$(mktemp -d)
+work=$(mktemp -d build/model-training.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 
 # Generic: the 250 HELEN people, plus every 6th Talking Face frame (with its
 # dlib-made iBUG landmarks) for expressions HELEN lacks, and their mirror images.
 mkdir "$work/generic"
 for f in "$data"/ibug_300w_helen_testset/*.jpg; do
-  ln -s "$f" "$work/generic/"
-  ln -s "${f%.jpg}.pts" "$work/generic/"
+  ln -s "$(realpath "$f")" "$work/generic/"
+  ln -s "$(realpath "${f%.jpg}.pts")" "$work/generic/"
 done
 for i in $(seq 0 6 599); do
   n=$(printf "franck_%05d" "$i")
-  ln -s "$data/fgnet_talking_face/images/$n.jpg" "$work/generic/"
-  ln -s "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/generic/"
+  ln -s "$(realpath "$data/fgnet_talking_face/images/$n.jpg")" "$work/generic/"
+  ln -s "$(realpath "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts")" "$work/generic/"
 done
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --images "$work/generic" --mirror \
-  --texture-size 80 --texture-modes 50 --appearance-variance 1.0 \
+  --texture-size 80 --texture-modes 50 --appearance-variance 1.0 "${extra[@]}" \
   --output "$here/generic-ibug68.aam"
 echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 
@@ -41,18 +55,18 @@ echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
   --images "$data/fgnet_talking_face/images" --annotations "$data/fgnet_talking_face/points_ibug68_dlib" \
-  --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 \
+  --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 "${extra[@]}" \
   --output "$here/franck-ibug68.aam"
 echo "franck-ibug68.aam built in $((SECONDS - start)) s"
 
 mkdir "$work/cap12"
 for i in $(seq 0 2 1336); do
   n=$(printf "cap12_%06d" "$i")
-  ln -s "$data/webcam_cap12/frames/$n.jpg" "$work/cap12/"
-  ln -s "$data/webcam_cap12/points_ibug68_dlib/$n.pts" "$work/cap12/"
+  ln -s "$(realpath "$data/webcam_cap12/frames/$n.jpg")" "$work/cap12/"
+  ln -s "$(realpath "$data/webcam_cap12/points_ibug68_dlib/$n.pts")" "$work/cap12/"
 done
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
-  --images "$work/cap12" --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 \
+  --images "$work/cap12" --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 "${extra[@]}" \
   --output "$here/cap12-ibug68.aam"
 echo "cap12-ibug68.aam built in $((SECONDS - start)) s"

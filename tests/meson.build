@@ -37,6 +37,8 @@ foreach name : ['training', 'tracking']
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
 endforeach
+test('models_reproduce', bash, args : [files('cli/test_models_reproduce.sh')], env : test_env, suite : 'data',
+  depends : [aamtool], timeout : 600)
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
 

@@ -79,6 +79,20 @@ int cmd_inspect(int argc, char** argv) {
             << ", " << fixed(m.info.seconds, 1) << " s, " << m.info.created << ", aamfaceswap "
             << m.info.tool_version << "\n";
   if (!m.info.command.empty()) std::cout << "  command:         " << m.info.command << "\n";
+  if (m.fitting) {
+    const aam::FittingData& fd = *m.fitting;
+    std::cout << "  fitting:         " << fd.stages.size() << " regression stages (frames";
+    for (const auto& st : fd.stages) std::cout << " " << st.frame_width;
+    std::cout << " px), working face " << fd.working_face_width << " px, outline margin " << fd.outline_margin
+              << ", shape limit " << fd.shape_limit << " sd, " << fd.samples_per_image << " starts per image, "
+              << fixed(fd.training_seconds, 1) << " s\n"
+              << "  fit quality:     threshold " << fixed(fd.quality.threshold, 3) << " (good fits "
+              << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n"
+              << "  detector:        " << fd.detector.cascade << ", found the face in " << fd.detector.calibration_images
+              << " of " << fd.detector.training_images << " training images\n";
+  } else {
+    std::cout << "  fitting:         none (an appearance model only: it cannot track)\n";
+  }
   std::cout << "  shape sd (first modes):";
   for (int k = 0; k < std::min(6, m.shape.modes()); ++k) std::cout << " " << fixed(std::sqrt(m.shape.variances[k]), 4);
   std::cout << "\n";
