@@ -9,6 +9,7 @@ PACKAGES=(
   gstreamer1.0-plugins-ugly gstreamer1.0-libav
   libopencv-dev libeigen3-dev zlib1g-dev opencv-data libgtest-dev
   python3 python3-gi python3-gst-1.0
+  curl ca-certificates
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
