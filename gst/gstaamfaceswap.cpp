@@ -650,11 +650,10 @@ gst_aam_face_swap_init (GstAamFaceSwap * self)
   gst_base_transform_set_qos_enabled (GST_BASE_TRANSFORM (self), TRUE);
 }
 
+/* Marks the element stopped and waits for a model load in progress. */
 static void
-gst_aam_face_swap_finalize (GObject * object)
+stop_worker (AamFaceSwapState * st)
 {
-  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (object);
-  AamFaceSwapState *st = self->state;
   std::thread worker;
   {
     std::lock_guard<std::mutex> lock (st->mutex);
@@ -663,6 +662,14 @@ gst_aam_face_swap_finalize (GObject * object)
   }
   if (worker.joinable ())
     worker.join ();
+}
+
+static void
+gst_aam_face_swap_finalize (GObject * object)
+{
+  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (object);
+  AamFaceSwapState *st = self->state;
+  stop_worker (st);
   delete st;
   self->state = nullptr;
 
@@ -879,14 +886,7 @@ gst_aam_face_swap_stop (GstBaseTransform * trans)
 {
   GstAamFaceSwap *self = GST_AAM_FACE_SWAP (trans);
   AamFaceSwapState *st = self->state;
-  std::thread worker;
-  {
-    std::lock_guard<std::mutex> lock (st->mutex);
-    st->started = false;
-    worker = std::move (st->worker);
-  }
-  if (worker.joinable ())
-    worker.join ();
+  stop_worker (st);
 
   std::lock_guard<std::mutex> lock (st->mutex);
   st->worker_running = false;

@@ -11,39 +11,12 @@ void to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Mat& grey) {
   shrink_to_grey(colour, layout, cv::Rect(0, 0, colour.cols, colour.rows), 1, grey);
 }
 
-void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor, cv::Mat& out) {
-  if (colour.depth() != CV_8U || colour.channels() != layout.channels)
-    throw std::invalid_argument("shrink_to_grey: image does not match its pixel layout");
-  roi &= cv::Rect(0, 0, colour.cols, colour.rows);
-  factor = std::max(1, factor);
-  const int w = roi.width / factor, h = roi.height / factor;
-  if (w < 1 || h < 1) {
-    out.release();
-    return;
-  }
-  out.create(h, w, CV_8UC1);
-  const int c = layout.channels, area = factor * factor;
-  std::vector<int> sums(static_cast<size_t>(w));
-  for (int y = 0; y < h; ++y) {
-    std::fill(sums.begin(), sums.end(), 0);
-    for (int dy = 0; dy < factor; ++dy) {
-      const uint8_t* row = colour.ptr<uint8_t>(roi.y + y * factor + dy) + static_cast<size_t>(roi.x) * c;
-      for (int x = 0; x < w; ++x) {
-        const uint8_t* px = row + static_cast<size_t>(x) * factor * c;
-        int s = 0;
-        for (int dx = 0; dx < factor; ++dx, px += c) s += grey_level(px[layout.r], px[layout.g], px[layout.b]);
-        sums[x] += s;
-      }
-    }
-    uint8_t* dst = out.ptr<uint8_t>(y);
-    for (int x = 0; x < w; ++x) dst[x] = static_cast<uint8_t>((sums[x] + area / 2) / area);
-  }
-}
+namespace {
 
-void shrink_grey(const cv::Mat& grey, cv::Rect roi, int factor, cv::Mat& out) {
-  if (grey.type() != CV_8UC1) throw std::invalid_argument("shrink_grey: needs a CV_8UC1 image");
-  roi &= cv::Rect(0, 0, grey.cols, grey.rows);
-  factor = std::max(1, factor);
+// `roi` averaged over factor × factor blocks of grey levels, where
+// grey_row(y) returns a function giving the grey level of pixel x of row y.
+template <typename GreyOfRow>
+void shrink(cv::Rect roi, int factor, cv::Mat& out, const GreyOfRow& grey_row) {
   const int w = roi.width / factor, h = roi.height / factor;
   if (w < 1 || h < 1) {
     out.release();
@@ -55,17 +28,42 @@ void shrink_grey(const cv::Mat& grey, cv::Rect roi, int factor, cv::Mat& out) {
   for (int y = 0; y < h; ++y) {
     std::fill(sums.begin(), sums.end(), 0);
     for (int dy = 0; dy < factor; ++dy) {
-      const uint8_t* row = grey.ptr<uint8_t>(roi.y + y * factor + dy) + roi.x;
+      const auto grey = grey_row(roi.y + y * factor + dy);
       for (int x = 0; x < w; ++x) {
-        const uint8_t* px = row + static_cast<size_t>(x) * factor;
+        const int x0 = roi.x + x * factor;
         int s = 0;
-        for (int dx = 0; dx < factor; ++dx) s += px[dx];
+        for (int dx = 0; dx < factor; ++dx) s += grey(x0 + dx);
         sums[x] += s;
       }
     }
     uint8_t* dst = out.ptr<uint8_t>(y);
     for (int x = 0; x < w; ++x) dst[x] = static_cast<uint8_t>((sums[x] + area / 2) / area);
   }
+}
+
+}  // namespace
+
+void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor, cv::Mat& out) {
+  if (colour.depth() != CV_8U || colour.channels() != layout.channels)
+    throw std::invalid_argument("shrink_to_grey: image does not match its pixel layout");
+  roi &= cv::Rect(0, 0, colour.cols, colour.rows);
+  const int c = layout.channels;
+  shrink(roi, std::max(1, factor), out, [&](int y) {
+    const uint8_t* row = colour.ptr<uint8_t>(y);
+    return [row, c, &layout](int x) {
+      const uint8_t* px = row + static_cast<size_t>(x) * c;
+      return grey_level(px[layout.r], px[layout.g], px[layout.b]);
+    };
+  });
+}
+
+void shrink_grey(const cv::Mat& grey, cv::Rect roi, int factor, cv::Mat& out) {
+  if (grey.type() != CV_8UC1) throw std::invalid_argument("shrink_grey: needs a CV_8UC1 image");
+  roi &= cv::Rect(0, 0, grey.cols, grey.rows);
+  shrink(roi, std::max(1, factor), out, [&](int y) {
+    const uint8_t* row = grey.ptr<uint8_t>(y);
+    return [row](int x) { return static_cast<int>(row[x]); };
+  });
 }
 
 void WorkingImage::build(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor) {

@@ -87,6 +87,25 @@ double CommandLine::get_double(const std::string& name, double fallback, double 
   return x;
 }
 
+std::vector<double> CommandLine::get_number_list(const std::string& name, double min, double max) const {
+  std::vector<double> out;
+  const std::string text = get(name);
+  std::stringstream list(text);
+  for (std::string item; std::getline(list, item, ',');) {
+    char* end = nullptr;
+    const double x = std::strtod(item.c_str(), &end);
+    if (item.empty() || *end != '\0' || !std::isfinite(x) || x < min || x > max) {
+      std::ostringstream msg;
+      msg << "--" << name << " must be a comma-separated list of numbers from " << min << " to " << max << " (got '"
+          << text << "')";
+      throw UsageError(msg.str());
+    }
+    out.push_back(x);
+  }
+  if (out.empty()) throw UsageError("--" + name + " needs at least one number");
+  return out;
+}
+
 std::string CommandLine::help() const {
   std::ostringstream out;
   out << "Usage: aamtool " << command_ << " " << synopsis_ << "\n\n" << description_ << "\n\nOptions:\n";

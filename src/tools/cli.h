@@ -35,6 +35,8 @@ class CommandLine {
   std::string require(const std::string& name) const;
   int get_int(const std::string& name, int fallback, int min, int max) const;
   double get_double(const std::string& name, double fallback, double min, double max) const;
+  // A comma-separated list of numbers, each in [min, max].
+  std::vector<double> get_number_list(const std::string& name, double min, double max) const;
   const std::vector<std::string>& positional() const { return positional_; }
   std::string help() const;
   const std::string& command() const { return command_; }

@@ -14,6 +14,7 @@
 #include "aam/model_io.h"
 #include "cli.h"
 #include "commands.h"
+#include "frames.h"
 
 namespace aamtool {
 namespace {
@@ -24,22 +25,6 @@ aam::ModeSelection mode_selection(const CommandLine& cl, const std::string& coun
     throw UsageError("give --" + count_opt + " or --" + fraction_opt + ", not both");
   if (cl.has(count_opt)) return aam::ModeSelection::count(cl.get_int(count_opt, 0, 1, 10000));
   return aam::ModeSelection::fraction(cl.get_double(fraction_opt, default_fraction, 0.01, 1.0));
-}
-
-// "A:B" → [A, B) over the sorted images; either end may be left out.
-std::pair<int, int> parse_range(const std::string& text, int size) {
-  const auto colon = text.find(':');
-  if (colon == std::string::npos) throw UsageError("--range must look like A:B (got '" + text + "')");
-  auto number = [&](const std::string& s, int fallback) {
-    if (s.empty()) return fallback;
-    char* end = nullptr;
-    const long v = std::strtol(s.c_str(), &end, 10);
-    if (*end != '\0' || v < 0) throw UsageError("--range must look like A:B with whole numbers (got '" + text + "')");
-    return static_cast<int>(std::min<long>(v, size));
-  };
-  const int a = number(text.substr(0, colon), 0), b = number(text.substr(colon + 1), size);
-  if (a >= b) throw UsageError("--range " + text + " selects no image of the " + std::to_string(size));
-  return {a, b};
 }
 
 std::set<std::string> read_stem_list(const std::string& path) {
@@ -134,6 +119,18 @@ int cmd_train(int argc, char** argv) {
       throw std::runtime_error(cl.get("reference") + " is a frame of scheme " + options.reference->scheme_name +
                                ", not " + scheme.name);
   }
+  aam::FitterTrainingOptions fo;
+  if (cl.has("stages")) fo.stage_widths = cl.get_number_list("stages", 8, 256);
+  fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
+  fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
+  fo.ridge = cl.get_double("ridge", fo.ridge, 1e-6, 100);
+  fo.cascade = cl.get("cascade", fo.cascade);
+  fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
+  fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
+  fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
+  if (cl.has("resolutions")) fo.extra_resolutions = cl.get_number_list("resolutions", 0.05, 0.99);
+  fo.threads = options.threads;
+  fo.mirror = options.mirror;
   {
     std::string cmd = "aamtool train";
     for (int i = 0; i < argc; ++i) cmd += std::string(" ") + argv[i];
@@ -149,7 +146,11 @@ int cmd_train(int argc, char** argv) {
     listing.annotated = kept;
   }
   if (cl.has("range")) {
-    const auto [a, b] = parse_range(cl.get("range"), static_cast<int>(listing.annotated.size()));
+    const int size = static_cast<int>(listing.annotated.size());
+    auto [a, b] = parse_range("range", cl.get("range"));
+    a = std::min(a, size), b = b < 0 ? size : std::min(b, size);
+    if (a >= b)
+      throw UsageError("--range " + cl.get("range") + " selects no image of the " + std::to_string(size));
     listing.annotated = std::vector<aam::AnnotatedImage>(listing.annotated.begin() + a, listing.annotated.begin() + b);
   }
   const bool quiet = cl.has("quiet");
@@ -183,37 +184,6 @@ int cmd_train(int argc, char** argv) {
   aam::FitterTrainingReport fit_report;
   aam::ShapeModeChoice choice;
   if (fitting) {
-    aam::FitterTrainingOptions fo;
-    if (cl.has("stages")) {
-      fo.stage_widths.clear();
-      std::stringstream list(cl.get("stages"));
-      for (std::string item; std::getline(list, item, ',');) {
-        char* end = nullptr;
-        const double w = std::strtod(item.c_str(), &end);
-        if (item.empty() || *end != '\0' || !(w >= 8 && w <= 256))
-          throw UsageError("--stages must list frame widths from 8 to 256 (got '" + cl.get("stages") + "')");
-        fo.stage_widths.push_back(w);
-      }
-    }
-    fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
-    fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
-    fo.ridge = cl.get_double("ridge", fo.ridge, 1e-6, 100);
-    fo.cascade = cl.get("cascade", fo.cascade);
-    fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
-    fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
-    fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
-    if (cl.has("resolutions")) {
-      std::stringstream list(cl.get("resolutions"));
-      for (std::string item; std::getline(list, item, ',');) {
-        char* end = nullptr;
-        const double s = std::strtod(item.c_str(), &end);
-        if (item.empty() || *end != '\0' || !(s > 0.05 && s < 1))
-          throw UsageError("--resolutions must list factors between 0.05 and 1 (got '" + cl.get("resolutions") + "')");
-        fo.extra_resolutions.push_back(s);
-      }
-    }
-    fo.threads = options.threads;
-    fo.mirror = options.mirror;
     fo.progress = options.progress;
     const aam::FittingTrainingSet set(model, images, fo);
     if (auto_modes) {
