@@ -54,6 +54,7 @@ int cmd_inspect(int argc, char** argv) {
                      {"render", "DIR", "write pictures into DIR (created if missing)"},
                      {"modes", "N", "how many modes of each kind to render (default 4)"},
                      {"zoom", "Z", "picture size as a multiple of the texture frame (default 3)"},
+                     {"save-frame", "FILE", "write the model's reference frame to FILE, for train --reference"},
                  });
   if (!cl.parse(argc, argv)) return 0;
   if (cl.positional().size() != 1) throw UsageError("give exactly one model file");
@@ -97,6 +98,10 @@ int cmd_inspect(int argc, char** argv) {
   for (int k = 0; k < std::min(6, m.shape.modes()); ++k) std::cout << " " << fixed(std::sqrt(m.shape.variances[k]), 4);
   std::cout << "\n";
 
+  if (cl.has("save-frame")) {
+    aam::save_frame(m.frame, cl.get("save-frame"));
+    std::cout << "wrote the reference frame " << m.frame.id_string() << " to " << cl.get("save-frame") << "\n";
+  }
   if (!cl.has("render")) return 0;
   const std::string dir = cl.get("render");
   std::error_code ec;

@@ -47,6 +47,8 @@ run 2 "selects no image" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces"
 frame=$("$AAMTOOL" inspect "$T/m.aam" | sed -n 's/.*reference frame: \([0-9a-f]*\),.*/\1/p')
 [ -n "$frame" ] || fail "inspect prints no reference frame"
 run 0 "reference frame: $frame \(given\)" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/same.aam" --reference "$T/m.aam" --no-fitting
+run 0 "wrote the reference frame $frame" -- "$AAMTOOL" inspect "$T/m.aam" --save-frame "$T/m.aamframe"
+run 0 "reference frame: $frame \(given\)" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/same2.aam" --reference "$T/m.aamframe" --no-fitting
 run 2 "comes from the reference frame" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam" --texture-size 64
 run 1 "is a frame of scheme ibug68, not imm58" -- "$AAMTOOL" train --scheme imm58 --images "$T/faces" --output "$T/x.aam" --reference "$T/m.aam"
 
@@ -83,6 +85,40 @@ lost=$(wc -l < "$T/out/lost.txt")
 [ $((tracked + lost)) -eq 21 ] || fail "track wrote $tracked landmark files and $lost lost frames for 21 images"
 run 0 "evaluated 20 of 21 frames \(stills\)" -- "$AAMTOOL" eval --model "$T/fit.aam" --images "$T/faces" --stills
 run 1 "no image has a ground-truth annotation" -- "$AAMTOOL" eval --model "$T/fit.aam" --images "$T/empty"
+
+# swap: faces rendered from a shipped model, frames without one, refusals.
+M=$AAM_SOURCE_ROOT/models
+mkdir "$T/clip"
+for i in 0 1 2; do "$RENDER_FACE" "$T/clip/f$i.png" "$M/generic-ibug68.aam" 640 480 $((85 + 5 * i)) || fail "render_face"; done
+for i in 3 4; do "$RENDER_FACE" "$T/clip/f$i.png" "$M/generic-ibug68.aam" 640 480 0 || fail "render_face"; done
+run 0 "--weights FILE" -- "$AAMTOOL" swap --help
+run 0 "^frames 5, with a face 3, passed unchanged 2" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/swapped"
+[ "$(ls "$T/swapped" | wc -l)" -eq 5 ] || fail "swap did not write one picture per frame"
+cmp -s "$T/clip/f0.png" "$T/swapped/f0.png" && fail "the face in f0 was not swapped"
+cmp -s "$T/clip/f3.png" "$T/swapped/f3.png" || fail "a frame without a face changed"
+run 0 "^frames 5, with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/cap12-ibug68.aam" --input "$T/clip" --output "$T/swapped.avi" --alpha 1 --no-color --feather 0.1
+[ -s "$T/swapped.avi" ] || fail "no video written"
+for i in $(seq 68); do echo 1; done > "$T/w68.txt"
+run 0 "with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" \
+  --input "$T/clip" --output "$T/weighted" --weights "$T/w68.txt"
+head -n 60 "$T/w68.txt" > "$T/w60.txt"
+run 1 "60 values given, scheme ibug68 has 68" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --weights "$T/w60.txt"
+run 2 "alpha must be a number from 0 to 1" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --alpha 2
+run 2 "expression-transfer needs --scene" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --mode expression-transfer
+run 1 "nothing.png: cannot read the scene" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --scene "$T/nothing.png"
+run 1 "f3.png: no face of the target model was found in the scene" -- "$AAMTOOL" swap \
+  --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" \
+  --scene "$T/clip/f3.png"
+run 1 "different reference frames" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$T/fit.aam" --input "$T/clip" --output "$T/x"
+run 2 "--output must be a video" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x.txt"
 
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
 echo "all aamtool checks passed"

@@ -40,7 +40,6 @@ test('gst_pipeline_data', pipeline_data, env : pipeline_env, suite : ['gst', 'da
   depends : aamfaceswap_plugin, timeout : 900)
 
 # A picture of a face for the command-line and embedding tests.
-render_face = executable('render_face', 'render_face.cpp', dependencies : aamcore_dep)
 
 launch_env = environment(gst_test_vars)
 launch_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-launch.bin')

@@ -4,7 +4,8 @@
 //   render_face OUT.png [MODEL [WIDTH HEIGHT [SCALE]]]
 //
 // MODEL defaults to the generic model of AAMFACESWAP_MODEL_DIR, the size to
-// 640 × 480 and the pose scale to 90 (a face about 215 px wide).
+// 640 × 480 and the pose scale to 90 (a face about 215 px wide); a scale of 0
+// draws no face (a frame of plain background).
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -32,8 +33,9 @@ int main(int argc, char** argv) {
     s.pose.scale = scale;
     s.pose.translation << width / 2.0, height / 2.0;
     s.params = Eigen::VectorXd::Zero(m.shape.modes());
-    aam::render_texture(*m.texture_frame, m.texture.mean.data(), aam::shape_in_image(m, s), frame,
-                        aam::PixelLayout::bgr());
+    if (scale > 0)
+      aam::render_texture(*m.texture_frame, m.texture.mean.data(), aam::shape_in_image(m, s), frame,
+                          aam::PixelLayout::bgr());
     if (!cv::imwrite(argv[1], frame)) {
       std::fprintf(stderr, "%s: cannot write\n", argv[1]);
       return 1;
