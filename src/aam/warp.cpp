@@ -223,10 +223,22 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
           const Eigen::Vector3f mapped = colour_linear * Eigen::Vector3f(rgb[0], rgb[1], rgb[2]) + colour_shift;
           rgb[0] = mapped[0], rgb[1] = mapped[1], rgb[2] = mapped[2];
         }
+#if defined(__SSE2__)
+        // Blend and round the three channels at once; the packs saturate to 0..255.
+        const __m128 under = _mm_set_ps(0.0f, px[layout.b], px[layout.g], px[layout.r]);
+        const __m128 over = _mm_mul_ps(_mm_loadu_ps(rgb), _mm_set1_ps(255.0f));
+        const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
+        const __m128i ints = _mm_cvtps_epi32(mixed);
+        const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
+        px[layout.r] = static_cast<uint8_t>(packed);
+        px[layout.g] = static_cast<uint8_t>(packed >> 8);
+        px[layout.b] = static_cast<uint8_t>(packed >> 16);
+#else
         const float keep = 1 - a, gain = a * 255.0f;
         px[layout.r] = to_byte(gain * rgb[0] + keep * px[layout.r]);
         px[layout.g] = to_byte(gain * rgb[1] + keep * px[layout.g]);
         px[layout.b] = to_byte(gain * rgb[2] + keep * px[layout.b]);
+#endif
         any = true;
       }
       if (any) {
