@@ -56,5 +56,6 @@ foreach name : ['tracking', 'transfer']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)
-  test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200)
+  # Run alone, so that the times they print are not those of a shared machine.
+  test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200, is_parallel : false)
 endforeach

@@ -78,4 +78,4 @@ bench_env = environment(gst_test_vars)
 bench_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_element.bin')
 benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap_plugin, timeout : 1200)
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
-  timeout : 1200)
+  timeout : 1200, is_parallel : false)
