@@ -392,6 +392,14 @@ void write_file_atomically(const std::vector<uint8_t>& bytes, const std::string&
   }
 }
 
+// Basis, variances and total variance of one PCA part (read_pca_part reads them).
+template <typename Basis>
+void write_pca_part(ByteWriter& w, const Basis& basis, const Eigen::VectorXd& variances, double total) {
+  w.matrix(basis);
+  w.matrix(variances);
+  w.f64(total);
+}
+
 }  // namespace
 
 std::vector<uint8_t> serialise_model(const Model& model) {
@@ -401,28 +409,13 @@ std::vector<uint8_t> serialise_model(const Model& model) {
   sections[1].first = "INFO";
   write_info(sections[1].second, model.info);
   sections[2].first = "SHAP";
-  {
-    ByteWriter& w = sections[2].second;
-    w.matrix(model.shape.mean);
-    w.matrix(model.shape.basis);
-    w.matrix(model.shape.variances);
-    w.f64(model.shape.total_variance);
-  }
+  sections[2].second.matrix(model.shape.mean);
+  write_pca_part(sections[2].second, model.shape.basis, model.shape.variances, model.shape.total_variance);
   sections[3].first = "TEXT";
-  {
-    ByteWriter& w = sections[3].second;
-    w.matrix(model.texture.mean);
-    w.matrix(model.texture.basis);
-    w.matrix(model.texture.variances);
-    w.f64(model.texture.total_variance);
-  }
+  sections[3].second.matrix(model.texture.mean);
+  write_pca_part(sections[3].second, model.texture.basis, model.texture.variances, model.texture.total_variance);
   sections[4].first = "COMB";
-  {
-    ByteWriter& w = sections[4].second;
-    w.matrix(model.combined.basis);
-    w.matrix(model.combined.variances);
-    w.f64(model.combined.total_variance);
-  }
+  write_pca_part(sections[4].second, model.combined.basis, model.combined.variances, model.combined.total_variance);
   if (model.fitting) {
     sections.emplace_back("FITD", ByteWriter());
     write_fitting(sections.back().second, *model.fitting);
