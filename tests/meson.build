@@ -36,6 +36,11 @@ bash = find_program('bash')
 test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',
   depends : [aamtool, make_synthetic_dataset, render_face], timeout : 120)
 
+if build_plugin
+  test('run_script', bash, args : [files('cli/test_run_script.sh')], env : test_env, suite : 'cli',
+    depends : [aamtool, render_face, aamfaceswap_plugin], timeout : 300)
+endif
+
 # Data tests: skip (exit 77) when ../shared/data is absent.
 foreach name : ['training', 'tracking']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',

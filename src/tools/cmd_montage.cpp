@@ -14,7 +14,8 @@ namespace aamtool {
 int cmd_montage(int argc, char** argv) {
   CommandLine cl("montage", "--output FILE [--columns N] [--height PX] [--crop X,Y,W,H] IMAGE[=CAPTION]...",
                  "Arranges images in a grid, each scaled to the same height, with an optional caption per\n"
-                 "image (IMAGE=CAPTION) and a title. VIDEO#N stands for frame N (0-based) of a video.\n"
+                 "image (IMAGE=CAPTION) and a title. VIDEO#N stands for frame N (0-based) of a video,\n"
+                 "VIDEO#middle for its middle frame.\n"
                  "Used by scripts/make-figures.sh and scripts/run.sh.",
                  {
                      {"output", "FILE", "picture to write (PNG or JPEG)"},
@@ -39,12 +40,24 @@ int cmd_montage(int argc, char** argv) {
     const std::string path = arg.substr(0, eq), caption = eq == std::string::npos ? "" : arg.substr(eq + 1);
     cv::Mat img;
     const auto hash = path.rfind('#');
-    if (hash != std::string::npos && hash + 1 < path.size() &&
-        path.find_first_not_of("0123456789", hash + 1) == std::string::npos) {
+    const std::string frame_name = hash == std::string::npos ? "" : path.substr(hash + 1);
+    const bool middle = frame_name == "middle";
+    if (middle || (!frame_name.empty() && frame_name.find_first_not_of("0123456789") == std::string::npos)) {
       const std::string video = path.substr(0, hash);
-      const int index = std::stoi(path.substr(hash + 1));
       cv::VideoCapture capture(video);
       if (!capture.isOpened()) throw std::runtime_error(video + ": cannot open as a video");
+      int index = 0;
+      if (middle) {
+        // Counted by decoding: container frame counts are not always right.
+        cv::Mat f;
+        int count = 0;
+        while (capture.read(f)) ++count;
+        if (count == 0) throw std::runtime_error(video + ": holds no frame");
+        index = count / 2;
+        capture.open(video);
+      } else {
+        index = std::stoi(frame_name);
+      }
       for (int i = 0; i <= index; ++i)
         if (!capture.read(img)) throw std::runtime_error(video + ": has no frame " + std::to_string(index));
     } else {
