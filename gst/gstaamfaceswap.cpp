@@ -91,9 +91,9 @@ GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define DEFAULT_PROP_TARGET_SCENE NULL
 #define DEFAULT_PROP_COLOR_TRANSFER TRUE
 #define DEFAULT_PROP_FEATHER 0.04
-#define DEFAULT_PROP_SMOOTHING 0.0
 /* The core's defaults, so that the element and aamtool agree. */
 #define DEFAULT_PROP_IDENTITY_FRAMES (aam::SwapOptions ().identity_frames)
+#define DEFAULT_PROP_SMOOTHING (aam::CompositorOptions ().placement_smoothing)
 #define DEFAULT_PROP_QUALITY_THRESHOLD -1.0
 #define DEFAULT_PROP_POST_MESSAGES TRUE
 

@@ -115,7 +115,7 @@ int cmd_swap(int argc, char** argv) {
           {"weights", "FILE", "placement weight per landmark (numbers, one per landmark)"},
           {"no-color", "", "do not match the face's colours to the skin underneath"},
           {"feather", "F", "mask edge softness as a fraction of the face width (default 0.04)"},
-          {"smoothing", "S", "temporal smoothing of the placement, 0 to 0.95 (default 0)"},
+          {"smoothing", "S", "temporal smoothing of the placement, 0 to 0.95 (default 0.3)"},
           {"range", "A:B", "only frames A to B-1"},
           {"identity-frames", "N", "learn the source person's average over a track's first N frames and\n"
                                    "                            transfer only the expression (default 100; 0: everything)"},
@@ -126,7 +126,8 @@ int cmd_swap(int argc, char** argv) {
   options.alpha = cl.get_double("alpha", 0.6, 0, 1);
   options.compositor.colour_transfer = !cl.has("no-color");
   options.compositor.feather = cl.get_double("feather", options.compositor.feather, 0, 0.5);
-  options.compositor.placement_smoothing = cl.get_double("smoothing", 0, 0, 0.95);
+  options.compositor.placement_smoothing =
+      cl.get_double("smoothing", options.compositor.placement_smoothing, 0, 0.95);
   options.identity_frames = cl.get_int("identity-frames", options.identity_frames, 0, 1000000);
   options.mode = cl.has("mode") ? parse_mode(cl.get("mode"))
                                 : (cl.has("scene") ? aam::SwapMode::ExpressionTransfer : aam::SwapMode::FaceSwap);

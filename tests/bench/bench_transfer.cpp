@@ -160,7 +160,7 @@ int main() {
       for (size_t j = i; j < i + 25 && ok; ++j) ok = tracked[j].rows() && tracked[j - 1].rows(), m += ok ? motion(tracked[j], tracked[j - 1]) : 0;
       if (ok && m < best_motion) best_motion = m, best = i;
     }
-    for (double smoothing : {0.0, 0.5}) {
+    for (double smoothing : {0.0, 0.3, 0.5}) {
       SwapOptions o;
       o.compositor.placement_smoothing = smoothing;
       FaceSwapper swapper(generic, franck, o);

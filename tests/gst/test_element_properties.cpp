@@ -86,7 +86,7 @@ TEST_F(ElementTest, PropertiesDocumentTheirRangesAndDefaults) {
     double min, max, def;
   };
   for (const DoubleSpec& d : {DoubleSpec{"alpha", 0, 1, 0.6}, DoubleSpec{"feather", 0, 0.5, 0.04},
-                              DoubleSpec{"smoothing", 0, 0.95, 0}, DoubleSpec{"quality-threshold", -1, 1, -1}}) {
+                              DoubleSpec{"smoothing", 0, 0.95, aam::CompositorOptions().placement_smoothing}, DoubleSpec{"quality-threshold", -1, 1, -1}}) {
     GParamSpec* p = pspec_of(e, d.name);
     ASSERT_TRUE(G_IS_PARAM_SPEC_DOUBLE(p)) << d.name;
     EXPECT_EQ(G_PARAM_SPEC_DOUBLE(p)->minimum, d.min) << d.name;
@@ -153,7 +153,7 @@ TEST_F(ElementTest, OutOfRangeValuesAreRefusedAndTheOldOnesKept) {
     double value, kept;
   };
   for (const Bad& b : {Bad{"alpha", 1.5, 0.25}, Bad{"alpha", -0.1, 0.25}, Bad{"feather", 0.6, 0.04},
-                       Bad{"smoothing", 0.99, 0}, Bad{"quality-threshold", 1.5, -1}}) {
+                       Bad{"smoothing", 0.99, aam::CompositorOptions().placement_smoothing}, Bad{"quality-threshold", 1.5, -1}}) {
     const int warnings = glib_warnings();
     g_object_set(e, b.name, b.value, nullptr);
     EXPECT_EQ(get_double(e, b.name), b.kept) << b.name << " = " << b.value;
@@ -213,11 +213,11 @@ TEST_F(ElementTest, BadLandmarkWeightsAreRefusedBeforeStart) {
 
 // While playing: good weights change the placement from the next frame on;
 // bad ones are refused with a warning and the frames go on exactly as with
-// the weights before. (Colour matching is off: its smoothing would carry
-// colours of earlier placements over.)
+// the weights before. (Colour matching and placement smoothing are off: they
+// would carry colours and placements of earlier frames over.)
 TEST_F(ElementTest, LandmarkWeightsWhilePlaying) {
   const TestFrame frame = make_frame(GST_VIDEO_FORMAT_BGRx, 640, 480, 90);
-  const Properties no_colour{{"color-transfer", "false"}};
+  const Properties no_colour{{"color-transfer", "false"}, {"smoothing", "0"}};
   Harness changed(no_colour), reference(no_colour), defaults(no_colour);
   for (Harness* h : {&changed, &reference, &defaults}) h->set_caps(frame.info);
   for (int i = 0; i < 3; ++i) {
@@ -247,12 +247,13 @@ TEST_F(ElementTest, LandmarkWeightsWhilePlaying) {
 }
 
 // A new alpha is used from the next frame on and reported in its message.
-// (Colour matching is off: its smoothing carries colours from frame to frame.)
+// (Colour matching and placement smoothing are off: they carry colours and
+// placements from frame to frame.)
 TEST_F(ElementTest, AlphaChangesTakeEffectOnTheNextFrame) {
   const TestFrame frame = make_frame(GST_VIDEO_FORMAT_RGB, 640, 480, 90);
-  Harness changed(Properties{{"color-transfer", "false"}});
-  Harness low(Properties{{"color-transfer", "false"}});
-  Harness high(Properties{{"color-transfer", "false"}, {"alpha", "1.0"}});
+  Harness changed(Properties{{"color-transfer", "false"}, {"smoothing", "0"}});
+  Harness low(Properties{{"color-transfer", "false"}, {"smoothing", "0"}});
+  Harness high(Properties{{"color-transfer", "false"}, {"smoothing", "0"}, {"alpha", "1.0"}});
   for (Harness* h : {&changed, &low, &high}) h->set_caps(frame.info);
   for (int i = 0; i < 3; ++i) {
     FrameMessage m;
