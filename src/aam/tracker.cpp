@@ -32,7 +32,7 @@ void Tracker::reset() {
   result_ = TrackResult();
 }
 
-bool Tracker::fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start) {
+bool Tracker::fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start, double threshold) {
   if (!fitter_.prepare(frame, layout, start, working_)) return false;
   fitter_.run(working_, start);
   result_.state = start;
@@ -41,7 +41,7 @@ bool Tracker::fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState
   const Shape s = shape_in_image(*model_, start);
   const double cx = s.col(0).mean(), cy = s.col(1).mean();
   const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
-  return inside && result_.quality >= threshold_;
+  return inside && result_.quality >= threshold;
 }
 
 void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
@@ -62,15 +62,34 @@ void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
 
 bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
   if (result_.quality >= threshold_ + options_.verify_margin) return true;
-  // The first doubtful frame is checked at once, later ones every interval.
-  if (frames_since_verification_++ % std::max(1, options_.verify_interval) != 0) return true;
+  // Just above the threshold, the first doubtful frame is checked at once and
+  // later ones every interval; below it, every frame.
+  if (result_.quality >= threshold_ &&
+      frames_since_verification_++ % std::max(1, options_.verify_interval) != 0)
+    return true;
   const Shape s = shape_in_image(*model_, result_.state);
   const cv::Rect region = region_around(s, frame.size(), 0.4);
   const double face_width = s.col(0).maxCoeff() - s.col(0).minCoeff();
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<cv::Rect> boxes = detector_->detect_near(frame, layout, region, face_width);
   result_.detect_ms += ms_since(t0);
-  return box_of_face(boxes, s) != nullptr;
+  const cv::Rect* box = box_of_face(boxes, s);
+  if (!box) return false;
+  if (result_.quality < threshold_) {
+    // Below the threshold the fit may have drifted off a face that is still
+    // there: a fresh fit from the detector's box replaces it if it fits better.
+    const FitState kept_state = result_.state;
+    const double kept_quality = result_.quality;
+    const auto t1 = std::chrono::steady_clock::now();
+    const bool refitted = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, *box),
+                                   threshold_ - options_.keep_margin);
+    result_.fit_ms += ms_since(t1);
+    if (!refitted || result_.quality < kept_quality) {
+      result_.state = kept_state;
+      result_.quality = kept_quality;
+    }
+  }
+  return true;
 }
 
 const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layout) {
@@ -82,7 +101,9 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     // own errors in the shape would otherwise carry on from frame to frame.
     FitState start = result_.state;
     start.params *= options_.shape_carry;
-    tracking_ = fit_from(frame, layout, start);
+    // A track is kept a little below the threshold a new one must reach,
+    // while the detector confirms a face there (a blink, a hand passing).
+    tracking_ = fit_from(frame, layout, start, threshold_ - options_.keep_margin);
     result_.fit_ms = ms_since(t0);
     if (tracking_) tracking_ = confirmed(frame, layout);
     if (result_.quality >= threshold_ + options_.verify_margin) frames_since_verification_ = 0;
@@ -109,7 +130,7 @@ const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& lay
   result_.detected = false;
   result_.detect_ms = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  tracking_ = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box));
+  tracking_ = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box), threshold_);
   result_.detected = tracking_;
   result_.fit_ms = ms_since(t0);
   finish(frame, layout);
@@ -124,7 +145,7 @@ const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layo
   const auto t1 = std::chrono::steady_clock::now();
   // The largest face first; the first that fits well is taken.
   for (const auto& box : boxes) {
-    if (fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box))) {
+    if (fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box), threshold_)) {
       tracking_ = true;
       result_.detected = true;
       break;

@@ -29,6 +29,9 @@ struct TrackerOptions {
   // there (at most every `verify_interval` frames), or the face is lost.
   double verify_margin = 0.08;
   int verify_interval = 5;
+  // A face already tracked is kept down to this much below the threshold if
+  // the detector confirms a face there (every such frame).
+  double keep_margin = 0.05;
 };
 
 struct TrackResult {
@@ -68,7 +71,7 @@ class Tracker {
   Fitter& fitter() { return fitter_; }
 
  private:
-  bool fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start);
+  bool fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start, double threshold);
   // Whether the detector confirms a face where the fit is (for fits in doubt).
   bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);

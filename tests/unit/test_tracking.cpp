@@ -280,7 +280,9 @@ TEST(Tracker, TracksLosesAndFindsTheFaceAgain) {
       EXPECT_FALSE(r.tracked) << "quality " << r.quality;
       EXPECT_EQ(r.landmarks.rows(), 0) << "no made-up points for a frame without a face";
     }
-    if (f == 0 || f == 15) EXPECT_TRUE(r.detected) << "the detector starts the track";
+    if (f == 0 || f == 15) {
+      EXPECT_TRUE(r.detected) << "the detector starts the track";
+    }
   }
   EXPECT_EQ(detections_when_tracking, 0) << "while tracking, the detector does not run";
   // After a reset the next frame is detected afresh.
@@ -291,6 +293,53 @@ TEST(Tracker, TracksLosesAndFindsTheFaceAgain) {
   const int calls = det.calls;
   EXPECT_TRUE(tracker.track(render_frame(m, truth, size, 900), PixelLayout::bgr()).tracked);
   EXPECT_EQ(det.calls, calls + 1);
+}
+
+// A face in doubt: the fit on a partly covered face falls just under the
+// threshold a new track needs. A track already running keeps it while the
+// detector still sees a face there, and loses it when the detector does not.
+TEST(Tracker, KeepsAFaceInDoubtOnlyWhileTheDetectorSeesIt) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const FitState truth = state_at(m, 62, 0.02, 120, 110, {});
+  const cv::Mat clean = render_frame(m, truth, {240, 220}, 41);
+  cv::Mat covered = clean.clone();
+  const Shape face = shape_in_image(m, truth);
+  const Shape mouth = face.middleRows(48, 20);
+  const cv::Point corner(static_cast<int>(mouth.col(0).minCoeff()), static_cast<int>(mouth.col(1).minCoeff()));
+  cv::rectangle(covered, corner, corner + cv::Point(30, 16), cv::Scalar(128, 128, 128), cv::FILLED);
+
+  // How well each frame fits, started from the detector's box.
+  auto probe_detector = std::make_unique<KnownFaceDetector>();
+  probe_detector->boxes = {box_for(m, truth)};
+  Tracker probe(model, std::move(probe_detector));
+  const double clean_quality = probe.track(clean, PixelLayout::bgr()).quality;
+  probe.reset();
+  const double covered_quality = probe.track(covered, PixelLayout::bgr()).quality;
+  ASSERT_GT(clean_quality, covered_quality + 0.01) << "covering the mouth lowers the fit quality";
+
+  TrackerOptions o;
+  o.quality_threshold = covered_quality + std::min(0.5 * o.keep_margin, 0.5 * (clean_quality - covered_quality));
+  for (const bool detector_sees_it : {true, false}) {
+    SCOPED_TRACE(detector_sees_it ? "detector sees the face" : "detector sees nothing");
+    auto detector = std::make_unique<KnownFaceDetector>();
+    KnownFaceDetector& det = *detector;
+    Tracker tracker(model, std::move(detector), o);
+    det.boxes = {box_for(m, truth)};
+    ASSERT_TRUE(tracker.track(clean, PixelLayout::bgr()).tracked);
+    if (!detector_sees_it) det.boxes.clear();
+    const TrackResult& r = tracker.track(covered, PixelLayout::bgr());
+    EXPECT_EQ(r.tracked, detector_sees_it) << "quality " << r.quality << ", threshold " << tracker.threshold();
+    if (r.tracked) {
+      EXPECT_LT(r.quality, tracker.threshold());
+      EXPECT_LT(error_of(m, r.landmarks, face), 0.05);
+    }
+  }
+  // A new track on the covered face is not started: it needs the full threshold.
+  auto detector = std::make_unique<KnownFaceDetector>();
+  detector->boxes = {box_for(m, truth)};
+  Tracker fresh(model, std::move(detector), o);
+  EXPECT_FALSE(fresh.track(covered, PixelLayout::bgr()).tracked);
 }
 
 TEST(Tracker, FollowsExpressionChanges) {
