@@ -4,7 +4,10 @@
 #   models/build-models.sh [--output-dir DIR] [--no-fitting] [DATA_DIR] [AAMTOOL]
 #
 # DATA_DIR defaults to ../shared/data beside the source tree, AAMTOOL to
-# build/src/aamtool, DIR to models/. All three models share the reference frame
+# build/src/aamtool, DIR to models/. The generic model also learns from the
+# IMM faces, labelled with iBUG points by dlib's shape predictor: that needs
+# Debian's libdlib-dev and libdlib-data when the tree is configured
+# (build/models/dlib-label is then built). All three models share the reference frame
 # of the generic model, so any of them can be a source or a target of the
 # others. --no-fitting builds the appearance models only (seconds, not
 # minutes): the test that the shipped models reproduce uses it.
@@ -27,12 +30,22 @@ data=${1:-../shared/data}
 aamtool=${2:-build/src/aamtool}
 [ -d "$data/ibug_300w_helen_testset" ] || { echo "no shared data at $data" >&2; exit 1; }
 [ -x "$aamtool" ] || { echo "no aamtool at $aamtool (build first: meson setup build && meson compile -C build)" >&2; exit 1; }
+labeller=$(dirname "$(dirname "$aamtool")")/models/dlib-label
+[ -x "$labeller" ] || { echo "no $labeller: install libdlib-dev and libdlib-data, then meson setup --reconfigure build && meson compile -C build" >&2; exit 1; }
 work=$(mktemp -d build/model-training.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 
-# Generic: the 250 HELEN people, plus every 6th Talking Face frame (with its
-# dlib-made iBUG landmarks) for expressions HELEN lacks, and their mirror images.
-mkdir "$work/generic"
+# Generic: the 250 HELEN people, the 32 IMM people (6 pictures each: neutral,
+# happy, turned, side-lit, free expression; labelled with iBUG points by dlib),
+# and every 6th Talking Face frame (with its dlib-made iBUG landmarks) for the
+# expressions and mouth openings of speech; and their mirror images.
+mkdir "$work/generic" "$work/imm"
+"$labeller" imm58 "$data/imm_face_db" "$work/imm"
+for p in "$work"/imm/*.pts; do
+  n=$(basename "$p" .pts)
+  ln -s "$(realpath "$data/imm_face_db/$n.jpg")" "$work/generic/imm_$n.jpg"
+  ln -s "$(realpath "$p")" "$work/generic/imm_$n.pts"
+done
 for f in "$data"/ibug_300w_helen_testset/*.jpg; do
   ln -s "$(realpath "$f")" "$work/generic/"
   ln -s "$(realpath "${f%.jpg}.pts")" "$work/generic/"

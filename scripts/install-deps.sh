@@ -10,6 +10,7 @@ PACKAGES=(
   libopencv-dev libeigen3-dev zlib1g-dev opencv-data libgtest-dev
   python3 python3-gi python3-gst-1.0
   curl ca-certificates
+  libdlib-dev libdlib-data
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

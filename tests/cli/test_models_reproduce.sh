@@ -9,6 +9,11 @@ if [ -z "$D" ] || [ ! -d "$D/ibug_300w_helen_testset" ] || [ ! -d "$D/webcam_cap
   echo "SKIP: the shared face data ($D) is not here"
   exit 77
 fi
+labeller=$(dirname "$(dirname "$AAMTOOL")")/models/dlib-label
+if [ ! -x "$labeller" ]; then
+  echo "SKIP: $labeller was not built (needs Debian's libdlib-dev and libdlib-data at configure time)"
+  exit 77
+fi
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 bash "$AAM_SOURCE_ROOT/models/build-models.sh" --no-fitting --output-dir "$T" "$D" "$AAMTOOL" > "$T/log" 2>&1 ||
