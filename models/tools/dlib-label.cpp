@@ -1,8 +1,10 @@
-// dlib-label: labels annotated images of another scheme with the iBUG 68
-// points of dlib's shape predictor (Debian libdlib-data), for training the
-// generic model on more people than HELEN alone. Each image's face is found by
-// dlib's HOG detector (as the shared data's dlib labels were made); the
-// detection holding the centre of the image's own landmarks is used.
+// dlib-label: labels images with the iBUG 68 points of dlib's shape predictor
+// (Debian libdlib-data): the IMM faces, annotated in another scheme, for
+// training the generic model on more people than HELEN alone, or a user's own
+// unannotated frames for a model of a new person (docs/training.md). Each
+// image's face is found by dlib's HOG detector (as the shared data's dlib
+// labels were made). For an image with landmarks of SCHEME beside it, the
+// detection holding their centre is used; otherwise the largest detection.
 //
 //   dlib-label SCHEME IMAGES_DIR OUTPUT_DIR [PREDICTOR]
 //
@@ -33,19 +35,27 @@ int main(int argc, char** argv) {
     dlib::shape_predictor sp;
     dlib::deserialize(predictor) >> sp;
     int labelled = 0, missed = 0;
-    for (const auto& a : aam::list_dataset(argv[2], "").annotated) {
+    const aam::DatasetListing listing = aam::list_dataset(argv[2], "");
+    std::vector<aam::AnnotatedImage> images = listing.annotated;
+    for (const auto& path : listing.unannotated) images.push_back({path, ""});
+    for (const auto& a : images) {
       const cv::Mat bgr = cv::imread(a.image, cv::IMREAD_COLOR);
       if (bgr.empty()) throw std::runtime_error(a.image + ": cannot read image");
-      const aam::Shape own = aam::read_landmarks(a.annotation, scheme, bgr.cols, bgr.rows);
       cv::Mat rgb;
       cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
       dlib::cv_image<dlib::rgb_pixel> image(rgb);
-      const dlib::point centre(static_cast<long>(own.col(0).mean()), static_cast<long>(own.col(1).mean()));
-      const double width = own.col(0).maxCoeff() - own.col(0).minCoeff();
       bool found = false;
       dlib::rectangle box;
-      for (const auto& r : detector(image))
-        if (r.contains(centre) && r.width() > 0.4 * width) box = r, found = true;
+      if (!a.annotation.empty()) {
+        const aam::Shape own = aam::read_landmarks(a.annotation, scheme, bgr.cols, bgr.rows);
+        const dlib::point centre(static_cast<long>(own.col(0).mean()), static_cast<long>(own.col(1).mean()));
+        const double width = own.col(0).maxCoeff() - own.col(0).minCoeff();
+        for (const auto& r : detector(image))
+          if (r.contains(centre) && r.width() > 0.4 * width) box = r, found = true;
+      } else {
+        for (const auto& r : detector(image))
+          if (!found || r.area() > box.area()) box = r, found = true;
+      }
       if (!found) {
         std::printf("no face detected in %s\n", a.image.c_str());
         ++missed;
