@@ -1,4 +1,5 @@
 #include "aam/compositor.h"
+#include "aam/timing.h"
 
 #include <algorithm>
 #include <chrono>
@@ -97,10 +98,8 @@ void Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout
   const int r = std::max(0, static_cast<int>(std::lround(0.03 * tf.width() * placement_.scale / tf.scale())));
   for (size_t s = 0; s < colour_pixels_.size(); ++s) {
     const auto& p = tf.pixels()[colour_pixels_[s]];
-    const Triangle& t = tf.triangles()[p.triangle];
-    const double x = p.w0 * placed_(t[0], 0) + p.w1 * placed_(t[1], 0) + p.w2 * placed_(t[2], 0);
-    const double y = p.w0 * placed_(t[0], 1) + p.w1 * placed_(t[1], 1) + p.w2 * placed_(t[2], 1);
-    const int xc = static_cast<int>(std::lround(x)), yc = static_cast<int>(std::lround(y));
+    const Eigen::Vector2d at = tf.position_at(p, placed_);
+    const int xc = static_cast<int>(std::lround(at.x())), yc = static_cast<int>(std::lround(at.y()));
     double sum[3] = {0, 0, 0};
     int n = 0;
     // A 5 × 5 grid over the box stands for the box's mean.
@@ -153,12 +152,6 @@ void Compositor::apply_colour() {
     }
   }
 }
-
-namespace {
-double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
-}
-}  // namespace
 
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
                           const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout) {

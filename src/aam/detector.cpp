@@ -41,7 +41,9 @@ CascadeDetector::CascadeDetector(const DetectorCalibration& settings, const std:
                              " (install Debian's opencv-data, or set AAM_CASCADE_DIR)");
 }
 
-std::vector<cv::Rect> CascadeDetector::detect_small(int factor) {
+std::vector<cv::Rect> CascadeDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
+  const int factor = std::max(1, static_cast<int>(std::ceil(frame.cols / settings_.detection_width)));
+  shrink_to_grey(frame, layout, cv::Rect(0, 0, frame.cols, frame.rows), factor, small_);
   std::vector<cv::Rect> found;
   if (small_.empty()) return found;
   const int min_side = std::max(12, static_cast<int>(settings_.min_face_fraction * small_.cols));
@@ -50,12 +52,6 @@ std::vector<cv::Rect> CascadeDetector::detect_small(int factor) {
   for (auto& r : found) r = cv::Rect(r.x * factor, r.y * factor, r.width * factor, r.height * factor);
   std::sort(found.begin(), found.end(), [](const cv::Rect& a, const cv::Rect& b) { return a.area() > b.area(); });
   return found;
-}
-
-std::vector<cv::Rect> CascadeDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
-  const int factor = std::max(1, static_cast<int>(std::ceil(frame.cols / settings_.detection_width)));
-  shrink_to_grey(frame, layout, cv::Rect(0, 0, frame.cols, frame.rows), factor, small_);
-  return detect_small(factor);
 }
 
 std::vector<cv::Rect> FaceDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
@@ -82,12 +78,6 @@ std::vector<cv::Rect> CascadeDetector::detect_near(const cv::Mat& frame, const P
                                cv::Size(hi, hi));
   for (auto& r : found) r = cv::Rect(roi.x + r.x * factor, roi.y + r.y * factor, r.width * factor, r.height * factor);
   return found;
-}
-
-std::vector<cv::Rect> CascadeDetector::detect_grey(const cv::Mat& grey) {
-  const int factor = std::max(1, static_cast<int>(std::ceil(grey.cols / settings_.detection_width)));
-  shrink_grey(grey, cv::Rect(0, 0, grey.cols, grey.rows), factor, small_);
-  return detect_small(factor);
 }
 
 const cv::Rect* box_of_face(const std::vector<cv::Rect>& boxes, const Shape& shape) {

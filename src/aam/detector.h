@@ -39,11 +39,8 @@ class CascadeDetector : public FaceDetector {
   // range of sizes: a fraction of the cost of a full detection.
   std::vector<cv::Rect> detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
                                     double face_width) override;
-  // The same on a grey image (training).
-  std::vector<cv::Rect> detect_grey(const cv::Mat& grey);
 
  private:
-  std::vector<cv::Rect> detect_small(int factor);
   DetectorCalibration settings_;
   cv::CascadeClassifier classifier_;
   cv::Mat small_;

@@ -1,4 +1,5 @@
 #include "aam/face_swap.h"
+#include "aam/timing.h"
 
 #include <chrono>
 #include <cmath>
@@ -7,15 +8,6 @@
 
 namespace aam {
 namespace {
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-TrackerOptions with_appearance(TrackerOptions o) {
-  o.compute_appearance = true;
-  return o;
-}
 
 // Writes only the colour bytes of a pixel: alpha and padding stay as they were.
 inline void put_rgb(cv::Mat& frame, const PixelLayout& layout, int x, int y, const cv::Vec3b& rgb) {
@@ -41,34 +33,36 @@ void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmark
 
 FaceSwapper::FaceSwapper(std::shared_ptr<const Model> source, std::shared_ptr<const Model> target,
                          const SwapOptions& options)
-    : options_(options),
-      tracker_(source, with_appearance(options.tracker)),
+    : mode_(options.mode),
+      identity_frames_(options.identity_frames),
+      identity_forget_frames_(options.identity_forget_frames),
+      tracker_(source, options.tracker),
       transfer_(source, target, options.alpha),
       compositor_(target, options.compositor) {
   set_weights(options.weights);
+  tracker_.set_compute_appearance(options.mode != SwapMode::Track);
 }
 
 void FaceSwapper::set_alpha(double alpha) {
   transfer_.set_alpha(alpha);
-  options_.alpha = alpha;
 }
 
 void FaceSwapper::set_weights(const std::vector<double>& weights) {
   const LandmarkScheme& scheme = *transfer_.target().scheme;
   weights_ = checked_weights(scheme, weights.empty() ? scheme.default_weights : weights);
-  options_.weights = weights;
 }
 
 void FaceSwapper::set_mode(SwapMode mode) {
   if (mode == SwapMode::ExpressionTransfer && scene_.empty())
     throw std::invalid_argument("expression transfer needs a target scene");
-  if (mode != options_.mode) compositor_.reset();
-  options_.mode = mode;
+  if (mode != mode_) compositor_.reset();
+  mode_ = mode;
+  // Only a rendered face needs the tracked face's appearance.
+  tracker_.set_compute_appearance(mode != SwapMode::Track);
 }
 
 void FaceSwapper::set_compositor_options(const CompositorOptions& options) {
   compositor_.set_options(options);
-  options_.compositor = options;
 }
 
 void FaceSwapper::reset() {
@@ -120,28 +114,28 @@ const TrackResult& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layou
   const auto t0 = std::chrono::steady_clock::now();
   const TrackResult& r = tracker_.track(frame, layout);
   timings_.track_ms = ms_since(t0);
-  if (options_.mode == SwapMode::Track) {
+  if (mode_ == SwapMode::Track) {
     draw_track(frame, layout, r.landmarks, r.tracked);
     return r;
   }
-  if (options_.mode == SwapMode::ExpressionTransfer) {
+  if (mode_ == SwapMode::ExpressionTransfer) {
     if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
     fit_scene_to(frame.size());
-    for (int y = 0; y < frame.rows; ++y) {
-      const cv::Vec3b* src = scaled_scene_.ptr<cv::Vec3b>(y);
-      for (int x = 0; x < frame.cols; ++x) put_rgb(frame, layout, x, y, cv::Vec3b(src[x][2], src[x][1], src[x][0]));
-    }
+    // The scene's colour bytes into the frame's order; alpha and padding
+    // bytes of the frame stay as they were.
+    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
+    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
   }
   if (!r.tracked) {
     ++frames_without_face_;
     return r;
   }
   const auto t1 = std::chrono::steady_clock::now();
-  if (options_.identity_frames > 0) {
+  if (identity_frames_ > 0) {
     // A face found after a long absence may be someone else.
-    if (frames_without_face_ > options_.identity_forget_frames) identity_count_ = 0;
+    if (frames_without_face_ > identity_forget_frames_) identity_count_ = 0;
     if (identity_count_ == 0) identity_ = r.appearance;
-    if (identity_count_ < options_.identity_frames) {
+    if (identity_count_ < identity_frames_) {
       ++identity_count_;
       identity_ += (r.appearance - identity_) / identity_count_;
     }
@@ -152,7 +146,7 @@ const TrackResult& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layou
   frames_without_face_ = 0;
   transfer_.synthesise(expression_, synth_shape_, synth_texture_);
   timings_.transfer_ms = ms_since(t1);
-  const Shape& head = options_.mode == SwapMode::FaceSwap ? r.landmarks : scaled_shape_;
+  const Shape& head = mode_ == SwapMode::FaceSwap ? r.landmarks : scaled_shape_;
   compositor_.draw(synth_shape_, synth_texture_, head, weights_, frame, layout);
   timings_.composite = compositor_.timings();
   return r;

@@ -69,12 +69,14 @@ class FaceSwapper {
   const Compositor& compositor() const { return compositor_; }
   const TransferMatrix& transfer() const { return transfer_; }
   Tracker& tracker() { return tracker_; }
-  SwapMode mode() const { return options_.mode; }
+  SwapMode mode() const { return mode_; }
 
  private:
   void fit_scene_to(cv::Size frame_size);
 
-  SwapOptions options_;
+  // Alpha, weights and compositor options live in the parts that use them.
+  SwapMode mode_;
+  int identity_frames_, identity_forget_frames_;
   Tracker tracker_;
   TransferMatrix transfer_;
   Compositor compositor_;

@@ -81,13 +81,6 @@ bool FeatureSampler::prepare(const cv::Mat& frame, const PixelLayout& layout, co
   return !wi.empty();
 }
 
-bool FeatureSampler::prepare_grey(const cv::Mat& grey, const FitState& start, WorkingImage& wi) const {
-  const cv::Rect roi = region_around(shape_in_image(model_, start), grey.size(), kRegionMargin);
-  if (roi.width < 8 || roi.height < 8) return false;
-  wi.build_from_grey(grey, roi, shrink_factor(start.pose.scale, reference_width_, working_face_width_));
-  return !wi.empty();
-}
-
 bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const {
   const TextureFrame& tf = frame(frame_width);
   const double face = state.pose.scale * reference_width_ / wi.factor();
@@ -114,9 +107,16 @@ void apply_update(const Eigen::VectorXf& delta, const Eigen::VectorXd& limits, F
 }
 
 double quality_of_features(const QualityModel& q, const Eigen::Ref<const Eigen::VectorXf>& f) {
-  const Eigen::VectorXf centred = f - q.mean;
-  const Eigen::VectorXf coeffs = q.basis.transpose() * centred;
-  const double residual = (centred - q.basis * coeffs).squaredNorm();
+  QualityBuffers buffers;
+  return quality_of_features(q, f, buffers);
+}
+
+double quality_of_features(const QualityModel& q, const Eigen::Ref<const Eigen::VectorXf>& f,
+                           QualityBuffers& buffers) {
+  buffers.centred = f - q.mean;
+  buffers.coeffs.noalias() = q.basis.transpose() * buffers.centred;
+  buffers.reconstruction.noalias() = q.basis * buffers.coeffs;
+  const double residual = (buffers.centred - buffers.reconstruction).squaredNorm();
   return std::clamp(1.0 - residual / static_cast<double>(f.size()), 0.0, 1.0);
 }
 
@@ -137,23 +137,33 @@ Fitter::Fitter(std::shared_ptr<const Model> model)
   limits_ = fd.shape_limit * model_->shape.variances.cwiseSqrt();
 }
 
-void Fitter::run(WorkingImage& wi, FitState& state, int first, int last) {
-  const auto& stages = model_->fitting->stages;
+void regression_update(const RegressionStage& stage, const Eigen::Ref<const Eigen::VectorXf>& features,
+                       Eigen::VectorXf& delta) {
+  const Eigen::Index n = stage.weights.cols() - 1;
+  delta.noalias() = stage.weights.leftCols(n) * features.head(n);
+  delta += stage.weights.col(n);
+}
+
+void run_stages(const FeatureSampler& sampler, const std::vector<RegressionStage>& stages,
+                const Eigen::VectorXd& limits, WorkingImage& wi, FitState& state, Eigen::VectorXf& features,
+                Eigen::VectorXf& delta, int first, int last) {
   if (last < 0 || last > static_cast<int>(stages.size())) last = static_cast<int>(stages.size());
   for (int s = first; s < last; ++s) {
-    const RegressionStage& stage = stages[s];
-    const Eigen::Index n = stage.weights.cols() - 1;
-    sampler_.sample(wi, state, stage.frame_width, feature_.data());
-    const Eigen::VectorXf delta = stage.weights.leftCols(n) * feature_.head(n) + stage.weights.col(n);
-    apply_update(delta, limits_, state);
+    sampler.sample(wi, state, stages[s].frame_width, features.data());
+    regression_update(stages[s], features, delta);
+    apply_update(delta, limits, state);
   }
+}
+
+void Fitter::run(WorkingImage& wi, FitState& state, int first, int last) {
+  run_stages(sampler_, model_->fitting->stages, limits_, wi, state, feature_, delta_, first, last);
 }
 
 double Fitter::quality(WorkingImage& wi, const FitState& state) {
   const QualityModel& q = model_->fitting->quality;
   const int n = sampler_.count(q.frame_width);
   if (!sampler_.sample(wi, state, q.frame_width, feature_.data())) return 0.0;
-  return quality_of_features(q, feature_.head(n));
+  return quality_of_features(q, feature_.head(n), quality_buffers_);
 }
 
 }  // namespace aam

@@ -50,7 +50,6 @@ class FeatureSampler {
   // start shape, in grey, shrunk so the face is about the working width.
   // Returns false if the region misses the frame.
   bool prepare(const cv::Mat& frame, const PixelLayout& layout, const FitState& start, WorkingImage& wi) const;
-  bool prepare_grey(const cv::Mat& grey, const FitState& start, WorkingImage& wi) const;
 
   // Features at `state`; false (and zeros) where the image is flat.
   bool sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const;
@@ -66,6 +65,11 @@ class FeatureSampler {
   double working_face_width_ = 80;
   double outline_margin_ = 0;
   int max_count_ = 0;
+};
+
+// Buffers of quality_of_features, kept from frame to frame.
+struct QualityBuffers {
+  Eigen::VectorXf centred, coeffs, reconstruction;
 };
 
 // Runs a model's learnt cascade and measures fit quality.
@@ -90,14 +94,29 @@ class Fitter {
   std::shared_ptr<const Model> model_;
   FeatureSampler sampler_;
   Eigen::VectorXd limits_;
-  Eigen::VectorXf feature_;
+  Eigen::VectorXf feature_, delta_;
+  QualityBuffers quality_buffers_;
 };
 
 // One regression step: features → update of `state` (pose composed, shape
 // parameters added and kept within ±limits).
 void apply_update(const Eigen::VectorXf& delta, const Eigen::VectorXd& limits, FitState& state);
 
+// A stage's parameter update for features sampled at its frame width,
+// W [f; 1], into `delta` (allocated only the first time).
+void regression_update(const RegressionStage& stage, const Eigen::Ref<const Eigen::VectorXf>& features,
+                       Eigen::VectorXf& delta);
+
+// Stages [first, last) of a cascade from `state`: sample, regress, update.
+// `features` must hold sampler.max_count() values.
+void run_stages(const FeatureSampler& sampler, const std::vector<RegressionStage>& stages,
+                const Eigen::VectorXd& limits, WorkingImage& wi, FitState& state, Eigen::VectorXf& features,
+                Eigen::VectorXf& delta, int first, int last);
+
 // Fit quality of features under a quality model, in [0, 1].
 double quality_of_features(const QualityModel& q, const Eigen::Ref<const Eigen::VectorXf>& features);
+// The same with buffers kept from call to call (no allocation per frame).
+double quality_of_features(const QualityModel& q, const Eigen::Ref<const Eigen::VectorXf>& features,
+                           QualityBuffers& buffers);
 
 }  // namespace aam

@@ -149,7 +149,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
             if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
           }
           if (!det) det = std::make_unique<CascadeDetector>(calibration_, cascade_dir);
-          boxes = det->detect_grey(grey);
+          boxes = det->detect(grey, PixelLayout::grey());
           std::lock_guard<std::mutex> lock(pool_mutex);
           pool.push_back(std::move(det));
         }
@@ -295,7 +295,7 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
       }
     parallel_for(
         static_cast<int>(out.size()),
-        [&](int s) { out[s].usable = sampler.prepare_grey(crops[out[s].crop].grey, out[s].state, out[s].wi); },
+        [&](int s) { out[s].usable = sampler.prepare(crops[out[s].crop].grey, PixelLayout::grey(), out[s].state, out[s].wi); },
         options.threads);
     return out;
   };
@@ -305,13 +305,8 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
         [&](int s) {
           Sample& smp = run_on[s];
           if (!smp.usable) return;
-          Eigen::VectorXf f(sampler.max_count());
-          for (const auto& stage : fd.stages) {
-            const Eigen::Index n = stage.weights.cols() - 1;
-            sampler.sample(smp.wi, smp.state, stage.frame_width, f.data());
-            const Eigen::VectorXf delta = stage.weights.leftCols(n) * f.head(n) + stage.weights.col(n);
-            apply_update(delta, limits, smp.state);
-          }
+          Eigen::VectorXf features(sampler.max_count()), delta;
+          run_stages(sampler, fd.stages, limits, smp.wi, smp.state, features, delta, 0, -1);
         },
         options.threads);
   };
@@ -350,7 +345,8 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
         n_samples,
         [&](int s) {
           if (!samples[s].usable) return;
-          const Eigen::VectorXf delta = stage.weights.leftCols(f) * X.row(s).transpose() + stage.weights.col(f);
+          Eigen::VectorXf delta;
+          regression_update(stage, X.row(s).transpose(), delta);
           apply_update(delta, limits, samples[s].state);
         },
         options.threads);
@@ -370,7 +366,7 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
           const int c = train_crops[i];
           WorkingImage wi;
           Eigen::VectorXf v = Eigen::VectorXf::Zero(fq);
-          if (sampler.prepare_grey(crops[c].grey, truth[c], wi)) sampler.sample(wi, truth[c], options.quality_width, v.data());
+          if (sampler.prepare(crops[c].grey, PixelLayout::grey(), truth[c], wi)) sampler.sample(wi, truth[c], options.quality_width, v.data());
           truth_features.row(i) = v.cast<double>().transpose();
         },
         options.threads);
@@ -433,7 +429,7 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
       }
     parallel_for(
         static_cast<int>(wrong.size()),
-        [&](int s) { wrong[s].usable = sampler.prepare_grey(crops[wrong[s].crop].grey, wrong[s].state, wrong[s].wi); },
+        [&](int s) { wrong[s].usable = sampler.prepare(crops[wrong[s].crop].grey, PixelLayout::grey(), wrong[s].state, wrong[s].wi); },
         options.threads);
     run_cascade(wrong);
     std::vector<double> wrong_q(wrong.size(), -1);

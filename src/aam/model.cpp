@@ -48,7 +48,17 @@ Shape ShapeModel::instance(const Eigen::VectorXd& params) const {
 }
 
 Eigen::VectorXd TextureModel::project(const Eigen::Ref<const Eigen::VectorXf>& texture) const {
-  return (basis.transpose() * (texture - mean)).cast<double>();
+  Eigen::VectorXf centred, projected;
+  Eigen::VectorXd params;
+  project(texture, centred, projected, params);
+  return params;
+}
+
+void TextureModel::project(const Eigen::Ref<const Eigen::VectorXf>& texture, Eigen::VectorXf& centred,
+                           Eigen::VectorXf& projected, Eigen::VectorXd& params) const {
+  centred = texture - mean;
+  projected.noalias() = basis.transpose() * centred;
+  params = projected.cast<double>();
 }
 
 Eigen::VectorXf TextureModel::instance(const Eigen::VectorXd& params) const {
@@ -57,9 +67,16 @@ Eigen::VectorXf TextureModel::instance(const Eigen::VectorXd& params) const {
 
 Eigen::VectorXd Model::appearance_params(const Eigen::VectorXd& shape_params,
                                          const Eigen::VectorXd& texture_params) const {
-  Eigen::VectorXd b(shape_params.size() + texture_params.size());
+  Eigen::VectorXd b, c;
+  appearance_params(shape_params, texture_params, b, c);
+  return c;
+}
+
+void Model::appearance_params(const Eigen::VectorXd& shape_params, const Eigen::VectorXd& texture_params,
+                              Eigen::VectorXd& b, Eigen::VectorXd& c) const {
+  b.resize(shape_params.size() + texture_params.size());
   b << frame.shape_weight * shape_params, texture_params;
-  return combined.basis.transpose() * b;
+  c.noalias() = combined.basis.transpose() * b;
 }
 
 void Model::split_appearance(const Eigen::VectorXd& c, Eigen::VectorXd& shape_params,

@@ -55,6 +55,10 @@ struct TextureModel {
 
   int modes() const { return static_cast<int>(basis.cols()); }
   Eigen::VectorXd project(const Eigen::Ref<const Eigen::VectorXf>& texture) const;
+  // The same into `params`, with `centred` and `projected` as buffers: no
+  // allocation once they have their sizes (for every tracked frame).
+  void project(const Eigen::Ref<const Eigen::VectorXf>& texture, Eigen::VectorXf& centred,
+               Eigen::VectorXf& projected, Eigen::VectorXd& params) const;
   Eigen::VectorXf instance(const Eigen::VectorXd& params) const;
 };
 
@@ -95,6 +99,9 @@ struct Model {
   // Appearance parameters c of (shape, texture) parameters, and back.
   Eigen::VectorXd appearance_params(const Eigen::VectorXd& shape_params,
                                     const Eigen::VectorXd& texture_params) const;
+  // The same into `c`, with `b` as a buffer.
+  void appearance_params(const Eigen::VectorXd& shape_params, const Eigen::VectorXd& texture_params,
+                         Eigen::VectorXd& b, Eigen::VectorXd& c) const;
   void split_appearance(const Eigen::VectorXd& c, Eigen::VectorXd& shape_params,
                         Eigen::VectorXd& texture_params) const;
 

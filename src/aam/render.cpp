@@ -16,18 +16,6 @@ cv::Mat render_instance(const Model& model, const Shape& reference_shape, const 
   return out;
 }
 
-void draw_landmarks(cv::Mat& image, const Shape& shape, const cv::Scalar& colour, int radius,
-                    const std::vector<Triangle>* triangles) {
-  auto pt = [&](int i) {
-    return cv::Point(cvRound(shape(i, 0) * 16), cvRound(shape(i, 1) * 16));
-  };
-  if (triangles)
-    for (const auto& t : *triangles)
-      for (int k = 0; k < 3; ++k)
-        cv::line(image, pt(t[k]), pt(t[(k + 1) % 3]), colour * 0.6, 1, cv::LINE_AA, 4);
-  for (int i = 0; i < shape.rows(); ++i) cv::circle(image, pt(i), radius * 16, colour, -1, cv::LINE_AA, 4);
-}
-
 cv::Mat hconcat_images(const std::vector<cv::Mat>& images, int gap) {
   int height = 0, width = 0;
   for (const auto& im : images) height = std::max(height, im.rows), width += im.cols + gap;

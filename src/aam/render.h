@@ -12,10 +12,6 @@ namespace aam {
 cv::Mat render_instance(const Model& model, const Shape& reference_shape, const Eigen::VectorXf& texture,
                         double zoom, const cv::Scalar& background = cv::Scalar(40, 40, 40));
 
-// Draws landmarks (and optionally the triangulation) onto a BGR image.
-void draw_landmarks(cv::Mat& image, const Shape& shape, const cv::Scalar& colour, int radius = 2,
-                    const std::vector<Triangle>* triangles = nullptr);
-
 // Puts images side by side (same height; narrower ones are padded).
 cv::Mat hconcat_images(const std::vector<cv::Mat>& images, int gap = 4);
 

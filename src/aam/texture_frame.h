@@ -35,6 +35,13 @@ class TextureFrame {
   int pixel_count() const { return static_cast<int>(pixels_.size()); }
   const std::vector<Pixel>& pixels() const { return pixels_; }
   const std::vector<Triangle>& triangles() const { return triangles_; }
+  // Where pixel `p` lands when the reference shape is placed at `shape`: its
+  // barycentric weights applied to its triangle's corners there.
+  Eigen::Vector2d position_at(const Pixel& p, const Shape& shape) const {
+    const Triangle& t = triangles_[p.triangle];
+    return {p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0),
+            p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1)};
+  }
   // The reference shape in frame pixel coordinates.
   const Shape& vertices() const { return vertices_; }
   // Frame pixels per reference unit, and where the reference origin lies.

@@ -1,13 +1,10 @@
 #include "aam/tracker.h"
+#include "aam/timing.h"
 
 #include <chrono>
 
 namespace aam {
 namespace {
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 std::unique_ptr<FaceDetector> cascade_for(const std::shared_ptr<const Model>& model) {
   if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
@@ -32,14 +29,14 @@ void Tracker::reset() {
   result_ = TrackResult();
 }
 
-bool Tracker::fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start, double threshold) {
-  if (!fitter_.prepare(frame, layout, start, working_)) return false;
-  fitter_.run(working_, start);
-  result_.state = start;
-  result_.quality = fitter_.quality(working_, start);
+bool Tracker::fit(const cv::Mat& frame, const PixelLayout& layout, double threshold) {
+  FitState& state = result_.state;
+  if (!fitter_.prepare(frame, layout, state, working_)) return false;
+  fitter_.run(working_, state);
+  result_.quality = fitter_.quality(working_, state);
+  result_.landmarks = shape_in_image(*model_, state);
   // The face must lie mostly inside the frame to be believed.
-  const Shape s = shape_in_image(*model_, start);
-  const double cx = s.col(0).mean(), cy = s.col(1).mean();
+  const double cx = result_.landmarks.col(0).mean(), cy = result_.landmarks.col(1).mean();
   const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
   return inside && result_.quality >= threshold;
 }
@@ -52,11 +49,13 @@ void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
     result_.appearance.resize(0);
     return;
   }
-  result_.landmarks = shape_in_image(*model_, result_.state);
   if (options_.compute_appearance) {
     sample_rgb(*model_->texture_frame, result_.landmarks, frame, layout, texture_.data());
-    result_.texture_params = model_->texture.project(texture_);
-    result_.appearance = model_->appearance_params(result_.state.params, result_.texture_params);
+    model_->texture.project(texture_, centred_texture_, texture_projection_, result_.texture_params);
+    model_->appearance_params(result_.state.params, result_.texture_params, weighted_params_, result_.appearance);
+  } else {
+    result_.texture_params.resize(0);
+    result_.appearance.resize(0);
   }
 }
 
@@ -67,7 +66,7 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
   if (result_.quality >= threshold_ &&
       frames_since_verification_++ % std::max(1, options_.verify_interval) != 0)
     return true;
-  const Shape s = shape_in_image(*model_, result_.state);
+  const Shape& s = result_.landmarks;
   const cv::Rect region = region_around(s, frame.size(), 0.4);
   const double face_width = s.col(0).maxCoeff() - s.col(0).minCoeff();
   const auto t0 = std::chrono::steady_clock::now();
@@ -80,13 +79,15 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
     // there: a fresh fit from the detector's box replaces it if it fits better.
     const FitState kept_state = result_.state;
     const double kept_quality = result_.quality;
+    const Shape kept_landmarks = result_.landmarks;
     const auto t1 = std::chrono::steady_clock::now();
-    const bool refitted = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, *box),
-                                   threshold_ - options_.keep_margin);
+    result_.state = state_from_box(*model_, model_->fitting->detector, *box);
+    const bool refitted = fit(frame, layout, threshold_ - options_.keep_margin);
     result_.fit_ms += ms_since(t1);
     if (!refitted || result_.quality < kept_quality) {
       result_.state = kept_state;
       result_.quality = kept_quality;
+      result_.landmarks = kept_landmarks;
     }
   }
   return true;
@@ -99,11 +100,10 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     const auto t0 = std::chrono::steady_clock::now();
     // The previous pose, but the shape pulled towards the mean: a cascade's
     // own errors in the shape would otherwise carry on from frame to frame.
-    FitState start = result_.state;
-    start.params *= options_.shape_carry;
+    result_.state.params *= options_.shape_carry;
     // A track is kept a little below the threshold a new one must reach,
     // while the detector confirms a face there (a blink, a hand passing).
-    tracking_ = fit_from(frame, layout, start, threshold_ - options_.keep_margin);
+    tracking_ = fit(frame, layout, threshold_ - options_.keep_margin);
     result_.fit_ms = ms_since(t0);
     if (tracking_) tracking_ = confirmed(frame, layout);
     if (result_.quality >= threshold_ + options_.verify_margin) frames_since_verification_ = 0;
@@ -130,7 +130,8 @@ const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& lay
   result_.detected = false;
   result_.detect_ms = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  tracking_ = fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box), threshold_);
+  result_.state = state_from_box(*model_, model_->fitting->detector, box);
+  tracking_ = fit(frame, layout, threshold_);
   result_.detected = tracking_;
   result_.fit_ms = ms_since(t0);
   finish(frame, layout);
@@ -145,7 +146,8 @@ const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layo
   const auto t1 = std::chrono::steady_clock::now();
   // The largest face first; the first that fits well is taken.
   for (const auto& box : boxes) {
-    if (fit_from(frame, layout, state_from_box(*model_, model_->fitting->detector, box), threshold_)) {
+    result_.state = state_from_box(*model_, model_->fitting->detector, box);
+    if (fit(frame, layout, threshold_)) {
       tracking_ = true;
       result_.detected = true;
       break;

@@ -64,6 +64,9 @@ class Tracker {
   // Forgets the face (after a seek, a flush or a change of frame size).
   void reset();
 
+  // Whether tracked faces also get their texture and appearance parameters
+  // (a projection of the face's texture: only what renders a face needs it).
+  void set_compute_appearance(bool on) { options_.compute_appearance = on; }
   bool tracking() const { return tracking_; }
   double threshold() const { return threshold_; }
   const TrackResult& last() const { return result_; }
@@ -71,7 +74,9 @@ class Tracker {
   Fitter& fitter() { return fitter_; }
 
  private:
-  bool fit_from(const cv::Mat& frame, const PixelLayout& layout, FitState start, double threshold);
+  // Fits from result_.state (the start) and leaves the fit there, with its
+  // quality and landmarks; whether it is good enough to track.
+  bool fit(const cv::Mat& frame, const PixelLayout& layout, double threshold);
   // Whether the detector confirms a face where the fit is (for fits in doubt).
   bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
@@ -87,7 +92,8 @@ class Tracker {
   int frames_since_detection_ = 0;
   int frames_since_verification_ = 0;
   TrackResult result_;
-  Eigen::VectorXf texture_;
+  Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
+  Eigen::VectorXd weighted_params_;
 };
 
 }  // namespace aam

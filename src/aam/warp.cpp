@@ -42,26 +42,14 @@ void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
 
 }  // namespace
 
-void frame_positions(const TextureFrame& frame, const Shape& shape, float* xy) {
-  const auto& tris = frame.triangles();
-  for (const auto& p : frame.pixels()) {
-    const Triangle& t = tris[p.triangle];
-    *xy++ = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
-    *xy++ = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
-  }
-}
-
 void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
                 float* texture) {
   check_colour_image(image, layout);
-  const auto& tris = frame.triangles();
   const int c = layout.channels;
   const float inv = 1.0f / 255.0f;
   for (const auto& p : frame.pixels()) {
-    const Triangle& t = tris[p.triangle];
-    const float x = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
-    const float y = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
-    const BilinearTap b = bilinear_tap(x, y, image.cols, image.rows);
+    const Eigen::Vector2d at = frame.position_at(p, shape);
+    const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), image.cols, image.rows);
     const uint8_t* r0 = image.ptr<uint8_t>(b.y0);
     const uint8_t* r1 = image.ptr<uint8_t>(b.y1);
     const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy, w11 = b.fx * b.fy;
@@ -75,13 +63,10 @@ void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& im
 void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture) {
   if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
     throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
-  const auto& tris = frame.triangles();
   const bool is_float = grey.depth() == CV_32F;
   for (const auto& p : frame.pixels()) {
-    const Triangle& t = tris[p.triangle];
-    const float x = static_cast<float>(p.w0 * shape(t[0], 0) + p.w1 * shape(t[1], 0) + p.w2 * shape(t[2], 0));
-    const float y = static_cast<float>(p.w0 * shape(t[0], 1) + p.w1 * shape(t[1], 1) + p.w2 * shape(t[2], 1));
-    const BilinearTap b = bilinear_tap(x, y, grey.cols, grey.rows);
+    const Eigen::Vector2d at = frame.position_at(p, shape);
+    const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), grey.cols, grey.rows);
     float v00, v01, v10, v11;
     if (is_float) {
       const float* r0 = grey.ptr<float>(b.y0);

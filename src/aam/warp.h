@@ -20,14 +20,12 @@ struct PixelLayout {
 
   static PixelLayout bgr() { return {3, 2, 1, 0}; }
   static PixelLayout rgb() { return {3, 0, 1, 2}; }
+  // One grey byte per pixel, read as r = g = b (training works on grey images).
+  static PixelLayout grey() { return {1, 0, 0, 0}; }
   bool operator==(const PixelLayout& o) const {
     return channels == o.channels && r == o.r && g == o.g && b == o.b;
   }
 };
-
-// Image positions (x, y interleaved, 2 floats per frame pixel) of every frame
-// pixel when the frame's reference shape is placed at `shape`.
-void frame_positions(const TextureFrame& frame, const Shape& shape, float* xy);
 
 // Samples the RGB texture (values in [0, 1], r g b per pixel) of `image`
 // (CV_8UC3 / CV_8UC4 in `layout`) at `shape`. Positions outside the image take

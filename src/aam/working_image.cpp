@@ -48,6 +48,13 @@ void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect r
     throw std::invalid_argument("shrink_to_grey: image does not match its pixel layout");
   roi &= cv::Rect(0, 0, colour.cols, colour.rows);
   const int c = layout.channels;
+  if (c == 1) {  // already grey: grey_level(v, v, v) == v
+    shrink(roi, std::max(1, factor), out, [&](int y) {
+      const uint8_t* row = colour.ptr<uint8_t>(y);
+      return [row](int x) { return static_cast<int>(row[x]); };
+    });
+    return;
+  }
   shrink(roi, std::max(1, factor), out, [&](int y) {
     const uint8_t* row = colour.ptr<uint8_t>(y);
     return [row, c, &layout](int x) {
@@ -57,26 +64,10 @@ void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect r
   });
 }
 
-void shrink_grey(const cv::Mat& grey, cv::Rect roi, int factor, cv::Mat& out) {
-  if (grey.type() != CV_8UC1) throw std::invalid_argument("shrink_grey: needs a CV_8UC1 image");
-  roi &= cv::Rect(0, 0, grey.cols, grey.rows);
-  shrink(roi, std::max(1, factor), out, [&](int y) {
-    const uint8_t* row = grey.ptr<uint8_t>(y);
-    return [row](int x) { return static_cast<int>(row[x]); };
-  });
-}
-
 void WorkingImage::build(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor) {
   roi_ = roi & cv::Rect(0, 0, colour.cols, colour.rows);
   factor_ = std::max(1, factor);
   shrink_to_grey(colour, layout, roi_, factor_, levels_[0]);
-  built_ = levels_[0].empty() ? 0 : 1;
-}
-
-void WorkingImage::build_from_grey(const cv::Mat& grey, cv::Rect roi, int factor) {
-  roi_ = roi & cv::Rect(0, 0, grey.cols, grey.rows);
-  factor_ = std::max(1, factor);
-  shrink_grey(grey, roi_, factor_, levels_[0]);
   built_ = levels_[0].empty() ? 0 : 1;
 }
 

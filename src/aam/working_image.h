@@ -17,18 +17,16 @@ inline int grey_level(int r, int g, int b) { return (77 * r + 150 * g + 29 * b +
 // Grey version of a whole colour image (training and detection only).
 void to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Mat& grey);
 
-// `roi` of `colour` (or of a grey image) converted to grey and averaged over
-// factor × factor blocks, written into `out` (reallocated only when its size
-// changes).
+// `roi` of `colour` (or of a grey image, with PixelLayout::grey()) converted
+// to grey and averaged over factor × factor blocks, written into `out`
+// (reallocated only when its size changes).
 void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor, cv::Mat& out);
-void shrink_grey(const cv::Mat& grey, cv::Rect roi, int factor, cv::Mat& out);
 
 class WorkingImage {
  public:
   static constexpr int kMaxLevels = 4;
 
   void build(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor);
-  void build_from_grey(const cv::Mat& grey, cv::Rect roi, int factor);
 
   // Level 0 is the shrunk region; each further level is cv::pyrDown of the
   // one before, built on first use. `prepare` builds up to level l (or as far

@@ -148,7 +148,7 @@ TEST(WorkingImage, ColourAndGreyPathsAgreeAndMapCoordinates) {
     WorkingImage a, b;
     const cv::Rect roi(7, 5, 80, 61);
     a.build(colour, PixelLayout::bgr(), roi, factor);
-    b.build_from_grey(grey, roi, factor);
+    b.build(grey, PixelLayout::grey(), roi, factor);
     ASSERT_EQ(a.level(0).size(), b.level(0).size());
     EXPECT_EQ(cv::norm(a.level(0), b.level(0), cv::NORM_INF), 0.0) << "factor " << factor;
     // A block of level 0 is the mean of the pixels it covers, and to_level
