@@ -39,21 +39,24 @@ trap 'rm -rf "$work"' EXIT
 # happy, turned, side-lit, free expression; labelled with iBUG points by dlib),
 # and every 6th Talking Face frame (with its dlib-made iBUG landmarks) for the
 # expressions and mouth openings of speech; and their mirror images.
+# Links an image and its landmark file into a training folder, as NAME.
+link_annotated() {  # IMAGE LANDMARKS FOLDER [NAME]
+  local image=$1 name=${4:-$(basename "${1%.*}")}
+  ln -s "$(realpath "$image")" "$3/$name.${image##*.}"
+  ln -s "$(realpath "$2")" "$3/$name.pts"
+}
 mkdir "$work/generic" "$work/imm"
 "$labeller" imm58 "$data/imm_face_db" "$work/imm"
 for p in "$work"/imm/*.pts; do
   n=$(basename "$p" .pts)
-  ln -s "$(realpath "$data/imm_face_db/$n.jpg")" "$work/generic/imm_$n.jpg"
-  ln -s "$(realpath "$p")" "$work/generic/imm_$n.pts"
+  link_annotated "$data/imm_face_db/$n.jpg" "$p" "$work/generic" "imm_$n"
 done
 for f in "$data"/ibug_300w_helen_testset/*.jpg; do
-  ln -s "$(realpath "$f")" "$work/generic/"
-  ln -s "$(realpath "${f%.jpg}.pts")" "$work/generic/"
+  link_annotated "$f" "${f%.jpg}.pts" "$work/generic"
 done
 for i in $(seq 0 6 599); do
   n=$(printf "franck_%05d" "$i")
-  ln -s "$(realpath "$data/fgnet_talking_face/images/$n.jpg")" "$work/generic/"
-  ln -s "$(realpath "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts")" "$work/generic/"
+  link_annotated "$data/fgnet_talking_face/images/$n.jpg" "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/generic"
 done
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --images "$work/generic" --mirror \
@@ -75,8 +78,7 @@ echo "franck-ibug68.aam built in $((SECONDS - start)) s"
 mkdir "$work/cap12"
 for i in $(seq 0 2 1336); do
   n=$(printf "cap12_%06d" "$i")
-  ln -s "$(realpath "$data/webcam_cap12/frames/$n.jpg")" "$work/cap12/"
-  ln -s "$(realpath "$data/webcam_cap12/points_ibug68_dlib/$n.pts")" "$work/cap12/"
+  link_annotated "$data/webcam_cap12/frames/$n.jpg" "$data/webcam_cap12/points_ibug68_dlib/$n.pts" "$work/cap12"
 done
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
