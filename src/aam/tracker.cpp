@@ -26,6 +26,7 @@ Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetecto
 void Tracker::reset() {
   tracking_ = false;
   frames_since_detection_ = 0;
+  frames_since_verification_ = 0;
   result_ = TrackResult();
 }
 
