@@ -86,15 +86,15 @@ GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 
 #define DEFAULT_SOURCE_MODEL_FILE "generic-ibug68.aam"
 #define DEFAULT_TARGET_MODEL_FILE "franck-ibug68.aam"
-#define DEFAULT_PROP_ALPHA 0.6
 #define DEFAULT_PROP_MODE GST_AAM_FACE_SWAP_MODE_FACE_SWAP
 #define DEFAULT_PROP_TARGET_SCENE NULL
-#define DEFAULT_PROP_COLOR_TRANSFER TRUE
-#define DEFAULT_PROP_FEATHER 0.04
 /* The core's defaults, so that the element and aamtool agree. */
+#define DEFAULT_PROP_ALPHA (aam::SwapOptions ().alpha)
+#define DEFAULT_PROP_COLOR_TRANSFER (aam::CompositorOptions ().colour_transfer)
+#define DEFAULT_PROP_FEATHER (aam::CompositorOptions ().feather)
 #define DEFAULT_PROP_IDENTITY_FRAMES (aam::SwapOptions ().identity_frames)
 #define DEFAULT_PROP_SMOOTHING (aam::CompositorOptions ().placement_smoothing)
-#define DEFAULT_PROP_QUALITY_THRESHOLD -1.0
+#define DEFAULT_PROP_QUALITY_THRESHOLD (aam::TrackerOptions ().quality_threshold)
 #define DEFAULT_PROP_POST_MESSAGES TRUE
 
 enum
@@ -213,10 +213,10 @@ struct AamFaceSwapState
   BuildSettings requested;  /* the last settings a build was attempted for */
   std::unique_ptr<Engine> pending;  /* built, waiting for the next frame */
   Models models;  /* of the newest engine, reused by the next build */
-  const aam::LandmarkScheme *scheme = nullptr;  /* of the models, while started */
 
   /* Streaming thread only. */
   std::unique_ptr<Engine> engine;
+  FrameSettings wanted;  /* the properties' values for this frame */
   aam::PixelLayout layout;
   int width = 0, height = 0;
   bool awaiting_frame = false;
@@ -421,7 +421,7 @@ weights_problem (GstAamFaceSwap * self, const std::vector<double> & weights)
   const aam::LandmarkScheme *scheme;
   {
     std::lock_guard<std::mutex> lock (st->mutex);
-    scheme = st->scheme;
+    scheme = st->models.target ? st->models.target->scheme : nullptr;
   }
   if (scheme == nullptr) {
     std::string counts;
@@ -444,6 +444,30 @@ weights_problem (GstAamFaceSwap * self, const std::vector<double> & weights)
     return e.what ();
   }
   return "";
+}
+
+/* build_engine, with what cannot be used posted as a message of `type`
+ * (with `debug`) and the scene warnings as warnings; null on failure. */
+static std::unique_ptr<Engine>
+try_build_engine (GstAamFaceSwap * self, const BuildSettings & build,
+    const FrameSettings & frame, const Models & loaded, GstMessageType type,
+    const gchar * debug)
+{
+  GST_INFO_OBJECT (self, "loading source-model %s, target-model %s",
+      build.source_model.c_str (), build.target_model.c_str ());
+  std::vector<BuildProblem> warnings;
+  std::unique_ptr<Engine> engine;
+  try {
+    engine = build_engine (build, frame, loaded, warnings);
+  } catch (const BuildProblem & p) {
+    post_problem (self, type, p.code, p.text, debug);
+  } catch (const std::exception & e) {
+    post_problem (self, type, GST_RESOURCE_ERROR_FAILED, e.what (), debug);
+  }
+  if (engine)
+    for (const BuildProblem & w : warnings)
+      post_problem (self, GST_MESSAGE_WARNING, w.code, w.text, NULL);
+  return engine;
 }
 
 /* The build worker: builds FaceSwappers for the build settings until they
@@ -471,30 +495,40 @@ build_worker (GstAamFaceSwap * self)
       st->requested = build;
       loaded = st->models;
     }
-    GST_INFO_OBJECT (self, "loading source-model %s, target-model %s",
-        build.source_model.c_str (), build.target_model.c_str ());
-    std::vector<BuildProblem> warnings;
-    std::unique_ptr<Engine> engine;
-    try {
-      engine = build_engine (build, frame, loaded, warnings);
-    } catch (const BuildProblem & p) {
-      post_problem (self, GST_MESSAGE_WARNING, p.code, p.text,
-          "keeping the models and settings in use");
-    } catch (const std::exception & e) {
-      post_problem (self, GST_MESSAGE_WARNING, GST_RESOURCE_ERROR_FAILED,
-          e.what (), "keeping the models and settings in use");
-    }
-    for (const BuildProblem & w : warnings)
-      post_problem (self, GST_MESSAGE_WARNING, w.code, w.text, NULL);
+    std::unique_ptr<Engine> engine = try_build_engine (self, build, frame,
+        loaded, GST_MESSAGE_WARNING, "keeping the models and settings in use");
     if (engine) {
       std::lock_guard<std::mutex> lock (st->mutex);
       if (st->started) {
         st->models = engine->models;
-        st->scheme = engine->models.target->scheme;
         st->pending = std::move (engine);
       }
     }
   }
+}
+
+/* Starts the build worker; under st->mutex. Returns why it could not be
+ * started, or "": the caller warns after letting go of the mutex (a bus
+ * handler may set a property, which takes it). */
+static std::string
+start_worker_locked (GstAamFaceSwap * self)
+{
+  AamFaceSwapState *st = self->state;
+  try {
+    st->worker = std::thread (build_worker, self);
+    st->worker_running = true;
+  } catch (const std::exception & e) {
+    return e.what ();
+  }
+  return "";
+}
+
+static void
+warn_worker_problem (GstAamFaceSwap * self, const std::string & problem)
+{
+  if (!problem.empty ())
+    GST_ELEMENT_WARNING (self, RESOURCE, FAILED,
+        ("Cannot start loading the new models: %s", problem.c_str ()), (NULL));
 }
 
 /* After a change of a build setting: builds a new FaceSwapper in the
@@ -503,18 +537,16 @@ static void
 request_build (GstAamFaceSwap * self)
 {
   AamFaceSwapState *st = self->state;
-  std::lock_guard<std::mutex> lock (st->mutex);
-  if (!st->started || st->worker_running)
-    return;
-  if (st->worker.joinable ())
-    st->worker.join ();         /* it has finished: worker_running is false */
-  try {
-    st->worker = std::thread (build_worker, self);
-    st->worker_running = true;
-  } catch (const std::exception & e) {
-    GST_ELEMENT_WARNING (self, RESOURCE, FAILED,
-        ("Cannot start loading the new models: %s", e.what ()), (NULL));
+  std::string problem;
+  {
+    std::lock_guard<std::mutex> lock (st->mutex);
+    if (!st->started || st->worker_running)
+      return;
+    if (st->worker.joinable ())
+      st->worker.join ();       /* it has finished: worker_running is false */
+    problem = start_worker_locked (self);
   }
+  warn_worker_problem (self, problem);
 }
 
 static void gst_aam_face_swap_set_property (GObject * object, guint prop_id,
@@ -683,6 +715,28 @@ path_or_default (const GValue * value, const std::string & fallback)
   return s != NULL && *s != '\0' ? std::string (s) : fallback;
 }
 
+/* Sets landmark-weights, or refuses them with a warning naming the problem
+ * (the previous weights stay). */
+static void
+set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
+{
+  std::vector<double> weights;
+  const guint n = gst_value_array_get_size (value);
+  for (guint i = 0; i < n; i++)
+    weights.push_back (g_value_get_double (gst_value_array_get_value (value,
+                i)));
+  const std::string problem = weights_problem (self, weights);
+  if (!problem.empty ()) {
+    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS,
+        ("Refusing landmark-weights: %s", problem.c_str ()),
+        ("keeping the previous weights"));
+    return;
+  }
+  GST_OBJECT_LOCK (self);
+  self->state->frame_settings.weights = std::move (weights);
+  GST_OBJECT_UNLOCK (self);
+}
+
 static void
 gst_aam_face_swap_set_property (GObject * object, guint prop_id,
     const GValue * value, GParamSpec * pspec)
@@ -691,27 +745,11 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
   AamFaceSwapState *st = self->state;
   bool rebuild = false;
 
-  switch (prop_id) {
-    case PROP_LANDMARK_WEIGHTS:{
-      std::vector<double> weights;
-      const guint n = gst_value_array_get_size (value);
-      for (guint i = 0; i < n; i++)
-        weights.push_back (g_value_get_double (gst_value_array_get_value (value,
-                    i)));
-      const std::string problem = weights_problem (self, weights);
-      if (!problem.empty ()) {
-        GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS,
-            ("Refusing landmark-weights: %s", problem.c_str ()),
-            ("keeping the previous weights"));
-        return;
-      }
-      GST_OBJECT_LOCK (self);
-      st->frame_settings.weights = std::move (weights);
-      GST_OBJECT_UNLOCK (self);
-      return;
-    }
-    default:
-      break;
+  /* Checked before the object lock is taken: weights_problem() takes
+   * st->mutex, which is always taken before the object lock. */
+  if (prop_id == PROP_LANDMARK_WEIGHTS) {
+    set_landmark_weights (self, value);
+    return;
   }
 
   GST_OBJECT_LOCK (self);
@@ -839,45 +877,29 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
   const FrameSettings frame = st->frame_settings;
   GST_OBJECT_UNLOCK (self);
 
-  GST_INFO_OBJECT (self, "loading source-model %s, target-model %s",
-      build.source_model.c_str (), build.target_model.c_str ());
-  std::vector<BuildProblem> warnings;
-  std::unique_ptr<Engine> engine;
-  try {
-    engine = build_engine (build, frame, Models (), warnings);
-  } catch (const BuildProblem & p) {
-    post_problem (self, GST_MESSAGE_ERROR, p.code, p.text, NULL);
+  std::unique_ptr<Engine> engine = try_build_engine (self, build, frame,
+      Models (), GST_MESSAGE_ERROR, NULL);
+  if (!engine)
     return FALSE;
-  } catch (const std::exception & e) {
-    post_problem (self, GST_MESSAGE_ERROR, GST_RESOURCE_ERROR_FAILED,
-        e.what (), NULL);
-    return FALSE;
-  }
-  for (const BuildProblem & w : warnings)
-    post_problem (self, GST_MESSAGE_WARNING, w.code, w.text, NULL);
 
-  std::lock_guard<std::mutex> lock (st->mutex);
-  st->models = engine->models;
-  st->scheme = engine->models.target->scheme;
-  st->requested = build;
-  st->pending.reset ();
-  st->engine = std::move (engine);
-  st->started = true;
-  st->awaiting_frame = false;
-  st->reset_pending = false;
-  /* A build setting changed while this build ran: build again. */
-  GST_OBJECT_LOCK (self);
-  const bool changed = st->build_settings != build;
-  GST_OBJECT_UNLOCK (self);
-  if (changed) {
-    try {
-      st->worker = std::thread (build_worker, self);
-      st->worker_running = true;
-    } catch (const std::exception & e) {
-      GST_ELEMENT_WARNING (self, RESOURCE, FAILED,
-          ("Cannot start loading the new models: %s", e.what ()), (NULL));
-    }
+  std::string problem;
+  {
+    std::lock_guard<std::mutex> lock (st->mutex);
+    st->models = engine->models;
+    st->requested = build;
+    st->pending.reset ();
+    st->engine = std::move (engine);
+    st->started = true;
+    st->awaiting_frame = false;
+    st->reset_pending = false;
+    /* A build setting changed while this build ran: build again. */
+    GST_OBJECT_LOCK (self);
+    const bool changed = st->build_settings != build;
+    GST_OBJECT_UNLOCK (self);
+    if (changed)
+      problem = start_worker_locked (self);
   }
+  warn_worker_problem (self, problem);
   return TRUE;
 }
 
@@ -889,11 +911,9 @@ gst_aam_face_swap_stop (GstBaseTransform * trans)
   stop_worker (st);
 
   std::lock_guard<std::mutex> lock (st->mutex);
-  st->worker_running = false;
   st->pending.reset ();
   st->engine.reset ();
   st->models = Models ();
-  st->scheme = nullptr;
   st->requested = BuildSettings ();
   st->width = st->height = 0;
   return TRUE;
@@ -1088,14 +1108,15 @@ post_frame_message (GstAamFaceSwap * self, GstBuffer * buf,
       "width", G_TYPE_INT, width, "height", G_TYPE_INT, height, NULL);
 
   GValue landmarks = G_VALUE_INIT;
-  g_value_init (&landmarks, GST_TYPE_ARRAY);
+  gst_value_array_init (&landmarks, tracked ? r.landmarks.size () : 0);
   if (tracked) {
+    GValue v = G_VALUE_INIT;
+    g_value_init (&v, G_TYPE_DOUBLE);
     for (Eigen::Index i = 0; i < r.landmarks.size (); i++) {
-      GValue v = G_VALUE_INIT;
-      g_value_init (&v, G_TYPE_DOUBLE);
       g_value_set_double (&v, r.landmarks.data ()[i]);
-      gst_value_array_append_and_take_value (&landmarks, &v);
+      gst_value_array_append_value (&landmarks, &v);
     }
+    g_value_unset (&v);
   }
   gst_structure_take_value (s, "landmarks", &landmarks);
 
@@ -1111,14 +1132,18 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
   AamFaceSwapState *st = self->state;
   st->awaiting_frame = false;
 
+  /* Copied into a buffer kept from frame to frame: no allocation. */
   GST_OBJECT_LOCK (self);
-  const FrameSettings want = st->frame_settings;
+  st->wanted = st->frame_settings;
   GST_OBJECT_UNLOCK (self);
+  const FrameSettings & want = st->wanted;
 
+  std::unique_ptr<Engine> retired;  /* freed after the mutex is let go */
   {
     std::lock_guard<std::mutex> lock (st->mutex);
     if (st->pending) {
       GST_INFO_OBJECT (self, "new models and settings take over");
+      retired = std::move (st->engine);
       st->engine = std::move (st->pending);
     }
   }

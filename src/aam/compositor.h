@@ -32,9 +32,8 @@ struct CompositorOptions {
   int colour_samples = 400;      // pixels used to estimate the colour transform
   // Temporal smoothing of placement and colour between frames: 0 = none,
   // values towards 1 follow more slowly. A little placement smoothing keeps
-  // the placed face steadier than the tracked one (measured: 0.0042 against
-  // 0.0041 of the eye distance per frame without, 0.0039 with 0.3) and lags
-  // by well under a frame.
+  // the placed face as steady as the tracked one or steadier (measured in
+  // docs/results.md, "Stability") and lags by well under a frame.
   double placement_smoothing = 0.3;
   double colour_smoothing = 0.5;
 };
