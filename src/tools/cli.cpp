@@ -52,6 +52,10 @@ bool CommandLine::parse(int argc, char** argv) {
   return true;
 }
 
+void CommandLine::reject_positional() const {
+  if (!positional_.empty()) throw UsageError("unexpected argument '" + positional_[0] + "'");
+}
+
 std::string CommandLine::get(const std::string& name, const std::string& fallback) const {
   auto it = values_.find(name);
   return it == values_.end() ? fallback : it->second;

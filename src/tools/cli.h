@@ -38,8 +38,9 @@ class CommandLine {
   // A comma-separated list of numbers, each in [min, max].
   std::vector<double> get_number_list(const std::string& name, double min, double max) const;
   const std::vector<std::string>& positional() const { return positional_; }
+  // Throws UsageError naming the first argument that is not an option.
+  void reject_positional() const;
   std::string help() const;
-  const std::string& command() const { return command_; }
 
  private:
   std::string command_, synopsis_, description_;

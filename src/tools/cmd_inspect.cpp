@@ -11,15 +11,12 @@
 #include "aam/render.h"
 #include "cli.h"
 #include "commands.h"
+#include "frames.h"
 
 namespace fs = std::filesystem;
 
 namespace aamtool {
 namespace {
-
-void write_png(const std::string& path, const cv::Mat& image) {
-  if (!cv::imwrite(path, image)) throw std::runtime_error(path + ": cannot write image");
-}
 
 std::string fixed(double v, int digits) {
   char buf[64];
@@ -104,15 +101,13 @@ int cmd_inspect(int argc, char** argv) {
   }
   if (!cl.has("render")) return 0;
   const std::string dir = cl.get("render");
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (!fs::is_directory(dir)) throw std::runtime_error(dir + ": cannot create folder");
+  make_folder(dir);
   const int modes = cl.get_int("modes", 4, 1, 100);
   const double zoom = cl.get_double("zoom", 3, 1, 16);
 
   const Eigen::VectorXd zero_c = Eigen::VectorXd::Zero(m.combined.modes());
   cv::Mat mean = aam::render_instance(m, m.shape_instance(zero_c), m.texture_instance(zero_c), zoom);
-  write_png((fs::path(dir) / "mean.png").string(), mean);
+  write_image((fs::path(dir) / "mean.png").string(), mean);
   int written = 1;
   char name[64];
   for (int k = 0; k < std::min(modes, m.combined.modes()); ++k) {
@@ -122,7 +117,7 @@ int cmd_inspect(int argc, char** argv) {
       return std::make_pair(m.shape_instance(c), m.texture_instance(c));
     };
     std::snprintf(name, sizeof name, "appearance_mode_%02d.png", k + 1);
-    write_png((fs::path(dir) / name).string(),
+    write_image((fs::path(dir) / name).string(),
               mode_strip(m, at, std::sqrt(m.combined.variances[k]), zoom, "appearance mode " + std::to_string(k + 1)));
     ++written;
   }
@@ -133,7 +128,7 @@ int cmd_inspect(int argc, char** argv) {
       return std::make_pair(m.shape.instance(p), Eigen::VectorXf(m.texture.mean));
     };
     std::snprintf(name, sizeof name, "shape_mode_%02d.png", k + 1);
-    write_png((fs::path(dir) / name).string(),
+    write_image((fs::path(dir) / name).string(),
               mode_strip(m, at, std::sqrt(m.shape.variances[k]), zoom, "shape mode " + std::to_string(k + 1)));
     ++written;
   }
@@ -144,7 +139,7 @@ int cmd_inspect(int argc, char** argv) {
       return std::make_pair(aam::shape_from_flat(m.shape.mean), m.texture.instance(p));
     };
     std::snprintf(name, sizeof name, "texture_mode_%02d.png", k + 1);
-    write_png((fs::path(dir) / name).string(),
+    write_image((fs::path(dir) / name).string(),
               mode_strip(m, at, std::sqrt(m.texture.variances[k]), zoom, "texture mode " + std::to_string(k + 1)));
     ++written;
   }

@@ -8,6 +8,7 @@
 #include "aam/render.h"
 #include "cli.h"
 #include "commands.h"
+#include "frames.h"
 
 namespace aamtool {
 
@@ -61,8 +62,7 @@ int cmd_montage(int argc, char** argv) {
       for (int i = 0; i <= index; ++i)
         if (!capture.read(img)) throw std::runtime_error(video + ": has no frame " + std::to_string(index));
     } else {
-      img = cv::imread(path, cv::IMREAD_COLOR);
-      if (img.empty()) throw std::runtime_error(path + ": cannot read image");
+      img = read_image(path);
     }
     const cv::Rect r(static_cast<int>(crop[0] * img.cols), static_cast<int>(crop[1] * img.rows),
                      std::max(1, static_cast<int>(crop[2] * img.cols)), std::max(1, static_cast<int>(crop[3] * img.rows)));
@@ -92,10 +92,7 @@ int cmd_montage(int argc, char** argv) {
     y += r.rows + 4;
   }
   const std::string output = cl.require("output");
-  std::vector<int> params;
-  if (output.size() > 4 && (output.substr(output.size() - 4) == ".jpg" || output.substr(output.size() - 5) == ".jpeg"))
-    params = {cv::IMWRITE_JPEG_QUALITY, 90};
-  if (!cv::imwrite(output, out, params)) throw std::runtime_error(output + ": cannot write");
+  write_image(output, out);
   std::printf("wrote %s (%dx%d)\n", output.c_str(), out.cols, out.rows);
   return 0;
 }

@@ -64,13 +64,12 @@ class FrameSink {
     std::error_code ec;
     if (!ext.empty() && !fs::is_directory(path, ec))
       throw UsageError("--output must be a video (.mp4, .avi, .mkv, .webm, .mov) or a folder");
-    fs::create_directories(path, ec);
-    if (!fs::is_directory(path)) throw std::runtime_error(path + ": cannot create folder");
+    make_folder(path);
   }
   void write(const cv::Mat& frame, const std::string& name) {
     if (!is_video_) {
       const std::string file = (fs::path(path_) / (name + ".png")).string();
-      if (!cv::imwrite(file, frame)) throw std::runtime_error(file + ": cannot write");
+      write_image(file, frame);
       return;
     }
     if (!writer_.isOpened()) {
@@ -121,7 +120,7 @@ int cmd_swap(int argc, char** argv) {
                                    "                            transfer only the expression (default 100; 0: everything)"},
       });
   if (!cl.parse(argc, argv)) return 0;
-  if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
+  cl.reject_positional();
   aam::SwapOptions options;
   options.alpha = cl.get_double("alpha", 0.6, 0, 1);
   options.compositor.colour_transfer = !cl.has("no-color");
@@ -137,7 +136,7 @@ int cmd_swap(int argc, char** argv) {
   const auto source = std::make_shared<const aam::Model>(aam::load_model(cl.require("source-model")));
   const auto target = std::make_shared<const aam::Model>(aam::load_model(cl.require("target-model")));
   if (!source->fitting) throw std::runtime_error(cl.get("source-model") + ": the source model has no fitting data");
-  const auto [first, last] = cl.has("range") ? parse_range("range", cl.get("range")) : std::make_pair(0, -1);
+  const auto [first, last] = frame_range(cl);
   FrameSource input(cl.require("input"), first, last);
   FrameSink output(cl.require("output"), input.fps());
   aam::FaceSwapper swapper(source, target, options);

@@ -44,10 +44,6 @@ struct Timings {
   }
 };
 
-std::pair<int, int> range_of(const CommandLine& cl) {
-  return cl.has("range") ? parse_range("range", cl.get("range")) : std::make_pair(0, -1);
-}
-
 aam::TrackerOptions tracker_options(const CommandLine& cl) {
   aam::TrackerOptions o;
   o.quality_threshold = cl.get_double("threshold", -1, -1, 1);
@@ -71,14 +67,12 @@ int cmd_track(int argc, char** argv) {
                      {"threshold", "Q", "fit quality below which the face is lost (default: learnt)"},
                  });
   if (!cl.parse(argc, argv)) return 0;
-  if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
+  cl.reject_positional();
   const auto model = load_tracking_model(cl.require("model"));
   const std::string out_dir = cl.require("output-dir");
-  const auto [first, last] = range_of(cl);
+  const auto [first, last] = frame_range(cl);
   FrameSource source(cl.require("input"), first, last);
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (!fs::is_directory(out_dir)) throw std::runtime_error(out_dir + ": cannot create folder");
+  make_folder(out_dir);
   aam::Tracker tracker(model, tracker_options(cl));
   const bool stills = cl.has("stills");
   std::ofstream lost((fs::path(out_dir) / "lost.txt").string());
@@ -125,7 +119,7 @@ int cmd_eval(int argc, char** argv) {
                      {"csv", "FILE", "write per-frame results (name, tracked, error, quality, ms)"},
                  });
   if (!cl.parse(argc, argv)) return 0;
-  if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
+  cl.reject_positional();
   const auto model = load_tracking_model(cl.require("model"));
   const aam::LandmarkScheme& scheme = *model->scheme;
   const std::string images_dir = cl.require("images");
@@ -133,7 +127,7 @@ int cmd_eval(int argc, char** argv) {
   std::map<std::string, std::string> truth_file;
   for (const auto& a : listing.annotated) truth_file[aam::file_stem(a.image)] = a.annotation;
   if (truth_file.empty()) throw std::runtime_error(images_dir + ": no image has a ground-truth annotation");
-  const auto [first, last] = range_of(cl);
+  const auto [first, last] = frame_range(cl);
   FrameSource source(images_dir, first, last);
   aam::Tracker tracker(model, tracker_options(cl));
   const bool stills = cl.has("stills");

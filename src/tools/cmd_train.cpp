@@ -85,7 +85,7 @@ int cmd_train(int argc, char** argv) {
           {"quiet", "", "print only the summary"},
       });
   if (!cl.parse(argc, argv)) return 0;
-  if (!cl.positional().empty()) throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
+  cl.reject_positional();
 
   aam::LandmarkScheme scheme = [&] {
     try {
@@ -170,8 +170,7 @@ int cmd_train(int argc, char** argv) {
     const auto& a = listing.annotated[i];
     int w = 0, h = 0;
     if (a.annotation.size() > 4 && a.annotation.compare(a.annotation.size() - 4, 4, ".asf") == 0) {
-      const cv::Mat img = cv::imread(a.image, cv::IMREAD_UNCHANGED);
-      if (img.empty()) throw std::runtime_error(a.image + ": cannot read image");
+      const cv::Mat img = read_image(a.image, cv::IMREAD_UNCHANGED);
       w = img.cols, h = img.rows;
     }
     images.push_back({a.image, aam::read_landmarks(a.annotation, scheme, w, h)});

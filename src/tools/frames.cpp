@@ -38,8 +38,7 @@ bool FrameSource::next(cv::Mat& frame, std::string& name) {
   if (!is_video_) {
     if (next_image_ >= images_.size()) return false;
     const std::string& p = images_[next_image_++];
-    frame = cv::imread(p, cv::IMREAD_COLOR);
-    if (frame.empty()) throw std::runtime_error(p + ": cannot read image");
+    frame = read_image(p);
     name = aam::file_stem(p);
     return true;
   }
@@ -72,6 +71,29 @@ std::pair<int, int> parse_range(const std::string& option, const std::string& te
   const int a = number(text.substr(0, colon), 0), b = number(text.substr(colon + 1), -1);
   if (b >= 0 && a >= b) throw UsageError("--" + option + " " + text + " is empty");
   return {a, b};
+}
+
+std::pair<int, int> frame_range(const CommandLine& cl) {
+  return cl.has("range") ? parse_range("range", cl.get("range")) : std::make_pair(0, -1);
+}
+
+cv::Mat read_image(const std::string& path, int flags) {
+  cv::Mat image = cv::imread(path, flags);
+  if (image.empty()) throw std::runtime_error(path + ": cannot read image");
+  return image;
+}
+
+void write_image(const std::string& path, const cv::Mat& image) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  std::vector<int> params;
+  if (ext == ".jpg" || ext == ".jpeg") params = {cv::IMWRITE_JPEG_QUALITY, 90};
+  if (!cv::imwrite(path, image, params)) throw std::runtime_error(path + ": cannot write image");
+}
+
+void make_folder(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (!std::filesystem::is_directory(dir)) throw std::runtime_error(dir + ": cannot create folder");
 }
 
 }  // namespace aamtool
