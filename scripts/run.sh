@@ -17,7 +17,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 input="" output="$root/out/aamfaceswap-demo.mp4" source_model="" target_model="" alpha=0.6 seconds=10 setup=1 camera=0
 build=${AAMFACESWAP_BUILD_DIR:-$root/build}
 camera_source=${AAMFACESWAP_CAMERA_SOURCE:-v4l2src}
-usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --input) input=$2; shift 2 ;;

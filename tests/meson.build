@@ -16,21 +16,21 @@ test_support_dep = declare_dependency(link_with : test_support,
   include_directories : include_directories('support'),
   dependencies : [aamcore_dep])
 
+# A picture with a shipped model's mean face in it (the generic model finds it).
+render_face = executable('render_face', 'tools/render_face.cpp', dependencies : [test_support_dep, gtest_nomain_dep])
+test_env.set('RENDER_FACE', render_face.full_path())
+test_env.set('AAMFACESWAP_MODEL_DIR', models_source_dir)
+
+make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthetic_dataset.cpp',
+  dependencies : [test_support_dep, gtest_nomain_dep])
+test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
+
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)
 endforeach
-
-# A picture with a shipped model's mean face in it (the generic model finds it).
-render_face = executable('render_face', 'tools/render_face.cpp', dependencies : aamcore_dep)
-test_env.set('RENDER_FACE', render_face.full_path())
-test_env.set('AAMFACESWAP_MODEL_DIR', meson.project_source_root() / 'models')
-
-make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthetic_dataset.cpp',
-  dependencies : [test_support_dep, gtest_nomain_dep])
-test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 
 bash = find_program('bash')
 test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',

@@ -64,7 +64,4 @@ class Progress {
 
 std::string human_bytes(double bytes);
 
-// The p-th percentile (0..100) of `values` (nearest rank); 0 for none.
-double percentile(std::vector<double> values, double p);
-
 }  // namespace aamtool

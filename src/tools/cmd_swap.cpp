@@ -12,6 +12,7 @@
 
 #include "aam/face_swap.h"
 #include "aam/model_io.h"
+#include "aam/statistics.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
@@ -170,8 +171,8 @@ int cmd_swap(int argc, char** argv) {
   progress.finish();
   std::printf("frames %d, with a face %d, passed unchanged %d; median ms: tracking %.2f, transfer %.2f, "
               "placement+colour+compositing %.2f\n",
-              frames, swapped, frames - swapped, percentile(track_ms, 50), percentile(transfer_ms, 50),
-              percentile(composite_ms, 50));
+              frames, swapped, frames - swapped, aam::percentile(track_ms, 50), aam::percentile(transfer_ms, 50),
+              aam::percentile(composite_ms, 50));
   return 0;
 }
 

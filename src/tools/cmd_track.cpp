@@ -13,6 +13,7 @@
 #include "aam/landmark_io.h"
 #include "aam/model_io.h"
 #include "aam/tracker.h"
+#include "aam/statistics.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
@@ -38,7 +39,7 @@ struct Timings {
   std::string summary() const {
     char buf[256];
     std::snprintf(buf, sizeof buf, "fitting median %.2f ms, p95 %.2f ms; detection median %.2f ms, p95 %.2f ms (%zu runs)",
-                  percentile(fit, 50), percentile(fit, 95), percentile(detect, 50), percentile(detect, 95),
+                  aam::percentile(fit, 50), aam::percentile(fit, 95), aam::percentile(detect, 50), aam::percentile(detect, 95),
                   detect.size());
     return buf;
   }
@@ -192,8 +193,8 @@ int cmd_eval(int argc, char** argv) {
   else
     std::printf("; no face found in %d\n", lost);
   std::printf("normalised mean error (by %s): mean %.4f, median %.4f, p90 %.4f, max %.4f\n",
-              scheme.normalising_name.c_str(), errors.empty() ? 0.0 : sum / errors.size(), percentile(errors, 50),
-              percentile(errors, 90), max);
+              scheme.normalising_name.c_str(), errors.empty() ? 0.0 : sum / errors.size(), aam::percentile(errors, 50),
+              aam::percentile(errors, 90), max);
   std::printf("failures (error > 0.1, no face or detector miss): %d of %d (%.1f%%)\n", failures, scored,
               scored ? 100.0 * failures / scored : 0.0);
   std::printf("%s\n", timings.summary().c_str());

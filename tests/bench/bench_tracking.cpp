@@ -22,14 +22,14 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 void print_accuracy(const char* what, const std::vector<double>& e, int lost) {
   const long fails = std::count_if(e.begin(), e.end(), [](double x) { return x > 0.1; }) + lost;
   std::printf("  %-44s mean %.4f  median %.4f  p90 %.4f  max %.4f  failures %ld of %zu\n", what, mean_of(e),
-              percentile_of(e, 50), percentile_of(e, 90), percentile_of(e, 100), fails, e.size() + lost);
+              aam::percentile(e, 50), aam::percentile(e, 90), aam::percentile(e, 100), fails, e.size() + lost);
 }
 
 void print_speed(const char* what, const SequenceResult& r) {
   std::printf("  %-44s tracking step median %.3f ms, p95 %.3f ms (%zu frames); detection median %.2f ms, p95 %.2f ms "
               "(%zu runs)\n",
-              what, percentile_of(r.step_ms, 50), percentile_of(r.step_ms, 95), r.step_ms.size(),
-              percentile_of(r.detect_ms, 50), percentile_of(r.detect_ms, 95), r.detect_ms.size());
+              what, aam::percentile(r.step_ms, 50), aam::percentile(r.step_ms, 95), r.step_ms.size(),
+              aam::percentile(r.detect_ms, 50), aam::percentile(r.detect_ms, 95), r.detect_ms.size());
 }
 
 }  // namespace

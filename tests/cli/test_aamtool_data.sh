@@ -1,11 +1,8 @@
 #!/usr/bin/env bash
 # With the shared data: a new user trains on IMM and looks at the modes.
 set -u
-D=${AAM_SHARED_DATA:-}
-if [ -z "$D" ] || [ ! -d "$D/imm_face_db" ]; then
-  echo "SKIP: the shared face data ($D) is not here"
-  exit 77
-fi
+. "$(dirname "$0")/../support/shared_data.sh"
+require_shared_data imm_face_db
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 out=$("$AAMTOOL" train --scheme imm58 --images "$D/imm_face_db" --output "$T/imm.aam" --shape-modes 12 --samples 6 2>&1) || { echo "FAIL: $out"; exit 1; }

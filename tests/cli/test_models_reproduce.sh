@@ -4,11 +4,8 @@
 # the Procrustes mean, the triangulation and the shape weight, which depends on
 # every training shape and texture) and the same texture models.
 set -u
-D=${AAM_SHARED_DATA:-}
-if [ -z "$D" ] || [ ! -d "$D/ibug_300w_helen_testset" ] || [ ! -d "$D/webcam_cap12" ]; then
-  echo "SKIP: the shared face data ($D) is not here"
-  exit 77
-fi
+. "$(dirname "$0")/../support/shared_data.sh"
+require_shared_data ibug_300w_helen_testset imm_face_db fgnet_talking_face webcam_cap12
 labeller=$(dirname "$(dirname "$AAMTOOL")")/models/dlib-label
 if [ ! -x "$labeller" ]; then
   echo "SKIP: $labeller was not built (needs Debian's libdlib-dev and libdlib-data at configure time)"

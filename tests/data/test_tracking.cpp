@@ -40,7 +40,7 @@ std::shared_ptr<const Model> franck_model() {
 
 void print_errors(const std::string& what, const std::vector<double>& e, int lost) {
   std::printf("[ figure ] %s: mean %.4f, median %.4f, p90 %.4f, max %.4f over %zu frames, %d without a face\n",
-              what.c_str(), mean_of(e), percentile_of(e, 50), percentile_of(e, 90), percentile_of(e, 100), e.size(),
+              what.c_str(), mean_of(e), aam::percentile(e, 50), aam::percentile(e, 90), aam::percentile(e, 100), e.size(),
               lost);
 }
 
@@ -53,7 +53,7 @@ TEST(DataTracking, PersonSpecificModelTracksTheRestOfTheTalkingFace) {
   print_errors("Talking Face 450-599, fgnet68 person-specific", r.errors, r.lost);
   EXPECT_EQ(r.lost, 0);
   EXPECT_LT(mean_of(r.errors), 0.012);
-  EXPECT_LT(percentile_of(r.errors, 100), 0.04);
+  EXPECT_LT(aam::percentile(r.errors, 100), 0.04);
 }
 
 TEST(DataTracking, FaceThatLeavesAndComesBackIsFoundAgain) {
@@ -110,7 +110,7 @@ TEST(DataTracking, GenericModelFollowsTheWebcamVideo) {
   const SequenceResult r = track_sequence(tracker, webcam);
   print_errors("webcam_cap12 against its dlib landmarks, generic ibug68", r.errors, r.lost);
   EXPECT_LT(r.lost, 0.05 * 1337) << "tracked most frames";
-  EXPECT_LT(percentile_of(r.errors, 50), 0.08);
+  EXPECT_LT(aam::percentile(r.errors, 50), 0.08);
 }
 
 int main(int argc, char** argv) {

@@ -7,10 +7,12 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "aam/dataset.h"
+#include "aam/fitter_training.h"
 #include "aam/landmark_io.h"
 #include "aam/model_builder.h"
 #include "aam/model_io.h"
 #include "aam/warp.h"
+#include "data_sets.h"
 #include "test_support.h"
 
 using namespace aam;
@@ -20,18 +22,6 @@ namespace {
 
 std::string g_data;
 
-std::vector<TrainingImage> load_dataset(const std::string& dir, const LandmarkScheme& scheme) {
-  std::vector<TrainingImage> out;
-  for (const auto& a : list_dataset(dir, "").annotated) {
-    int w = 0, h = 0;
-    if (scheme.file_format == PointFileFormat::Asf) {
-      const cv::Mat img = cv::imread(a.image);
-      w = img.cols, h = img.rows;
-    }
-    out.push_back({a.image, read_landmarks(a.annotation, scheme, w, h)});
-  }
-  return out;
-}
 
 struct HeldOutError {
   double shape_residual = 0;    // mean ‖s − ŝ‖² / ‖s − s̄‖²
@@ -51,55 +41,51 @@ HeldOutError held_out_error(const Model& m, const std::vector<TrainingImage>& im
     const Eigen::VectorXf g_hat = m.texture_instance(p.appearance);
     e.shape_residual += (flat(aligned) - flat(s_hat)).squaredNorm() / (flat(aligned) - m.shape.mean).squaredNorm();
     e.texture_residual += (g - g_hat).squaredNorm() / (g - m.texture.mean).squaredNorm();
-    const Shape in_image = p.pose.inverse().apply(s_hat);
-    const double norm = (im.shape.row(m.scheme->normalising_a) - im.shape.row(m.scheme->normalising_b)).norm();
-    e.point_error += mean_point_distance(in_image, im.shape) / norm;
+    e.point_error += normalised_error(*m.scheme, p.pose.inverse().apply(s_hat), im.shape);
   }
   const double n = static_cast<double>(images.size());
   e.shape_residual /= n, e.texture_residual /= n, e.point_error /= n;
   return e;
 }
 
-void print(const std::string& what, const Model& m, const HeldOutError& e) {
+// Trains on `train` and checks (and prints) how well the model reconstructs
+// the images of `held`.
+void expect_reconstructs(const std::string& what, const LandmarkScheme& scheme, const std::vector<TrainingImage>& train,
+                         const std::vector<TrainingImage>& held) {
+  const Model m = build_model(scheme, train, TrainingOptions{});
+  const HeldOutError e = held_out_error(m, held);
   std::printf("[ figure ] %s: %d shape / %d texture / %d appearance modes; held-out residual shape %.3f, "
               "texture %.3f; reconstructed points %.4f of the normalising distance\n",
               what.c_str(), m.shape.modes(), m.texture.modes(), m.combined.modes(), e.shape_residual,
               e.texture_residual, e.point_error);
+  EXPECT_LT(e.shape_residual, 0.25);
+  EXPECT_LT(e.texture_residual, 0.6);
+  EXPECT_LT(e.point_error, 0.05);
 }
 
 }  // namespace
 
 TEST(DataTraining, ImmModelReconstructsUnseenPeople) {
   const LandmarkScheme& scheme = scheme_by_name("imm58");
-  const auto all = load_dataset(g_data + "/imm_face_db", scheme);
+  const auto all = testing_support::load_annotated(g_data + "/imm_face_db", "", scheme);
   ASSERT_EQ(all.size(), 192u);
   // Images are named PP-Tg: persons 01-26 train, 27-32 are held back.
   std::vector<TrainingImage> train, held;
   for (const auto& im : all) (std::stoi(file_stem(im.image_path).substr(0, 2)) <= 26 ? train : held).push_back(im);
-  const Model m = build_model(scheme, train, TrainingOptions{});
-  const HeldOutError e = held_out_error(m, held);
-  print("imm58, 26 people, 6 unseen", m, e);
-  EXPECT_LT(e.shape_residual, 0.25);
-  EXPECT_LT(e.texture_residual, 0.6);
-  EXPECT_LT(e.point_error, 0.05);
+  expect_reconstructs("imm58, 26 people, 6 unseen", scheme, train, held);
 }
 
 TEST(DataTraining, HelenModelReconstructsUnseenPeople) {
   const LandmarkScheme& scheme = scheme_by_name("ibug68");
-  const auto all = load_dataset(g_data + "/ibug_300w_helen_testset", scheme);
+  const auto all = testing_support::load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme);
   ASSERT_EQ(all.size(), 250u);
   const std::vector<TrainingImage> train(all.begin(), all.begin() + 200), held(all.begin() + 200, all.end());
-  const Model m = build_model(scheme, train, TrainingOptions{});
-  const HeldOutError e = held_out_error(m, held);
-  print("ibug68, 200 HELEN images, 50 unseen", m, e);
-  EXPECT_LT(e.shape_residual, 0.25);
-  EXPECT_LT(e.texture_residual, 0.6);
-  EXPECT_LT(e.point_error, 0.05);
+  expect_reconstructs("ibug68, 200 HELEN images, 50 unseen", scheme, train, held);
 }
 
 TEST(DataTraining, FullHelenSetTrainingTimeAndSize) {
   const LandmarkScheme& scheme = scheme_by_name("ibug68");
-  const auto all = load_dataset(g_data + "/ibug_300w_helen_testset", scheme);
+  const auto all = testing_support::load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme);
   testing_support::TempDir tmp;
   const auto t0 = std::chrono::steady_clock::now();
   const Model m = build_model(scheme, all, TrainingOptions{});

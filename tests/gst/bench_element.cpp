@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "aam/statistics.h"
 #include "test_support.h"
 
 namespace {
@@ -106,12 +107,6 @@ Run run_pipeline(const std::string& source, const std::string& element) {
   return run;
 }
 
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(p / 100 * (v.size() - 1) + 0.5))];
-}
-
 // Runs the source through identity and through the element variants; prints
 // one line each. Returns the median per-frame cost while tracking of the
 // first element variant (face-swap).
@@ -121,7 +116,7 @@ double compare(const char* title, const std::string& source, bool& ok) {
   ok = ok && identity.ok;
   const double identity_fps = identity.frames / std::max(identity.seconds, 1e-9);
   std::printf("  %-34s %5d frames  %7.1f fps  element median %.3f ms\n", "identity", identity.frames, identity_fps,
-              percentile(identity.cost_ms, 50));
+              aam::percentile(identity.cost_ms, 50));
   double swap_tracking_median = 0;
   for (const char* element : {"aamfaceswap", "aamfaceswap mode=track"}) {
     const Run r = run_pipeline(source, element);
@@ -130,9 +125,9 @@ double compare(const char* title, const std::string& source, bool& ok) {
     std::printf("  %-34s %5d frames  %7.1f fps  (%d tracked)  adds %.3f ms/frame to the pipeline\n", element,
                 r.frames, fps, r.tracked, 1000.0 / fps - 1000.0 / identity_fps);
     std::printf("  %-34s element per frame: median %.3f ms, p95 %.3f ms; while tracking median %.3f ms, p95 %.3f ms\n",
-                "", percentile(r.cost_ms, 50), percentile(r.cost_ms, 95), percentile(r.tracked_ms, 50),
-                percentile(r.tracked_ms, 95));
-    if (swap_tracking_median == 0) swap_tracking_median = percentile(r.tracked_ms, 50);
+                "", aam::percentile(r.cost_ms, 50), aam::percentile(r.cost_ms, 95), aam::percentile(r.tracked_ms, 50),
+                aam::percentile(r.tracked_ms, 95));
+    if (swap_tracking_median == 0) swap_tracking_median = aam::percentile(r.tracked_ms, 50);
   }
   return swap_tracking_median;
 }

@@ -6,23 +6,15 @@
 
 #include "aam/fitter.h"
 #include "aam/model_io.h"
+#include "test_support.h"
 
 namespace gsttest {
 
-std::string model_path(const std::string& name) {
-  const char* dir = std::getenv("AAMFACESWAP_MODEL_DIR");
-  return std::string(dir && *dir ? dir : "models") + "/" + name;
-}
+std::string model_path(const std::string& name) { return testing_support::shipped_model_path(name); }
 
-std::shared_ptr<const aam::Model> generic_model() {
-  static const auto model = std::make_shared<const aam::Model>(aam::load_model(model_path("generic-ibug68.aam")));
-  return model;
-}
+std::shared_ptr<const aam::Model> generic_model() { return testing_support::shipped_model("generic-ibug68.aam"); }
 
-std::shared_ptr<const aam::Model> franck_model() {
-  static const auto model = std::make_shared<const aam::Model>(aam::load_model(model_path("franck-ibug68.aam")));
-  return model;
-}
+std::shared_ptr<const aam::Model> franck_model() { return testing_support::shipped_model("franck-ibug68.aam"); }
 
 aam::PixelLayout layout_of(GstVideoFormat format) {
   switch (format) {

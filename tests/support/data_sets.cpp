@@ -78,11 +78,4 @@ double mean_of(const std::vector<double>& v) {
   return v.empty() ? 0 : s / v.size();
 }
 
-double percentile_of(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t rank = static_cast<size_t>(std::ceil(p / 100.0 * v.size()));
-  return v[std::min(v.size() - 1, rank == 0 ? 0 : rank - 1)];
-}
-
 }  // namespace testing_support

@@ -6,6 +6,7 @@
 
 #include "aam/fitter_training.h"
 #include "aam/model_builder.h"
+#include "aam/statistics.h"
 #include "aam/tracker.h"
 
 namespace testing_support {
@@ -31,6 +32,5 @@ struct SequenceResult {
 SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames);
 
 double mean_of(const std::vector<double>& v);
-double percentile_of(std::vector<double> v, double p);
 
 }  // namespace testing_support

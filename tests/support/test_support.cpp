@@ -2,11 +2,14 @@
 
 #include <cmath>
 #include <iostream>
+#include <map>
+#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <unistd.h>
 
 #include "aam/landmark_io.h"
+#include "aam/model_io.h"
 
 namespace testing_support {
 
@@ -46,6 +49,28 @@ std::string require_shared_data(const std::vector<std::string>& subfolders) {
     }
   }
   return dir;
+}
+
+aam::Similarity2 similarity(double scale, double angle, double tx, double ty) {
+  aam::Similarity2 t;
+  t.scale = scale;
+  t.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  t.translation << tx, ty;
+  return t;
+}
+
+std::string shipped_model_path(const std::string& file) {
+  const char* dir = std::getenv("AAMFACESWAP_MODEL_DIR");
+  return std::string(dir && *dir ? dir : "models") + "/" + file;
+}
+
+std::shared_ptr<const aam::Model> shipped_model(const std::string& file) {
+  static std::mutex mutex;
+  static std::map<std::string, std::shared_ptr<const aam::Model>> loaded;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& m = loaded[file];
+  if (!m) m = std::make_shared<const aam::Model>(aam::load_model(shipped_model_path(file)));
+  return m;
 }
 
 namespace {

@@ -6,12 +6,15 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <random>
 #include <string>
 
+#include "aam/model.h"
 #include "aam/model_builder.h"
 #include "aam/scheme.h"
 #include "aam/shape.h"
+#include "aam/similarity.h"
 
 namespace testing_support {
 
@@ -38,6 +41,15 @@ std::string shared_data_dir();
 // For a test binary that needs the shared data: returns the folder, or prints
 // why the tests skip and exits with meson's skip status (77).
 std::string require_shared_data(const std::vector<std::string>& subfolders);
+
+// A shipped model's path: in AAMFACESWAP_MODEL_DIR (set by meson to the
+// source tree's models/), or ./models.
+std::string shipped_model_path(const std::string& file);
+// That model, loaded once per test program.
+std::shared_ptr<const aam::Model> shipped_model(const std::string& file);
+
+// The similarity x ↦ scale · R(angle) x + (tx, ty).
+aam::Similarity2 similarity(double scale, double angle, double tx, double ty);
 
 // A plausible 68-point iBUG face layout, about 100 px wide, centred at the
 // origin: jaw, brows, nose, eyes and lips as arcs and ellipses.

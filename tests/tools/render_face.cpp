@@ -15,6 +15,7 @@
 #include "aam/fitter.h"
 #include "aam/model_io.h"
 #include "aam/warp.h"
+#include "test_support.h"
 
 int main(int argc, char** argv) {
   if (argc < 2) {
@@ -22,9 +23,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    const char* dir = std::getenv("AAMFACESWAP_MODEL_DIR");
-    const std::string model_file =
-        argc > 2 ? argv[2] : std::string(dir && *dir ? dir : "models") + "/generic-ibug68.aam";
+    const std::string model_file = argc > 2 ? argv[2] : testing_support::shipped_model_path("generic-ibug68.aam");
     const int width = argc > 4 ? std::atoi(argv[3]) : 640, height = argc > 4 ? std::atoi(argv[4]) : 480;
     const double scale = argc > 5 ? std::atof(argv[5]) : 90;
     const aam::Model m = aam::load_model(model_file);

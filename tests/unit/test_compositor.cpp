@@ -23,13 +23,7 @@ std::shared_ptr<const Model> target_model() {
   return model;
 }
 
-Similarity2 similarity(double scale, double angle, double tx, double ty) {
-  Similarity2 t;
-  t.scale = scale;
-  t.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
-  t.translation << tx, ty;
-  return t;
-}
+using testing_support::similarity;
 
 const Eigen::VectorXd& default_weights() {
   static const Eigen::VectorXd w = checked_weights(scheme_by_name("ibug68"), scheme_by_name("ibug68").default_weights);

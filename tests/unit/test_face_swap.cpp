@@ -10,20 +10,9 @@
 #include "test_support.h"
 
 using namespace aam;
+using testing_support::shipped_model;
 
 namespace {
-
-std::string model_path(const std::string& name) {
-  const char* root = std::getenv("AAM_SOURCE_ROOT");
-  return std::string(root ? root : ".") + "/models/" + name;
-}
-
-std::shared_ptr<const Model> shipped(const std::string& name) {
-  static std::map<std::string, std::shared_ptr<const Model>> cache;
-  auto& m = cache[name];
-  if (!m) m = std::make_shared<const Model>(load_model(model_path(name)));
-  return m;
-}
 
 // A frame with `model`'s mean face at the given place, on a textured background.
 cv::Mat face_frame(const Model& model, cv::Size size, double scale, cv::Point2d centre, unsigned seed = 3) {
@@ -49,7 +38,7 @@ cv::Rect changed_region(const cv::Mat& a, const cv::Mat& b) {
 }  // namespace
 
 TEST(FaceSwap, ReplacesTheTrackedFaceAndNothingElse) {
-  const auto source = shipped("generic-ibug68.aam"), target = shipped("franck-ibug68.aam");
+  const auto source = shipped_model("generic-ibug68.aam"), target = shipped_model("franck-ibug68.aam");
   FaceSwapper swapper(source, target, SwapOptions{});
   const cv::Mat input = face_frame(*source, {640, 480}, 90, {330, 250});
   cv::Mat frame = input.clone();
@@ -70,7 +59,7 @@ TEST(FaceSwap, ReplacesTheTrackedFaceAndNothingElse) {
 }
 
 TEST(FaceSwap, FramesWithoutAFaceAreLeftBitIdentical) {
-  FaceSwapper swapper(shipped("generic-ibug68.aam"), shipped("franck-ibug68.aam"), SwapOptions{});
+  FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), SwapOptions{});
   for (unsigned seed : {1u, 2u, 3u}) {
     const cv::Mat input = testing_support::synthetic_texture_image(320, 240, seed);
     cv::Mat frame = input.clone();
@@ -80,7 +69,7 @@ TEST(FaceSwap, FramesWithoutAFaceAreLeftBitIdentical) {
 }
 
 TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
-  const auto source = shipped("generic-ibug68.aam"), target = shipped("franck-ibug68.aam");
+  const auto source = shipped_model("generic-ibug68.aam"), target = shipped_model("franck-ibug68.aam");
   SwapOptions o;
   o.mode = SwapMode::ExpressionTransfer;
   FaceSwapper swapper(source, target, o);
@@ -106,10 +95,10 @@ TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
 }
 
 TEST(FaceSwap, TrackModeDrawsOnlyTheLandmarks) {
-  const auto source = shipped("generic-ibug68.aam");
+  const auto source = shipped_model("generic-ibug68.aam");
   SwapOptions o;
   o.mode = SwapMode::Track;
-  FaceSwapper swapper(source, shipped("franck-ibug68.aam"), o);
+  FaceSwapper swapper(source, shipped_model("franck-ibug68.aam"), o);
   const cv::Mat input = face_frame(*source, {640, 480}, 90, {320, 240});
   cv::Mat frame = input.clone();
   const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
@@ -123,21 +112,21 @@ TEST(FaceSwap, TrackModeDrawsOnlyTheLandmarks) {
 }
 
 TEST(FaceSwap, AlphaWeightsAndModeAreCheckedWhenSet) {
-  FaceSwapper swapper(shipped("generic-ibug68.aam"), shipped("franck-ibug68.aam"), SwapOptions{});
+  FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), SwapOptions{});
   EXPECT_THROW(swapper.set_alpha(1.2), std::invalid_argument);
   EXPECT_THROW(swapper.set_weights(std::vector<double>(10, 1.0)), std::invalid_argument);
   EXPECT_THROW(swapper.set_mode(SwapMode::ExpressionTransfer), std::invalid_argument) << "no scene yet";
   SwapOptions bad;
   bad.alpha = -1;
-  EXPECT_THROW(FaceSwapper(shipped("generic-ibug68.aam"), shipped("franck-ibug68.aam"), bad), std::invalid_argument);
+  EXPECT_THROW(FaceSwapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), bad), std::invalid_argument);
 }
 
 TEST(FaceSwap, ShippedModelsShareOneFrame) {
   std::string why;
-  EXPECT_TRUE(compatible(*shipped("generic-ibug68.aam"), *shipped("franck-ibug68.aam"), &why)) << why;
-  EXPECT_TRUE(compatible(*shipped("generic-ibug68.aam"), *shipped("cap12-ibug68.aam"), &why)) << why;
+  EXPECT_TRUE(compatible(*shipped_model("generic-ibug68.aam"), *shipped_model("franck-ibug68.aam"), &why)) << why;
+  EXPECT_TRUE(compatible(*shipped_model("generic-ibug68.aam"), *shipped_model("cap12-ibug68.aam"), &why)) << why;
   for (const char* name : {"generic-ibug68.aam", "franck-ibug68.aam", "cap12-ibug68.aam"}) {
-    EXPECT_TRUE(shipped(name)->fitting.has_value()) << name;
-    EXPECT_EQ(shipped(name)->scheme->name, "ibug68");
+    EXPECT_TRUE(shipped_model(name)->fitting.has_value()) << name;
+    EXPECT_EQ(shipped_model(name)->scheme->name, "ibug68");
   }
 }

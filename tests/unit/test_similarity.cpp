@@ -6,8 +6,10 @@
 #include <random>
 
 #include "aam/similarity.h"
+#include "test_support.h"
 
 using namespace aam;
+using testing_support::similarity;
 
 namespace {
 
@@ -18,14 +20,6 @@ typename SimilarityTransform<D>::Points random_points(int n, std::mt19937& gen, 
   for (int i = 0; i < n; ++i)
     for (int d = 0; d < D; ++d) p(i, d) = g(gen);
   return p;
-}
-
-Similarity2 make2(double scale, double angle, double tx, double ty) {
-  Similarity2 t;
-  t.scale = scale;
-  t.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
-  t.translation << tx, ty;
-  return t;
 }
 
 ColourTransform random_rotation3(std::mt19937& gen, double scale) {
@@ -44,7 +38,7 @@ ColourTransform random_rotation3(std::mt19937& gen, double scale) {
 TEST(Umeyama, RecoversAnExactSimilarity) {
   std::mt19937 gen(1);
   const auto x = random_points<2>(20, gen);
-  const Similarity2 truth = make2(1.7, 0.6, 12, -30);
+  const Similarity2 truth = similarity(1.7, 0.6, 12, -30);
   const Similarity2 t = umeyama<2>(x, truth.apply(x));
   EXPECT_NEAR(t.scale, 1.7, 1e-12);
   EXPECT_LT((t.rotation - truth.rotation).norm(), 1e-12);
@@ -54,7 +48,7 @@ TEST(Umeyama, RecoversAnExactSimilarity) {
 TEST(Umeyama, IsUnbiasedUnderNoise) {
   std::mt19937 gen(2);
   std::normal_distribution<double> noise(0, 0.5);
-  const Similarity2 truth = make2(0.8, -1.2, 100, 40);
+  const Similarity2 truth = similarity(0.8, -1.2, 100, 40);
   double scale_error = 0, angle_error = 0;
   const int trials = 200;
   for (int k = 0; k < trials; ++k) {
@@ -75,7 +69,7 @@ TEST(Umeyama, MinimisesTheWeightedError) {
   std::normal_distribution<double> noise(0, 2);
   std::uniform_real_distribution<double> uw(0, 1);
   const auto x = random_points<2>(30, gen);
-  auto y = make2(1.1, 0.3, 5, 5).apply(x);
+  auto y = similarity(1.1, 0.3, 5, 5).apply(x);
   for (int i = 0; i < y.rows(); ++i) y(i, 0) += noise(gen), y(i, 1) += noise(gen);
   Eigen::VectorXd w(30);
   for (int i = 0; i < 30; ++i) w[i] = uw(gen);
@@ -95,7 +89,7 @@ TEST(Umeyama, MinimisesTheWeightedError) {
 TEST(Umeyama, WeightsSelectThePointsThatCount) {
   std::mt19937 gen(4);
   const auto x = random_points<2>(10, gen);
-  auto y = make2(2, 0.1, 1, 2).apply(x);
+  auto y = similarity(2, 0.1, 1, 2).apply(x);
   y.bottomRows(5) = random_points<2>(5, gen);  // outliers with zero weight
   Eigen::VectorXd w = Eigen::VectorXd::Zero(10);
   w.head(5).setConstant(3.0);  // not normalised: the solver does that
@@ -176,7 +170,7 @@ TEST(Umeyama, CollapsedTargetGivesZeroScaleNotNaN) {
 }
 
 TEST(Similarity, ComposeInverseAndParameters) {
-  const Similarity2 a = make2(1.5, 0.4, 3, -2), b = make2(0.7, -1.0, -10, 4);
+  const Similarity2 a = similarity(1.5, 0.4, 3, -2), b = similarity(0.7, -1.0, -10, 4);
   const Eigen::Vector2d p(5, 7);
   EXPECT_LT((a.compose(b).apply(p) - a.apply(b.apply(p))).norm(), 1e-12);
   EXPECT_LT((a.inverse().apply(a.apply(p)) - p).norm(), 1e-12);
