@@ -141,18 +141,6 @@ void Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout
   colour_.translation = s * colour_.translation + (1 - s) * fresh.translation;
 }
 
-void Compositor::apply_colour() {
-  const Eigen::Matrix3f linear = colour_.linear().cast<float>();
-  const Eigen::Vector3f shift = colour_.translation.cast<float>();
-  for (int y = 0; y < frame_image_.rows; ++y) {
-    float* px = frame_image_.ptr<float>(y);
-    for (int x = 0; x < frame_image_.cols; ++x, px += 4) {
-      const Eigen::Vector3f v = linear * Eigen::Vector3f(px[0], px[1], px[2]) + shift;
-      px[0] = v[0], px[1] = v[1], px[2] = v[2];
-    }
-  }
-}
-
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
                           const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -181,7 +169,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
   if (options_.colour_transfer) {
     estimate_colour(frame, layout);
-    apply_colour();
+    map_colours(frame_image_, colour_);
   }
   have_previous_ = true;
   const auto t2 = std::chrono::steady_clock::now();

@@ -68,7 +68,6 @@ class Compositor {
 
  private:
   void estimate_colour(const cv::Mat& frame, const PixelLayout& layout);
-  void apply_colour();
 
   std::shared_ptr<const Model> target_;
   CompositorOptions options_;

@@ -103,20 +103,26 @@ void texture_to_frame_image(const TextureFrame& frame, const float* texture, con
   }
 }
 
+void map_colours(cv::Mat& frame_image, const ColourTransform& colour) {
+  if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
+  const Eigen::Matrix3f linear = colour.linear().cast<float>();
+  const Eigen::Vector3f shift = colour.translation.cast<float>();
+  for (int y = 0; y < frame_image.rows; ++y) {
+    float* px = frame_image.ptr<float>(y);
+    for (int x = 0; x < frame_image.cols; ++x, px += 4) {
+      const Eigen::Vector3f v = linear * Eigen::Vector3f(px[0], px[1], px[2]) + shift;
+      px[0] = v[0], px[1] = v[1], px[2] = v[2];
+    }
+  }
+}
+
 cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
-                            cv::Mat& image, const PixelLayout& layout, const ColourTransform* colour,
-                            cv::Rect clip) {
+                            cv::Mat& image, const PixelLayout& layout, cv::Rect clip) {
   check_colour_image(image, layout);
   if (frame_image.type() != CV_32FC4 || frame_image.rows != frame.height() || frame_image.cols != frame.width())
     throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
   const cv::Rect whole(0, 0, image.cols, image.rows);
   clip = clip.area() > 0 ? (clip & whole) : whole;
-  Eigen::Matrix3f colour_linear = Eigen::Matrix3f::Identity();
-  Eigen::Vector3f colour_shift = Eigen::Vector3f::Zero();
-  if (colour) {
-    colour_linear = colour->linear().cast<float>();
-    colour_shift = colour->translation.cast<float>();
-  }
   const int c = layout.channels;
   const int fw = frame_image.cols, fh = frame_image.rows;
   int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
@@ -203,11 +209,7 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
 #endif
         const float a = s[3];
         if (a <= 0.0f) continue;
-        float* rgb = s;
-        if (colour) {
-          const Eigen::Vector3f mapped = colour_linear * Eigen::Vector3f(rgb[0], rgb[1], rgb[2]) + colour_shift;
-          rgb[0] = mapped[0], rgb[1] = mapped[1], rgb[2] = mapped[2];
-        }
+        const float* rgb = s;
 #if defined(__SSE2__)
         // Blend and round the three channels at once; the packs saturate to 0..255.
         const __m128 under = _mm_set_ps(0.0f, px[layout.b], px[layout.g], px[layout.r]);

@@ -42,14 +42,17 @@ void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& g
 void texture_to_frame_image(const TextureFrame& frame, const float* texture, const cv::Mat& alpha,
                             cv::Mat& frame_image);
 
+// Maps the colours of a frame image (from texture_to_frame_image) through
+// `colour` (on [0, 1] RGB), in place: one pass over the small texture frame
+// rather than over every image pixel the face covers.
+void map_colours(cv::Mat& frame_image, const ColourTransform& colour);
+
 // Draws a frame image (from texture_to_frame_image) at `shape` into `image`,
-// blending each pixel with the interpolated alpha and mapping colours through
-// `colour` (on [0, 1] RGB) when given. Only pixels inside the shape's triangles
-// and inside `clip` are touched; every other byte of `image` is left as it was.
-// Returns the bounding box of the touched pixels.
+// blending each pixel with the interpolated alpha. Only pixels inside the
+// shape's triangles and inside `clip` are touched; every other byte of
+// `image` is left as it was. Returns the bounding box of the touched pixels.
 cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
-                            cv::Mat& image, const PixelLayout& layout, const ColourTransform* colour = nullptr,
-                            cv::Rect clip = cv::Rect());
+                            cv::Mat& image, const PixelLayout& layout, cv::Rect clip = cv::Rect());
 
 // Convenience: texture_to_frame_image + render_frame_image, opaque.
 cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,

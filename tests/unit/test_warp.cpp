@@ -162,7 +162,7 @@ TEST(Warp, RenderingTouchesOnlyTheFaceAndBlendsEachPixelOnce) {
   // Clipping: nothing outside the clip rectangle changes.
   cv::Mat clipped(320, 330, CV_8UC3, cv::Scalar(0, 0, 0));
   const cv::Rect clip(0, 0, 130, 320);
-  render_frame_image(tf, frame_image, placed, clipped, PixelLayout::bgr(), nullptr, clip);
+  render_frame_image(tf, frame_image, placed, clipped, PixelLayout::bgr(), clip);
   EXPECT_EQ(cv::countNonZero(clipped(cv::Rect(130, 0, 200, 320)).reshape(1)), 0);
   EXPECT_GT(cv::countNonZero(clipped(clip).reshape(1)), 0);
 }
@@ -192,7 +192,8 @@ TEST(Warp, ColourTransformIsAppliedToRenderedPixels) {
   c.scale = 0.5;
   c.translation << 0.1, 0.1, 0.1;
   cv::Mat canvas(tf.height(), tf.width(), CV_8UC3, cv::Scalar(0, 0, 0));
-  render_frame_image(tf, frame_image, tf.vertices(), canvas, PixelLayout::rgb(), &c);
+  map_colours(frame_image, c);
+  render_frame_image(tf, frame_image, tf.vertices(), canvas, PixelLayout::rgb());
   const auto& p = tf.pixels()[tf.pixel_count() / 2];
   const cv::Vec3b v = canvas.at<cv::Vec3b>(p.y, p.x);
   EXPECT_NEAR(v[0], 255 * 0.2, 1);  // rgb layout: byte 0 is red
