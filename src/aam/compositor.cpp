@@ -161,7 +161,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   } else {
     placement_ = fresh;
   }
-  placed_ = placement_.apply(shape);
+  placement_.apply(shape, placed_);
   if (!placed_.allFinite()) return {};
   const auto t1 = std::chrono::steady_clock::now();
   // The colour map is applied to the texture (a few thousand pixels), not to

@@ -22,9 +22,14 @@ struct SimilarityTransform {
   Matrix linear() const { return scale * rotation; }
   Vector apply(const Vector& x) const { return linear() * x + translation; }
   Points apply(const Points& x) const {
-    Points y = x * linear().transpose();
-    y.rowwise() += translation.transpose();
+    Points y;
+    apply(x, y);
     return y;
+  }
+  // The same into `y` (reallocated only when its size changes); `y` must not be `x`.
+  void apply(const Points& x, Points& y) const {
+    y.noalias() = x * linear().transpose();
+    y.rowwise() += translation.transpose();
   }
   SimilarityTransform inverse() const {
     SimilarityTransform inv;
