@@ -10,50 +10,65 @@
  * SECTION:element-aamfaceswap
  * @title: aamfaceswap
  *
- * Tracks a face through the video with an Active Appearance Model (the
- * source-model), transfers its expression onto another person's model (the
- * target-model) and composites the result into the frame, in place: the
- * target's face replaces the tracked one (mode face-swap), or every frame
- * shows a still photo of the target wearing the tracked expression (mode
- * expression-transfer), or only the tracked landmarks are drawn (mode track).
- * Frames in which no face is tracked pass through unchanged. Only the colour
- * bytes of the face's region are written: alpha and padding bytes never are.
+ * Tracks every face in the video with an Active Appearance Model (the
+ * source-model), transfers each one's expression onto another person's
+ * model (the target-model, or the target-models given to faces in turn) and
+ * composites the result into the frame, in place: the target's face replaces
+ * each tracked one (mode face-swap), or every frame shows a still photo of
+ * the target wearing the tracked expression (mode expression-transfer), or
+ * only the tracked landmarks are drawn (mode track). Up to max-faces faces
+ * are tracked at once, each with an id of its own that stays while it is
+ * tracked; new faces are looked for by a face detector which, from a live
+ * source such as a camera, runs in a thread of its own so that a frame never
+ * waits for it, and from a file runs in the streaming thread so that no frame
+ * misses a detection (#GstAamFaceSwap:detection). Only fits the element can
+ * vouch for are drawn on. With
+ * #GstAamFaceSwap:conceal, every face that is not swapped (not yet tracked,
+ * not vouched for, beyond max-faces, or just lost) is blurred or pixelated
+ * instead of being shown bare. Frames without a face pass through unchanged.
+ * Only the colour bytes of the faces' regions are written: alpha and padding
+ * bytes never are.
  *
  * The models are loaded when the element starts (READY to PAUSED); a model or
  * scene that cannot be used makes that state change fail with an error that
- * names the file. Models, scene and tracking settings can be changed while
+ * names the file. Models, scene and tracking thresholds can be changed while
  * playing: the new ones are loaded in a thread of their own and take over at
- * the next frame once ready (a failure posts a warning and keeps the old ones).
- * alpha is controllable (#GstController) and, like the other per-frame
- * settings, takes effect on the next frame.
+ * the next frame once ready (a failure posts a warning and keeps the old
+ * ones). alpha is controllable (#GstController) and, like the other
+ * per-frame settings, takes effect on the next frame.
  *
  * For every frame the element posts an element message named "aamfaceswap"
  * (unless #GstAamFaceSwap:post-messages is %FALSE) with these fields:
  *
  * * `timestamp`, `stream-time`, `running-time`, `duration` (#GstClockTime):
  *   of the buffer
- * * `tracked` (#gboolean): a face is tracked in this frame
- * * `detected` (#gboolean): the face detector (re)started the track in this
- *   frame (after a loss, a seek, a flush, a dropped frame or new caps)
- * * `quality` (#gdouble): fit quality in [0, 1]
- * * `landmarks` (#GstValueArray of #gdouble): x0, y0, x1, y1, ... of every
- *   landmark of the models' scheme in pixels of the frame (0-based, x right,
- *   y down); empty when no face is tracked
- * * `pose-scale`, `pose-angle`, `pose-x`, `pose-y` (#gdouble): the similarity
- *   placing the model's reference shape (unit RMS radius) on the face: its
- *   scale (about the face's RMS radius in pixels), rotation in radians, and
- *   where the face's centre is in pixels; all 0 when no face is tracked
+ * * `faces` (#GstValueArray of #GstStructure named "face"), one per face:
+ *   `id` (#gint, 0 for a detected face without a track), `tracked`,
+ *   `started` (its track started or resumed in this frame), `vouched`,
+ *   `swapped`, `concealed` (#gboolean), `quality` (#gdouble), `x`, `y`,
+ *   `width`, `height` (#gint, the face's region in pixels), `target` (#gint,
+ *   index of its target model, -1 if none) and `landmarks` (#GstValueArray of
+ *   #gdouble, x0, y0, x1, y1, ... in pixels, empty unless tracked)
+ * * `tracked` (#gboolean): a face is tracked in this frame; `detected`
+ *   (#gboolean): a track started in this frame; and for the oldest tracked
+ *   face: `quality` (#gdouble), `landmarks` (as above), and `pose-scale`,
+ *   `pose-angle`, `pose-x`, `pose-y` (#gdouble): the similarity placing the
+ *   model's reference shape (unit RMS radius) on the face (scale in pixels,
+ *   rotation in radians, centre in pixels); 0 when no face is tracked
  * * `alpha` (#gdouble): the alpha this frame was made with
  * * `width`, `height` (#gint): of the frame
  *
- * Each buffer with a tracked face also carries a
- * #GstVideoRegionOfInterestMeta of type "face" covering the bounding box of
- * the tracked landmarks.
+ * Each buffer carries a #GstVideoRegionOfInterestMeta of type "face" for
+ * every face tracked or detected in it, and for every region concealed,
+ * whose id is the face's id (0 for a detected face without a track), with a parameter structure
+ * "aamfaceswap" holding `outcome` ("swapped", "concealed", "drawn" or
+ * "untouched") and `quality`.
  *
  * ## Example launch lines
  * |[
- * gst-launch-1.0 v4l2src ! videoconvert ! aamfaceswap alpha=0.8 ! videoconvert ! autovideosink
- * ]| Live face swap from a webcam onto the shipped target model.
+ * gst-launch-1.0 v4l2src ! videoconvert ! aamfaceswap alpha=0.8 conceal=blur ! videoconvert ! autovideosink
+ * ]| Live face swap from a webcam onto the shipped target model, hiding any
+ * face that cannot be swapped.
  * |[
  * gst-launch-1.0 filesrc location=in.mp4 ! decodebin ! videoconvert ! \
  *     aamfaceswap ! videoconvert ! video/x-raw,format=I420 ! x264enc ! mp4mux ! \
@@ -71,15 +86,12 @@
 #include <cmath>
 #include <memory>
 #include <mutex>
-#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "aam/face_swap.h"
-#include "aam/model_io.h"
-#include "aam/scheme.h"
-#include "aam/transfer.h"
+#include "aam/swap_setup.h"
 
 GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define GST_CAT_DEFAULT gst_aam_face_swap_debug
@@ -95,6 +107,11 @@ GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define DEFAULT_PROP_IDENTITY_FRAMES (aam::SwapOptions ().identity_frames)
 #define DEFAULT_PROP_SMOOTHING (aam::CompositorOptions ().placement_smoothing)
 #define DEFAULT_PROP_QUALITY_THRESHOLD (aam::TrackerOptions ().quality_threshold)
+#define DEFAULT_PROP_MAX_FACES (aam::SwapOptions ().max_faces)
+#define DEFAULT_PROP_CONCEAL GST_AAM_FACE_SWAP_CONCEAL_NONE
+#define DEFAULT_PROP_LINGER_FRAMES (aam::SwapOptions ().linger_frames)
+#define DEFAULT_PROP_DETECTION_INTERVAL (aam::SwapOptions ().detect_interval)
+#define DEFAULT_PROP_DETECTION GST_AAM_FACE_SWAP_DETECTION_AUTO
 #define DEFAULT_PROP_POST_MESSAGES TRUE
 
 enum
@@ -112,6 +129,12 @@ enum
   PROP_IDENTITY_FRAMES,
   PROP_QUALITY_THRESHOLD,
   PROP_POST_MESSAGES,
+  PROP_TARGET_MODELS,
+  PROP_MAX_FACES,
+  PROP_CONCEAL,
+  PROP_LINGER_FRAMES,
+  PROP_DETECTION_INTERVAL,
+  PROP_DETECTION,
 };
 
 #define VIDEO_CAPS \
@@ -129,72 +152,75 @@ GST_STATIC_PAD_TEMPLATE ("sink",
     GST_PAD_ALWAYS,
     GST_STATIC_CAPS (VIDEO_CAPS));
 
+/* Posts a message of the RESOURCE domain whose text is chosen at run time,
+ * with the debug location of the call. */
+#define POST_RESOURCE_PROBLEM(self, type, code, text, debug) \
+  gst_element_message_full (GST_ELEMENT (self), type, GST_RESOURCE_ERROR, \
+      code, g_strdup ((text).c_str ()), g_strdup (debug), __FILE__, \
+      GST_FUNCTION, __LINE__)
+
 namespace
 {
 
-/* The settings applied to the FaceSwapper on the streaming thread at the
- * next frame, without rebuilding it. */
-struct FrameSettings
+/* The property values, under the object lock. `options` holds the
+ * per-frame settings and those a FaceSwapper is built with; `files` what it
+ * is built from. */
+struct Settings
 {
-  double alpha = DEFAULT_PROP_ALPHA;
-  std::vector<double> weights;  /* empty: the scheme's defaults */
-  aam::SwapMode mode = aam::SwapMode::FaceSwap;
-  bool colour_transfer = DEFAULT_PROP_COLOR_TRANSFER;
-  double feather = DEFAULT_PROP_FEATHER;
-  double smoothing = DEFAULT_PROP_SMOOTHING;
+  std::string source_model, target_model;
+  std::vector<std::string> target_models;       /* empty: target_model */
+  std::string target_scene;
+  aam::SwapOptions options;
+  GstAamFaceSwapDetection detection = DEFAULT_PROP_DETECTION;
   bool post_messages = DEFAULT_PROP_POST_MESSAGES;
 
-  aam::CompositorOptions compositor () const
+  aam::SwapFiles files () const
   {
-    aam::CompositorOptions o;
-    o.colour_transfer = colour_transfer;
-    o.feather = feather;
-    o.placement_smoothing = smoothing;
-    return o;
+    aam::SwapFiles f;
+    f.source_model = source_model;
+    f.target_models = target_models.empty ()?
+        std::vector<std::string> {target_model} : target_models;
+    f.target_scene = target_scene;
+    return f;
   }
 };
 
-/* The settings a FaceSwapper is built from: changing one while playing
- * builds a new one off the streaming thread. */
-struct BuildSettings
+/* What a FaceSwapper is built from: changing it while playing builds a new
+ * one off the streaming thread. */
+struct BuildKey
 {
-  std::string source_model, target_model, target_scene;
+  aam::SwapFiles files;
   int identity_frames = DEFAULT_PROP_IDENTITY_FRAMES;
   double quality_threshold = DEFAULT_PROP_QUALITY_THRESHOLD;
 
-  bool operator== (const BuildSettings & o) const
+  explicit BuildKey (const Settings & s = Settings ())
+  : files (s.files ()), identity_frames (s.options.identity_frames),
+      quality_threshold (s.options.tracker.quality_threshold)
   {
-    return source_model == o.source_model && target_model == o.target_model
-        && target_scene == o.target_scene
-        && identity_frames == o.identity_frames
+  }
+  bool operator== (const BuildKey & o) const
+  {
+    return files == o.files && identity_frames == o.identity_frames
         && quality_threshold == o.quality_threshold;
   }
-  bool operator!= (const BuildSettings & o) const
+  bool operator!= (const BuildKey & o) const
   {
     return !(*this == o);
   }
 };
 
-struct Models
+GstResourceError
+resource_error_of (const aam::SwapSetupError & e)
 {
-  std::string source_path, target_path;
-  std::shared_ptr<const aam::Model> source, target;
-};
-
-/* Everything the streaming thread processes frames with. */
-struct Engine
-{
-  Models models;
-  FrameSettings applied;
-  std::unique_ptr<aam::FaceSwapper> swapper;
-};
-
-/* Why a FaceSwapper could not be built, in words that name the file. */
-struct BuildProblem
-{
-  GstResourceError code;
-  std::string text;
-};
+  switch (e.kind ()) {
+    case aam::SwapSetupError::Kind::NotFound:
+      return GST_RESOURCE_ERROR_NOT_FOUND;
+    case aam::SwapSetupError::Kind::Unreadable:
+      return GST_RESOURCE_ERROR_OPEN_READ;
+    default:
+      return GST_RESOURCE_ERROR_SETTINGS;
+  }
+}
 
 }  /* namespace */
 
@@ -202,24 +228,25 @@ struct BuildProblem
 struct AamFaceSwapState
 {
   /* Property values, under the object lock. */
-  FrameSettings frame_settings;
-  BuildSettings build_settings;
+  Settings settings;
 
   /* Under `mutex`: the build worker and what it hands over. */
   std::mutex mutex;
   bool started = false;
   bool worker_running = false;
   std::thread worker;
-  BuildSettings requested;  /* the last settings a build was attempted for */
-  std::unique_ptr<Engine> pending;  /* built, waiting for the next frame */
-  Models models;  /* of the newest engine, reused by the next build */
+  BuildKey requested;           /* the last settings a build was attempted for */
+  std::unique_ptr<aam::FaceSwapper> pending;    /* built, waiting for the next frame */
+  aam::ModelCache models;       /* of the newest build, reused by the next */
+  const aam::LandmarkScheme *scheme = nullptr;  /* of the loaded models */
 
   /* Streaming thread only. */
-  std::unique_ptr<Engine> engine;
-  FrameSettings wanted;  /* the properties' values for this frame */
+  std::unique_ptr<aam::FaceSwapper> swapper;
+  Settings wanted;              /* the properties' values for this frame */
   aam::PixelLayout layout;
   int width = 0, height = 0;
   bool awaiting_frame = false;
+  int live = -1;                /* whether upstream is live; -1: not asked yet */
 
   /* Set by events and caps, honoured at the next frame. */
   std::atomic<bool> reset_pending {false};
@@ -243,7 +270,7 @@ gst_aam_face_swap_mode_get_type (void)
   static gsize type = 0;
   static const GEnumValue values[] = {
     {GST_AAM_FACE_SWAP_MODE_FACE_SWAP,
-        "The target's face replaces the tracked face", "face-swap"},
+        "The target's face replaces each tracked face", "face-swap"},
     {GST_AAM_FACE_SWAP_MODE_EXPRESSION_TRANSFER,
         "Every frame is the target-scene with the tracked expression",
         "expression-transfer"},
@@ -253,6 +280,52 @@ gst_aam_face_swap_mode_get_type (void)
 
   if (g_once_init_enter (&type)) {
     GType t = g_enum_register_static ("GstAamFaceSwapMode", values);
+    g_once_init_leave (&type, t);
+  }
+  return (GType) type;
+}
+
+GType
+gst_aam_face_swap_conceal_get_type (void)
+{
+  static gsize type = 0;
+  static const GEnumValue values[] = {
+    {GST_AAM_FACE_SWAP_CONCEAL_NONE, "Faces that are not swapped are shown",
+        "none"},
+    {GST_AAM_FACE_SWAP_CONCEAL_BLUR,
+        "Faces that are not swapped are blurred", "blur"},
+    {GST_AAM_FACE_SWAP_CONCEAL_PIXELATE,
+        "Faces that are not swapped are pixelated", "pixelate"},
+    {0, NULL, NULL},
+  };
+
+  if (g_once_init_enter (&type)) {
+    GType t = g_enum_register_static ("GstAamFaceSwapConceal", values);
+    g_once_init_leave (&type, t);
+  }
+  return (GType) type;
+}
+
+GType
+gst_aam_face_swap_detection_get_type (void)
+{
+  static gsize type = 0;
+  static const GEnumValue values[] = {
+    {GST_AAM_FACE_SWAP_DETECTION_AUTO,
+          "In the background for a live source (a camera), in the streaming "
+          "thread otherwise (a file: no frame misses a detection)", "auto"},
+    {GST_AAM_FACE_SWAP_DETECTION_BACKGROUND,
+          "In a thread of its own: frames never wait for it, new faces appear "
+          "a few frames after they enter", "background"},
+    {GST_AAM_FACE_SWAP_DETECTION_SYNCHRONOUS,
+          "In the streaming thread: every frame gets the detections it needs "
+          "and every run gives the same output, but frames wait for it",
+        "synchronous"},
+    {0, NULL, NULL},
+  };
+
+  if (g_once_init_enter (&type)) {
+    GType t = g_enum_register_static ("GstAamFaceSwapDetection", values);
     g_once_init_leave (&type, t);
   }
   return (GType) type;
@@ -284,6 +357,32 @@ mode_of_swap (aam::SwapMode mode)
   }
 }
 
+static aam::ConcealMode
+conceal_mode_of (gint conceal)
+{
+  switch (conceal) {
+    case GST_AAM_FACE_SWAP_CONCEAL_BLUR:
+      return aam::ConcealMode::Blur;
+    case GST_AAM_FACE_SWAP_CONCEAL_PIXELATE:
+      return aam::ConcealMode::Pixelate;
+    default:
+      return aam::ConcealMode::None;
+  }
+}
+
+static GstAamFaceSwapConceal
+conceal_of_mode (aam::ConcealMode mode)
+{
+  switch (mode) {
+    case aam::ConcealMode::Blur:
+      return GST_AAM_FACE_SWAP_CONCEAL_BLUR;
+    case aam::ConcealMode::Pixelate:
+      return GST_AAM_FACE_SWAP_CONCEAL_PIXELATE;
+    default:
+      return GST_AAM_FACE_SWAP_CONCEAL_NONE;
+  }
+}
+
 /* The shipped models: from AAMFACESWAP_MODEL_DIR when set (an uninstalled
  * build), else from where meson installs them. */
 static std::string
@@ -300,174 +399,35 @@ shipped_model_path (const char *file)
 
 static std::string default_source_model, default_target_model;
 
-/* Posts an error or warning of the RESOURCE domain with a message chosen at
- * run time. */
-static void
-post_problem (GstAamFaceSwap * self, GstMessageType type,
-    GstResourceError code, const std::string & text, const gchar * debug)
+/* Builds a FaceSwapper for `key` with the settings `s`, reusing the loaded
+ * `models`. What cannot be used is posted as a message of `type` (with
+ * `debug`), scene warnings as warnings; null on failure. */
+static std::unique_ptr<aam::FaceSwapper>
+try_build (GstAamFaceSwap * self, const Settings & s, aam::ModelCache & models,
+    GstMessageType type, const gchar * debug)
 {
-  gst_element_message_full (GST_ELEMENT (self), type, GST_RESOURCE_ERROR, code,
-      g_strdup (text.c_str ()), g_strdup (debug), __FILE__, GST_FUNCTION,
-      __LINE__);
-}
-
-static std::shared_ptr<const aam::Model>
-load_model_file (const char *property, const std::string & path,
-    const std::string & loaded_path,
-    const std::shared_ptr<const aam::Model> & loaded)
-{
-  if (loaded && path == loaded_path)
-    return loaded;
+  const aam::SwapFiles files = s.files ();
+  GST_INFO_OBJECT (self, "loading source-model %s, %zu target model(s) "
+      "(first %s)", files.source_model.c_str (), files.target_models.size (),
+      files.target_models.front ().c_str ());
+  std::vector<aam::SwapSetupError> warnings;
+  std::unique_ptr<aam::FaceSwapper> swapper;
   try {
-    return std::make_shared<const aam::Model> (aam::load_model (path));
-  } catch (const aam::ModelFileError & e) {
-    const bool missing = !g_file_test (path.c_str (), G_FILE_TEST_EXISTS);
-    throw BuildProblem {missing ? GST_RESOURCE_ERROR_NOT_FOUND :
-          GST_RESOURCE_ERROR_OPEN_READ, std::string (property) + " " + e.what ()};
+    swapper = aam::build_face_swapper (files, s.options, models, &warnings);
+  } catch (const aam::SwapSetupError & e) {
+    POST_RESOURCE_PROBLEM (self, type, resource_error_of (e),
+        std::string (e.what ()), debug);
   } catch (const std::exception & e) {
-    throw BuildProblem {GST_RESOURCE_ERROR_OPEN_READ,
-        std::string (property) + " " + path + ": " + e.what ()};
+    POST_RESOURCE_PROBLEM (self, type, GST_RESOURCE_ERROR_FAILED,
+        std::string (e.what ()), debug);
   }
-}
-
-/* Gives the swapper its scene; throws BuildProblem naming the file. */
-static void
-load_scene (aam::FaceSwapper & swapper, const std::string & path)
-{
-  if (!g_file_test (path.c_str (), G_FILE_TEST_EXISTS))
-    throw BuildProblem {GST_RESOURCE_ERROR_NOT_FOUND,
-        "target-scene " + path + ": no such file"};
-  const cv::Mat scene = cv::imread (path, cv::IMREAD_COLOR);
-  if (scene.empty ())
-    throw BuildProblem {GST_RESOURCE_ERROR_OPEN_READ,
-        "target-scene " + path + ": cannot be read as an image"};
-  try {
-    swapper.set_scene (scene);
-  } catch (const std::exception & e) {
-    throw BuildProblem {GST_RESOURCE_ERROR_SETTINGS,
-        "target-scene " + path + ": " + e.what ()};
-  }
-}
-
-/* Loads what `build` names (reusing the models of `loaded` where the paths
- * are the same) and builds a FaceSwapper with the per-frame settings of
- * `frame`. Throws BuildProblem for anything that cannot be used; a scene
- * that cannot be used outside expression-transfer only adds to `warnings`. */
-static std::unique_ptr<Engine>
-build_engine (const BuildSettings & build, const FrameSettings & frame,
-    const Models & loaded, std::vector<BuildProblem> & warnings)
-{
-  auto engine = std::make_unique<Engine> ();
-  Models & m = engine->models;
-  m.source_path = build.source_model;
-  m.target_path = build.target_model;
-  m.source = load_model_file ("source-model", m.source_path,
-      loaded.source_path, loaded.source);
-  if (!m.source->fitting)
-    throw BuildProblem {GST_RESOURCE_ERROR_SETTINGS,
-        "source-model " + m.source_path + ": the model has no fitting data, "
-          "so it cannot track a face (train it with aamtool train)"};
-  m.target = load_model_file ("target-model", m.target_path,
-      loaded.target_path, loaded.target);
-
-  aam::SwapOptions options;
-  options.alpha = frame.alpha;
-  options.weights = frame.weights;
-  options.compositor = frame.compositor ();
-  options.identity_frames = build.identity_frames;
-  options.tracker.quality_threshold = build.quality_threshold;
-  try {
-    engine->swapper = std::make_unique<aam::FaceSwapper> (m.source, m.target,
-        options);
-  } catch (const aam::IncompatibleModels & e) {
-    throw BuildProblem {GST_RESOURCE_ERROR_SETTINGS,
-        "source-model " + m.source_path + " and target-model " +
-          m.target_path + " cannot be used together: " + e.what ()};
-  } catch (const std::invalid_argument & e) {
-    throw BuildProblem {GST_RESOURCE_ERROR_SETTINGS, e.what ()};
-  } catch (const std::exception & e) {
-    throw BuildProblem {GST_RESOURCE_ERROR_OPEN_READ,
-        "cannot track with source-model " + m.source_path + ": " + e.what ()};
-  }
-
-  const bool scene_needed = frame.mode == aam::SwapMode::ExpressionTransfer;
-  if (!build.target_scene.empty ()) {
-    try {
-      load_scene (*engine->swapper, build.target_scene);
-    } catch (const BuildProblem & p) {
-      if (scene_needed)
-        throw;
-      warnings.push_back (p);
-    }
-  } else if (scene_needed) {
-    throw BuildProblem {GST_RESOURCE_ERROR_SETTINGS,
-        "mode expression-transfer needs a target-scene (a still image of the "
-          "target-model's person)"};
-  }
-  engine->swapper->set_mode (frame.mode);
-  engine->applied = frame;
-  return engine;
-}
-
-/* Why `weights` cannot be used, or "" if they can: against the scheme of
- * the loaded models, or, before they are loaded, against any known scheme
- * with that many landmarks (start() checks them against the models). */
-static std::string
-weights_problem (GstAamFaceSwap * self, const std::vector<double> & weights)
-{
-  AamFaceSwapState *st = self->state;
-  if (weights.empty ())
-    return "";
-  const aam::LandmarkScheme *scheme;
-  {
-    std::lock_guard<std::mutex> lock (st->mutex);
-    scheme = st->models.target ? st->models.target->scheme : nullptr;
-  }
-  if (scheme == nullptr) {
-    std::string counts;
-    for (const std::string & name : aam::scheme_names ()) {
-      const aam::LandmarkScheme & s = aam::scheme_by_name (name);
-      if (static_cast<size_t> (s.point_count) == weights.size ()) {
-        scheme = &s;
-        break;
-      }
-      counts += (counts.empty ()? "" : ", ") +
-          std::to_string (s.point_count) + " (" + name + ")";
-    }
-    if (scheme == nullptr)
-      return "landmark weights: " + std::to_string (weights.size ()) +
-          " values given; the landmark schemes have " + counts + " landmarks";
-  }
-  try {
-    aam::checked_weights (*scheme, weights);
-  } catch (const std::exception & e) {
-    return e.what ();
-  }
-  return "";
-}
-
-/* build_engine, with what cannot be used posted as a message of `type`
- * (with `debug`) and the scene warnings as warnings; null on failure. */
-static std::unique_ptr<Engine>
-try_build_engine (GstAamFaceSwap * self, const BuildSettings & build,
-    const FrameSettings & frame, const Models & loaded, GstMessageType type,
-    const gchar * debug)
-{
-  GST_INFO_OBJECT (self, "loading source-model %s, target-model %s",
-      build.source_model.c_str (), build.target_model.c_str ());
-  std::vector<BuildProblem> warnings;
-  std::unique_ptr<Engine> engine;
-  try {
-    engine = build_engine (build, frame, loaded, warnings);
-  } catch (const BuildProblem & p) {
-    post_problem (self, type, p.code, p.text, debug);
-  } catch (const std::exception & e) {
-    post_problem (self, type, GST_RESOURCE_ERROR_FAILED, e.what (), debug);
-  }
-  if (engine)
-    for (const BuildProblem & w : warnings)
-      post_problem (self, GST_MESSAGE_WARNING, w.code, w.text, NULL);
-  return engine;
+  if (!swapper)
+    return nullptr;
+  models.keep_only (files);
+  for (const aam::SwapSetupError & w : warnings)
+    POST_RESOURCE_PROBLEM (self, GST_MESSAGE_WARNING, resource_error_of (w),
+        std::string (w.what ()), NULL);
+  return swapper;
 }
 
 /* The build worker: builds FaceSwappers for the build settings until they
@@ -477,31 +437,34 @@ build_worker (GstAamFaceSwap * self)
 {
   AamFaceSwapState *st = self->state;
   for (;;) {
-    BuildSettings build;
-    FrameSettings frame;
-    Models loaded;
+    Settings settings;
+    BuildKey key;
+    aam::ModelCache models;
     {
       /* Deciding to stop under the mutex that request_build() takes means a
        * change made meanwhile is either seen here or starts a new worker. */
       std::lock_guard<std::mutex> lock (st->mutex);
       GST_OBJECT_LOCK (self);
-      build = st->build_settings;
-      frame = st->frame_settings;
+      settings = st->settings;
       GST_OBJECT_UNLOCK (self);
-      if (!st->started || build == st->requested) {
+      key = BuildKey (settings);
+      if (!st->started || key == st->requested) {
         st->worker_running = false;
         return;
       }
-      st->requested = build;
-      loaded = st->models;
+      st->requested = key;
+      models = st->models;
     }
-    std::unique_ptr<Engine> engine = try_build_engine (self, build, frame,
-        loaded, GST_MESSAGE_WARNING, "keeping the models and settings in use");
-    if (engine) {
+    std::unique_ptr<aam::FaceSwapper> swapper = try_build (self, settings,
+        models, GST_MESSAGE_WARNING, "keeping the models and settings in use");
+    std::unique_ptr<aam::FaceSwapper> replaced;        /* freed outside the mutex */
+    if (swapper) {
       std::lock_guard<std::mutex> lock (st->mutex);
       if (st->started) {
-        st->models = engine->models;
-        st->pending = std::move (engine);
+        st->models = models;
+        st->scheme = swapper->transfer ().target ().scheme;
+        replaced = std::move (st->pending);
+        st->pending = std::move (swapper);
       }
     }
   }
@@ -547,6 +510,20 @@ request_build (GstAamFaceSwap * self)
     problem = start_worker_locked (self);
   }
   warn_worker_problem (self, problem);
+}
+
+/* Marks the element stopped and waits for a model load in progress. */
+static void
+stop_worker (AamFaceSwapState * st)
+{
+  std::thread worker;
+  {
+    std::lock_guard<std::mutex> lock (st->mutex);
+    st->started = false;
+    worker = std::move (st->worker);
+  }
+  if (worker.joinable ())
+    worker.join ();
 }
 
 static void gst_aam_face_swap_set_property (GObject * object, guint prop_id,
@@ -595,14 +572,23 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
           (GParamFlags) (flags | GST_PARAM_CONTROLLABLE)));
   g_object_class_install_property (gobject_class, PROP_SOURCE_MODEL,
       g_param_spec_string ("source-model", "Source model",
-          "Model file that tracks the person in the video (must have fitting "
+          "Model file that tracks the people in the video (must have fitting "
           "data); unset: the shipped " DEFAULT_SOURCE_MODEL_FILE,
           default_source_model.c_str (), flags));
   g_object_class_install_property (gobject_class, PROP_TARGET_MODEL,
       g_param_spec_string ("target-model", "Target model",
-          "Model file of the person whose face is rendered (same landmark "
-          "scheme and reference frame as source-model); unset: the shipped "
-          DEFAULT_TARGET_MODEL_FILE, default_target_model.c_str (), flags));
+          "Model file of the person whose face is rendered on every face "
+          "(same landmark scheme and reference frame as source-model); unset: "
+          "the shipped " DEFAULT_TARGET_MODEL_FILE, default_target_model.c_str (),
+          flags));
+  g_object_class_install_property (gobject_class, PROP_TARGET_MODELS,
+      gst_param_spec_array ("target-models", "Target models",
+          "Model files given to the tracked faces in turn (the first face "
+          "gets the first, the next the second, ...), so that people in one "
+          "frame do not all become the same person; a face keeps its target "
+          "while it is tracked. Empty: every face gets target-model",
+          g_param_spec_string ("target", "Target", "A target model file", NULL,
+              (GParamFlags) G_PARAM_STATIC_STRINGS), flags));
   g_object_class_install_property (gobject_class, PROP_LANDMARK_WEIGHTS,
       gst_param_spec_array ("landmark-weights", "Landmark weights",
           "Weight of each landmark of the models' scheme (68 for ibug68) when "
@@ -631,20 +617,45 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
           0.0, 0.5, DEFAULT_PROP_FEATHER, flags));
   g_object_class_install_property (gobject_class, PROP_SMOOTHING,
       g_param_spec_double ("smoothing", "Smoothing",
-          "Temporal smoothing of the face's placement: 0 follows every frame, "
-          "values towards 1 follow more slowly", 0.0, 0.95,
+          "Temporal smoothing of each face's placement: 0 follows every "
+          "frame, values towards 1 follow more slowly", 0.0, 0.95,
           DEFAULT_PROP_SMOOTHING, flags));
   g_object_class_install_property (gobject_class, PROP_IDENTITY_FRAMES,
       g_param_spec_int ("identity-frames", "Identity frames",
-          "Learn the source person's own average appearance over this many "
+          "Learn each source person's own average appearance over this many "
           "tracked frames and transfer only the expression; 0 transfers "
           "everything (for a person-specific source-model)",
           0, G_MAXINT, DEFAULT_PROP_IDENTITY_FRAMES, flags));
   g_object_class_install_property (gobject_class, PROP_QUALITY_THRESHOLD,
       g_param_spec_double ("quality-threshold", "Quality threshold",
-          "Fit quality below which the face counts as lost; negative: the "
+          "Fit quality below which a face counts as lost; negative: the "
           "threshold learnt with the source-model", -1.0, 1.0,
           DEFAULT_PROP_QUALITY_THRESHOLD, flags));
+  g_object_class_install_property (gobject_class, PROP_MAX_FACES,
+      g_param_spec_int ("max-faces", "Maximum faces",
+          "Faces tracked and swapped at once (1 tracks only the first face "
+          "found); further faces are concealed when conceal is set",
+          1, 64, DEFAULT_PROP_MAX_FACES, flags));
+  g_object_class_install_property (gobject_class, PROP_CONCEAL,
+      g_param_spec_enum ("conceal", "Conceal",
+          "What hides every face that is not swapped: one not yet tracked, a "
+          "fit that cannot be vouched for, a face beyond max-faces, and a "
+          "lost face's last region for linger-frames",
+          GST_TYPE_AAM_FACE_SWAP_CONCEAL, DEFAULT_PROP_CONCEAL, flags));
+  g_object_class_install_property (gobject_class, PROP_LINGER_FRAMES,
+      g_param_spec_int ("linger-frames", "Linger frames",
+          "Frames a lost face lingers: concealed where it was (with conceal "
+          "set), and taking up its id, target and identity again if it is "
+          "found there", 0, 10000, DEFAULT_PROP_LINGER_FRAMES, flags));
+  g_object_class_install_property (gobject_class, PROP_DETECTION_INTERVAL,
+      g_param_spec_int ("detection-interval", "Detection interval",
+          "While faces are tracked, look for new ones every this many frames "
+          "(every frame while none is, or while a face is in doubt)",
+          1, 10000, DEFAULT_PROP_DETECTION_INTERVAL, flags));
+  g_object_class_install_property (gobject_class, PROP_DETECTION,
+      g_param_spec_enum ("detection", "Detection",
+          "Where the face detector runs", GST_TYPE_AAM_FACE_SWAP_DETECTION,
+          DEFAULT_PROP_DETECTION, flags));
   g_object_class_install_property (gobject_class, PROP_POST_MESSAGES,
       g_param_spec_boolean ("post-messages", "Post messages",
           "Post an element message \"aamfaceswap\" for every frame",
@@ -652,8 +663,8 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
 
   gst_element_class_set_static_metadata (element_class,
       "AAM face swap", "Filter/Effect/Video",
-      "Tracks a face with an Active Appearance Model and transfers its "
-      "expression onto another person's face model",
+      "Tracks faces with an Active Appearance Model and transfers their "
+      "expression onto other people's face models",
       "aamfaceswap developers");
   gst_element_class_add_static_pad_template (element_class,
       &gst_aam_face_swap_sink_template);
@@ -670,30 +681,24 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
       GST_DEBUG_FUNCPTR (gst_aam_face_swap_transform_frame_ip);
 
   gst_type_mark_as_plugin_api (GST_TYPE_AAM_FACE_SWAP_MODE, (GstPluginAPIFlags) 0);
+  gst_type_mark_as_plugin_api (GST_TYPE_AAM_FACE_SWAP_CONCEAL,
+      (GstPluginAPIFlags) 0);
+  gst_type_mark_as_plugin_api (GST_TYPE_AAM_FACE_SWAP_DETECTION,
+      (GstPluginAPIFlags) 0);
 }
 
 static void
 gst_aam_face_swap_init (GstAamFaceSwap * self)
 {
   self->state = new AamFaceSwapState ();
-  self->state->build_settings.source_model = default_source_model;
-  self->state->build_settings.target_model = default_target_model;
+  Settings & s = self->state->settings;
+  s.source_model = default_source_model;
+  s.target_model = default_target_model;
+  /* Until a stream says whether it is live (auto), detection runs on the
+   * streaming thread. */
+  s.options.background_detection = false;
   /* Dropped frames restart tracking (see before_transform). */
   gst_base_transform_set_qos_enabled (GST_BASE_TRANSFORM (self), TRUE);
-}
-
-/* Marks the element stopped and waits for a model load in progress. */
-static void
-stop_worker (AamFaceSwapState * st)
-{
-  std::thread worker;
-  {
-    std::lock_guard<std::mutex> lock (st->mutex);
-    st->started = false;
-    worker = std::move (st->worker);
-  }
-  if (worker.joinable ())
-    worker.join ();
 }
 
 static void
@@ -716,7 +721,9 @@ path_or_default (const GValue * value, const std::string & fallback)
 }
 
 /* Sets landmark-weights, or refuses them with a warning naming the problem
- * (the previous weights stay). */
+ * (the previous weights stay). They are checked against the scheme of the
+ * loaded models, or, before any is loaded, against every scheme with that
+ * many landmarks (start() checks them against the models). */
 static void
 set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
 {
@@ -725,7 +732,13 @@ set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
   for (guint i = 0; i < n; i++)
     weights.push_back (g_value_get_double (gst_value_array_get_value (value,
                 i)));
-  const std::string problem = weights_problem (self, weights);
+  const aam::LandmarkScheme *scheme;
+  {
+    std::lock_guard<std::mutex> lock (self->state->mutex);
+    scheme = self->state->scheme;
+  }
+  const std::string problem = scheme ? aam::weights_problem (*scheme, weights)
+      : aam::weights_problem (weights);
   if (!problem.empty ()) {
     GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS,
         ("Refusing landmark-weights: %s", problem.c_str ()),
@@ -733,7 +746,7 @@ set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
     return;
   }
   GST_OBJECT_LOCK (self);
-  self->state->frame_settings.weights = std::move (weights);
+  self->state->settings.options.weights = std::move (weights);
   GST_OBJECT_UNLOCK (self);
 }
 
@@ -745,54 +758,79 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
   AamFaceSwapState *st = self->state;
   bool rebuild = false;
 
-  /* Checked before the object lock is taken: weights_problem() takes
-   * st->mutex, which is always taken before the object lock. */
+  /* Checked before the object lock is taken: it takes st->mutex, which is
+   * always taken before the object lock. */
   if (prop_id == PROP_LANDMARK_WEIGHTS) {
     set_landmark_weights (self, value);
     return;
   }
 
   GST_OBJECT_LOCK (self);
-  FrameSettings & frame = st->frame_settings;
-  BuildSettings & build = st->build_settings;
+  Settings & s = st->settings;
+  aam::SwapOptions & o = s.options;
   switch (prop_id) {
     case PROP_ALPHA:
-      frame.alpha = g_value_get_double (value);
+      o.alpha = g_value_get_double (value);
       break;
     case PROP_SOURCE_MODEL:
-      build.source_model = path_or_default (value, default_source_model);
+      s.source_model = path_or_default (value, default_source_model);
       rebuild = true;
       break;
     case PROP_TARGET_MODEL:
-      build.target_model = path_or_default (value, default_target_model);
+      s.target_model = path_or_default (value, default_target_model);
+      rebuild = true;
+      break;
+    case PROP_TARGET_MODELS:
+      s.target_models.clear ();
+      for (guint i = 0; i < gst_value_array_get_size (value); i++) {
+        const gchar *path =
+            g_value_get_string (gst_value_array_get_value (value, i));
+        if (path != NULL && *path != '\0')
+          s.target_models.push_back (path);
+      }
       rebuild = true;
       break;
     case PROP_MODE:
-      frame.mode = swap_mode_of (g_value_get_enum (value));
+      o.mode = swap_mode_of (g_value_get_enum (value));
       break;
     case PROP_TARGET_SCENE:
-      build.target_scene = path_or_default (value, "");
+      s.target_scene = path_or_default (value, "");
       rebuild = true;
       break;
     case PROP_COLOR_TRANSFER:
-      frame.colour_transfer = g_value_get_boolean (value);
+      o.compositor.colour_transfer = g_value_get_boolean (value);
       break;
     case PROP_FEATHER:
-      frame.feather = g_value_get_double (value);
+      o.compositor.feather = g_value_get_double (value);
       break;
     case PROP_SMOOTHING:
-      frame.smoothing = g_value_get_double (value);
+      o.compositor.placement_smoothing = g_value_get_double (value);
       break;
     case PROP_IDENTITY_FRAMES:
-      build.identity_frames = g_value_get_int (value);
+      o.identity_frames = g_value_get_int (value);
       rebuild = true;
       break;
     case PROP_QUALITY_THRESHOLD:
-      build.quality_threshold = g_value_get_double (value);
+      o.tracker.quality_threshold = g_value_get_double (value);
       rebuild = true;
       break;
+    case PROP_MAX_FACES:
+      o.max_faces = g_value_get_int (value);
+      break;
+    case PROP_CONCEAL:
+      o.conceal = conceal_mode_of (g_value_get_enum (value));
+      break;
+    case PROP_LINGER_FRAMES:
+      o.linger_frames = g_value_get_int (value);
+      break;
+    case PROP_DETECTION_INTERVAL:
+      o.detect_interval = g_value_get_int (value);
+      break;
+    case PROP_DETECTION:
+      s.detection = (GstAamFaceSwapDetection) g_value_get_enum (value);
+      break;
     case PROP_POST_MESSAGES:
-      frame.post_messages = g_value_get_boolean (value);
+      s.post_messages = g_value_get_boolean (value);
       break;
     default:
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
@@ -805,6 +843,15 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
 }
 
 static void
+append_double (GValue * array, double v)
+{
+  GValue item = G_VALUE_INIT;
+  g_value_init (&item, G_TYPE_DOUBLE);
+  g_value_set_double (&item, v);
+  gst_value_array_append_and_take_value (array, &item);
+}
+
+static void
 gst_aam_face_swap_get_property (GObject * object, guint prop_id,
     GValue * value, GParamSpec * pspec)
 {
@@ -812,50 +859,69 @@ gst_aam_face_swap_get_property (GObject * object, guint prop_id,
   AamFaceSwapState *st = self->state;
 
   GST_OBJECT_LOCK (self);
-  const FrameSettings & frame = st->frame_settings;
-  const BuildSettings & build = st->build_settings;
+  const Settings & s = st->settings;
+  const aam::SwapOptions & o = s.options;
   switch (prop_id) {
     case PROP_ALPHA:
-      g_value_set_double (value, frame.alpha);
+      g_value_set_double (value, o.alpha);
       break;
     case PROP_SOURCE_MODEL:
-      g_value_set_string (value, build.source_model.c_str ());
+      g_value_set_string (value, s.source_model.c_str ());
       break;
     case PROP_TARGET_MODEL:
-      g_value_set_string (value, build.target_model.c_str ());
+      g_value_set_string (value, s.target_model.c_str ());
       break;
-    case PROP_LANDMARK_WEIGHTS:
-      for (double w:frame.weights) {
-        GValue v = G_VALUE_INIT;
-        g_value_init (&v, G_TYPE_DOUBLE);
-        g_value_set_double (&v, w);
-        gst_value_array_append_and_take_value (value, &v);
+    case PROP_TARGET_MODELS:
+      for (const std::string & path:s.target_models) {
+        GValue item = G_VALUE_INIT;
+        g_value_init (&item, G_TYPE_STRING);
+        g_value_set_string (&item, path.c_str ());
+        gst_value_array_append_and_take_value (value, &item);
       }
       break;
+    case PROP_LANDMARK_WEIGHTS:
+      for (double w:o.weights)
+        append_double (value, w);
+      break;
     case PROP_MODE:
-      g_value_set_enum (value, mode_of_swap (frame.mode));
+      g_value_set_enum (value, mode_of_swap (o.mode));
       break;
     case PROP_TARGET_SCENE:
-      g_value_set_string (value, build.target_scene.empty ()? NULL :
-          build.target_scene.c_str ());
+      g_value_set_string (value, s.target_scene.empty ()? NULL :
+          s.target_scene.c_str ());
       break;
     case PROP_COLOR_TRANSFER:
-      g_value_set_boolean (value, frame.colour_transfer);
+      g_value_set_boolean (value, o.compositor.colour_transfer);
       break;
     case PROP_FEATHER:
-      g_value_set_double (value, frame.feather);
+      g_value_set_double (value, o.compositor.feather);
       break;
     case PROP_SMOOTHING:
-      g_value_set_double (value, frame.smoothing);
+      g_value_set_double (value, o.compositor.placement_smoothing);
       break;
     case PROP_IDENTITY_FRAMES:
-      g_value_set_int (value, build.identity_frames);
+      g_value_set_int (value, o.identity_frames);
       break;
     case PROP_QUALITY_THRESHOLD:
-      g_value_set_double (value, build.quality_threshold);
+      g_value_set_double (value, o.tracker.quality_threshold);
+      break;
+    case PROP_MAX_FACES:
+      g_value_set_int (value, o.max_faces);
+      break;
+    case PROP_CONCEAL:
+      g_value_set_enum (value, conceal_of_mode (o.conceal));
+      break;
+    case PROP_LINGER_FRAMES:
+      g_value_set_int (value, o.linger_frames);
+      break;
+    case PROP_DETECTION_INTERVAL:
+      g_value_set_int (value, o.detect_interval);
+      break;
+    case PROP_DETECTION:
+      g_value_set_enum (value, s.detection);
       break;
     case PROP_POST_MESSAGES:
-      g_value_set_boolean (value, frame.post_messages);
+      g_value_set_boolean (value, s.post_messages);
       break;
     default:
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
@@ -873,28 +939,30 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
   AamFaceSwapState *st = self->state;
 
   GST_OBJECT_LOCK (self);
-  const BuildSettings build = st->build_settings;
-  const FrameSettings frame = st->frame_settings;
+  const Settings settings = st->settings;
   GST_OBJECT_UNLOCK (self);
 
-  std::unique_ptr<Engine> engine = try_build_engine (self, build, frame,
-      Models (), GST_MESSAGE_ERROR, NULL);
-  if (!engine)
+  aam::ModelCache models;
+  std::unique_ptr<aam::FaceSwapper> swapper = try_build (self, settings,
+      models, GST_MESSAGE_ERROR, NULL);
+  if (!swapper)
     return FALSE;
 
   std::string problem;
   {
     std::lock_guard<std::mutex> lock (st->mutex);
-    st->models = engine->models;
-    st->requested = build;
+    st->models = models;
+    st->scheme = swapper->transfer ().target ().scheme;
+    st->requested = BuildKey (settings);
     st->pending.reset ();
-    st->engine = std::move (engine);
+    st->swapper = std::move (swapper);
     st->started = true;
     st->awaiting_frame = false;
     st->reset_pending = false;
+    st->live = -1;
     /* A build setting changed while this build ran: build again. */
     GST_OBJECT_LOCK (self);
-    const bool changed = st->build_settings != build;
+    const bool changed = BuildKey (st->settings) != st->requested;
     GST_OBJECT_UNLOCK (self);
     if (changed)
       problem = start_worker_locked (self);
@@ -910,12 +978,16 @@ gst_aam_face_swap_stop (GstBaseTransform * trans)
   AamFaceSwapState *st = self->state;
   stop_worker (st);
 
-  std::lock_guard<std::mutex> lock (st->mutex);
-  st->pending.reset ();
-  st->engine.reset ();
-  st->models = Models ();
-  st->requested = BuildSettings ();
-  st->width = st->height = 0;
+  std::unique_ptr<aam::FaceSwapper> pending, swapper;   /* freed outside the mutex */
+  {
+    std::lock_guard<std::mutex> lock (st->mutex);
+    pending = std::move (st->pending);
+    swapper = std::move (st->swapper);
+    st->models = aam::ModelCache ();
+    st->scheme = nullptr;
+    st->requested = BuildKey ();
+    st->width = st->height = 0;
+  }
   return TRUE;
 }
 
@@ -1022,103 +1094,118 @@ gst_aam_face_swap_before_transform (GstBaseTransform * trans, GstBuffer * buf)
   st->awaiting_frame = true;
 }
 
-/* Applies what changed in the per-frame settings since the last frame. A
- * setting the swapper refuses is reported once and the old one stays. */
-static void
-apply_frame_settings (GstAamFaceSwap * self, Engine & engine,
-    const FrameSettings & want)
+/* Whether the source upstream is live (a camera), by a latency query. */
+static int
+upstream_is_live (GstAamFaceSwap * self)
 {
-  FrameSettings & have = engine.applied;
-  aam::FaceSwapper & swapper = *engine.swapper;
-  auto attempt =[self] (const char *what, const char *keeping, auto apply) {
-    try {
-      apply ();
-    } catch (const std::exception & e) {
-      GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS,
-          ("Refusing %s: %s", what, e.what ()), ("%s", keeping));
-    }
-  };
-
-  if (want.alpha != have.alpha) {
-    have.alpha = want.alpha;
-    attempt ("alpha", "keeping the previous alpha", [&] {
-          swapper.set_alpha (want.alpha);});
-  }
-  if (want.weights != have.weights) {
-    have.weights = want.weights;
-    attempt ("landmark-weights", "keeping the previous weights", [&] {
-          swapper.set_weights (want.weights);});
-  }
-  if (want.colour_transfer != have.colour_transfer ||
-      want.feather != have.feather || want.smoothing != have.smoothing) {
-    have.colour_transfer = want.colour_transfer;
-    have.feather = want.feather;
-    have.smoothing = want.smoothing;
-    attempt ("the compositing settings", "keeping the previous ones", [&] {
-          swapper.set_compositor_options (want.compositor ());});
-  }
-  if (want.mode != have.mode) {
-    have.mode = want.mode;
-    attempt ("the new mode", "set target-scene to a still image of the "
-        "target-model's person for expression-transfer", [&] {
-          swapper.set_mode (want.mode);});
-  }
+  GstQuery *query = gst_query_new_latency ();
+  gboolean live = FALSE;
+  if (gst_pad_peer_query (GST_BASE_TRANSFORM_SINK_PAD (self), query))
+    gst_query_parse_latency (query, &live, NULL, NULL);
+  gst_query_unref (query);
+  GST_INFO_OBJECT (self, "upstream is %slive: detection runs %s", live ? "" :
+      "not ", live ? "in the background" : "in the streaming thread");
+  return live ? 1 : 0;
 }
 
 static void
-add_face_meta (GstBuffer * buf, const aam::Shape & landmarks, int width,
-    int height)
+add_face_metas (GstBuffer * buf, const std::vector<aam::FaceReport> & faces,
+    int width, int height)
 {
-  const double x0 = std::floor (landmarks.col (0).minCoeff ());
-  const double y0 = std::floor (landmarks.col (1).minCoeff ());
-  const double x1 = std::ceil (landmarks.col (0).maxCoeff ()) + 1;
-  const double y1 = std::ceil (landmarks.col (1).maxCoeff ()) + 1;
-  const int left = (int) CLAMP (x0, 0.0, (double) width);
-  const int top = (int) CLAMP (y0, 0.0, (double) height);
-  const int right = (int) CLAMP (x1, 0.0, (double) width);
-  const int bottom = (int) CLAMP (y1, 0.0, (double) height);
-  if (right > left && bottom > top)
-    gst_buffer_add_video_region_of_interest_meta (buf, "face", left, top,
-        right - left, bottom - top);
+  for (const aam::FaceReport & f:faces) {
+    /* A lost face's last region is no face in this frame, unless it was
+     * concealed there. */
+    const bool lingering = f.id > 0 && !f.tracked;
+    if (lingering && f.outcome != aam::FaceOutcome::Concealed)
+      continue;
+    const cv::Rect r = f.region & cv::Rect (0, 0, width, height);
+    if (r.empty ())
+      continue;
+    GstVideoRegionOfInterestMeta *meta =
+        gst_buffer_add_video_region_of_interest_meta (buf, "face", r.x, r.y,
+        r.width, r.height);
+    meta->id = f.id;
+    gst_video_region_of_interest_meta_add_param (meta,
+        gst_structure_new ("aamfaceswap",
+            "outcome", G_TYPE_STRING, aam::outcome_name (f.outcome),
+            "quality", G_TYPE_DOUBLE, f.quality, NULL));
+  }
+}
+
+/* x0, y0, x1, y1, ... of a face's landmarks (empty unless tracked). */
+static void
+take_landmarks (GstStructure * s, const aam::FaceReport * face)
+{
+  GValue landmarks = G_VALUE_INIT;
+  const bool have = face && face->tracked && face->landmarks.rows () > 0;
+  gst_value_array_init (&landmarks, have ? face->landmarks.size () : 0);
+  if (have) {
+    /* Row by row: the landmarks matrix is stored column-major. */
+    for (Eigen::Index i = 0; i < face->landmarks.rows (); i++) {
+      append_double (&landmarks, face->landmarks (i, 0));
+      append_double (&landmarks, face->landmarks (i, 1));
+    }
+  }
+  gst_structure_take_value (s, "landmarks", &landmarks);
 }
 
 static void
 post_frame_message (GstAamFaceSwap * self, GstBuffer * buf,
-    const aam::TrackResult & r, double alpha, int width, int height)
+    const std::vector<aam::FaceReport> & faces, double alpha, int width,
+    int height)
 {
   GstBaseTransform *trans = GST_BASE_TRANSFORM (self);
   const GstClockTime timestamp = GST_BUFFER_PTS (buf);
-  const bool tracked = r.tracked && r.landmarks.rows () > 0;
-  const aam::Similarity2 & pose = r.state.pose;
+  const aam::FaceReport *first = nullptr;
+  bool started = false;
+  for (const aam::FaceReport & f:faces) {
+    if (f.tracked && !first)
+      first = &f;
+    started = started || (f.tracked && f.started);
+  }
+  const aam::Similarity2 pose = first ? first->pose : aam::Similarity2 ();
 
   GstStructure *s = gst_structure_new ("aamfaceswap",
       "timestamp", G_TYPE_UINT64, timestamp,
       "stream-time", G_TYPE_UINT64, stream_time_of (trans, timestamp),
       "running-time", G_TYPE_UINT64, running_time_of (trans, timestamp),
       "duration", G_TYPE_UINT64, GST_BUFFER_DURATION (buf),
-      "tracked", G_TYPE_BOOLEAN, (gboolean) tracked,
-      "detected", G_TYPE_BOOLEAN, (gboolean) (tracked && r.detected),
-      "quality", G_TYPE_DOUBLE, r.quality,
-      "pose-scale", G_TYPE_DOUBLE, tracked ? pose.scale : 0.0,
+      "tracked", G_TYPE_BOOLEAN, (gboolean) (first != nullptr),
+      "detected", G_TYPE_BOOLEAN, (gboolean) started,
+      "quality", G_TYPE_DOUBLE, first ? first->quality : 0.0,
+      "pose-scale", G_TYPE_DOUBLE, first ? pose.scale : 0.0,
       "pose-angle", G_TYPE_DOUBLE,
-      tracked ? std::atan2 (pose.rotation (1, 0), pose.rotation (0, 0)) : 0.0,
-      "pose-x", G_TYPE_DOUBLE, tracked ? pose.translation.x () : 0.0,
-      "pose-y", G_TYPE_DOUBLE, tracked ? pose.translation.y () : 0.0,
+      first ? std::atan2 (pose.rotation (1, 0), pose.rotation (0, 0)) : 0.0,
+      "pose-x", G_TYPE_DOUBLE, first ? pose.translation.x () : 0.0,
+      "pose-y", G_TYPE_DOUBLE, first ? pose.translation.y () : 0.0,
       "alpha", G_TYPE_DOUBLE, alpha,
       "width", G_TYPE_INT, width, "height", G_TYPE_INT, height, NULL);
+  take_landmarks (s, first);
 
-  GValue landmarks = G_VALUE_INIT;
-  gst_value_array_init (&landmarks, tracked ? r.landmarks.size () : 0);
-  if (tracked) {
-    GValue v = G_VALUE_INIT;
-    g_value_init (&v, G_TYPE_DOUBLE);
-    for (Eigen::Index i = 0; i < r.landmarks.size (); i++) {
-      g_value_set_double (&v, r.landmarks.data ()[i]);
-      gst_value_array_append_value (&landmarks, &v);
-    }
-    g_value_unset (&v);
+  GValue list = G_VALUE_INIT;
+  gst_value_array_init (&list, faces.size ());
+  for (const aam::FaceReport & f:faces) {
+    GstStructure *face = gst_structure_new ("face",
+        "id", G_TYPE_INT, f.id,
+        "tracked", G_TYPE_BOOLEAN, (gboolean) f.tracked,
+        "started", G_TYPE_BOOLEAN, (gboolean) (f.tracked && f.started),
+        "vouched", G_TYPE_BOOLEAN, (gboolean) f.vouched,
+        "swapped", G_TYPE_BOOLEAN,
+        (gboolean) (f.outcome == aam::FaceOutcome::Swapped),
+        "concealed", G_TYPE_BOOLEAN,
+        (gboolean) (f.outcome == aam::FaceOutcome::Concealed),
+        "quality", G_TYPE_DOUBLE, f.quality,
+        "x", G_TYPE_INT, f.region.x, "y", G_TYPE_INT, f.region.y,
+        "width", G_TYPE_INT, f.region.width,
+        "height", G_TYPE_INT, f.region.height,
+        "target", G_TYPE_INT, f.target, NULL);
+    take_landmarks (face, &f);
+    GValue item = G_VALUE_INIT;
+    g_value_init (&item, GST_TYPE_STRUCTURE);
+    g_value_take_boxed (&item, face);
+    gst_value_array_append_and_take_value (&list, &item);
   }
-  gst_structure_take_value (s, "landmarks", &landmarks);
+  gst_structure_take_value (s, "faces", &list);
 
   gst_element_post_message (GST_ELEMENT (self),
       gst_message_new_element (GST_OBJECT (self), s));
@@ -1134,54 +1221,62 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
 
   /* Copied into a buffer kept from frame to frame: no allocation. */
   GST_OBJECT_LOCK (self);
-  st->wanted = st->frame_settings;
+  st->wanted = st->settings;
   GST_OBJECT_UNLOCK (self);
-  const FrameSettings & want = st->wanted;
+  Settings & want = st->wanted;
+  if (want.detection == GST_AAM_FACE_SWAP_DETECTION_AUTO && st->live < 0)
+    st->live = upstream_is_live (self);
+  want.options.background_detection =
+      want.detection == GST_AAM_FACE_SWAP_DETECTION_BACKGROUND ||
+      (want.detection == GST_AAM_FACE_SWAP_DETECTION_AUTO && st->live > 0);
 
-  std::unique_ptr<Engine> retired;  /* freed after the mutex is let go */
+  std::unique_ptr<aam::FaceSwapper> retired;    /* freed after the mutex is let go */
   {
     std::lock_guard<std::mutex> lock (st->mutex);
     if (st->pending) {
       GST_INFO_OBJECT (self, "new models and settings take over");
-      retired = std::move (st->engine);
-      st->engine = std::move (st->pending);
+      retired = std::move (st->swapper);
+      st->swapper = std::move (st->pending);
     }
   }
-  if (!st->engine) {
+  if (!st->swapper) {
     GST_ELEMENT_ERROR (self, CORE, FAILED, ("Not started"), (NULL));
     return GST_FLOW_ERROR;
   }
-  Engine & engine = *st->engine;
-  if (st->reset_pending.exchange (false))
-    engine.swapper->reset ();
-  apply_frame_settings (self, engine, want);
+  aam::FaceSwapper & swapper = *st->swapper;
+  if (st->reset_pending.exchange (false)) {
+    GST_DEBUG_OBJECT (self, "tracking restarts");
+    swapper.reset ();
+  }
+  for (const std::string & refused:swapper.update (want.options))
+    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", refused.c_str ()),
+        ("keeping the previous value"));
 
   const int width = GST_VIDEO_FRAME_WIDTH (frame);
   const int height = GST_VIDEO_FRAME_HEIGHT (frame);
   /* The plane as it is, padded rows included: the core writes only the
-   * colour bytes of the face's region. */
+   * colour bytes of the faces' regions. */
   cv::Mat image (height, width, st->layout.channels == 3 ? CV_8UC3 : CV_8UC4,
       GST_VIDEO_FRAME_PLANE_DATA (frame, 0),
       (size_t) GST_VIDEO_FRAME_PLANE_STRIDE (frame, 0));
-  const aam::TrackResult *result;
+  const std::vector<aam::FaceReport> *faces;
   try {
-    result = &engine.swapper->process (image, st->layout);
+    faces = &swapper.process (image, st->layout);
   } catch (const std::exception & e) {
     GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Face swap failed: %s",
             e.what ()), (NULL));
     return GST_FLOW_ERROR;
   }
 
-  const aam::SwapTimings & t = engine.swapper->timings ();
-  GST_LOG_OBJECT (self, "tracked %d quality %.3f: track %.2f ms, transfer "
-      "%.2f ms, composite %.2f ms", result->tracked, result->quality,
-      t.track_ms, t.transfer_ms, t.composite.placement_ms + t.composite.colour_ms
-      + t.composite.render_ms);
+  const aam::SwapTimings & t = swapper.timings ();
+  GST_LOG_OBJECT (self, "%zu face(s), %d swapped: track %.2f ms, detect "
+      "%.2f ms, transfer %.2f ms, composite %.2f ms, conceal %.2f ms, total "
+      "%.2f ms", faces->size (), t.swapped, t.track_ms, t.detect_ms,
+      t.transfer_ms, t.composite.total (), t.conceal_ms, t.total_ms);
 
-  if (result->tracked && result->landmarks.rows () > 0)
-    add_face_meta (frame->buffer, result->landmarks, width, height);
+  add_face_metas (frame->buffer, *faces, width, height);
   if (want.post_messages)
-    post_frame_message (self, frame->buffer, *result, engine.applied.alpha,
+    post_frame_message (self, frame->buffer, *faces, swapper.options ().alpha,
         width, height);
   return GST_FLOW_OK;
 }

@@ -36,6 +36,41 @@ typedef enum
 #define GST_TYPE_AAM_FACE_SWAP_MODE (gst_aam_face_swap_mode_get_type ())
 GType gst_aam_face_swap_mode_get_type (void);
 
+/**
+ * GstAamFaceSwapConceal:
+ * @GST_AAM_FACE_SWAP_CONCEAL_NONE: faces that are not swapped are shown
+ * @GST_AAM_FACE_SWAP_CONCEAL_BLUR: they are blurred
+ * @GST_AAM_FACE_SWAP_CONCEAL_PIXELATE: they are pixelated
+ */
+typedef enum
+{
+  GST_AAM_FACE_SWAP_CONCEAL_NONE,
+  GST_AAM_FACE_SWAP_CONCEAL_BLUR,
+  GST_AAM_FACE_SWAP_CONCEAL_PIXELATE,
+} GstAamFaceSwapConceal;
+
+#define GST_TYPE_AAM_FACE_SWAP_CONCEAL (gst_aam_face_swap_conceal_get_type ())
+GType gst_aam_face_swap_conceal_get_type (void);
+
+/**
+ * GstAamFaceSwapDetection:
+ * @GST_AAM_FACE_SWAP_DETECTION_AUTO: in the background for a live source,
+ *     in the streaming thread otherwise
+ * @GST_AAM_FACE_SWAP_DETECTION_BACKGROUND: the face detector runs in a
+ *     thread of its own; frames never wait for it
+ * @GST_AAM_FACE_SWAP_DETECTION_SYNCHRONOUS: it runs in the streaming thread
+ *     (the same output every run; frames wait for it)
+ */
+typedef enum
+{
+  GST_AAM_FACE_SWAP_DETECTION_AUTO,
+  GST_AAM_FACE_SWAP_DETECTION_BACKGROUND,
+  GST_AAM_FACE_SWAP_DETECTION_SYNCHRONOUS,
+} GstAamFaceSwapDetection;
+
+#define GST_TYPE_AAM_FACE_SWAP_DETECTION (gst_aam_face_swap_detection_get_type ())
+GType gst_aam_face_swap_detection_get_type (void);
+
 GST_ELEMENT_REGISTER_DECLARE (aamfaceswap);
 
 G_END_DECLS

@@ -5,8 +5,11 @@ zlib_dep = dependency('zlib')
 
 aamcore_sources = files(
   'aam/compositor.cpp',
+  'aam/conceal.cpp',
   'aam/dataset.cpp',
+  'aam/detection_feed.cpp',
   'aam/detector.cpp',
+  'aam/face_tracks.cpp',
   'aam/face_swap.cpp',
   'aam/fitter.cpp',
   'aam/fitter_training.cpp',
@@ -18,6 +21,7 @@ aamcore_sources = files(
   'aam/render.cpp',
   'aam/scheme.cpp',
   'aam/similarity.cpp',
+  'aam/swap_setup.cpp',
   'aam/texture_frame.cpp',
   'aam/tracker.cpp',
   'aam/transfer.cpp',

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <Eigen/Geometry>
 
 namespace aam {
 
@@ -86,16 +87,31 @@ void Compositor::set_options(const CompositorOptions& options) {
   under_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
 }
 
-void Compositor::reset() { have_previous_ = false; }
+ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds) {
+  ColourTransform b = colour;
+  if (!b.rotation.allFinite() || !std::isfinite(b.scale) || !b.translation.allFinite()) return ColourTransform();
+  const Eigen::AngleAxisd turn(b.rotation);
+  if (std::abs(turn.angle()) > bounds.max_rotation)
+    b.rotation = Eigen::AngleAxisd(std::copysign(bounds.max_rotation, turn.angle()), turn.axis()).toRotationMatrix();
+  b.scale = std::clamp(b.scale, bounds.min_scale, bounds.max_scale);
+  // The shift is bounded where it matters, at the face's mean colour.
+  const Eigen::Vector3d moved = b.linear() * mean + b.translation - mean;
+  const Eigen::Vector3d limited = moved.cwiseMax(-bounds.max_shift).cwiseMin(bounds.max_shift);
+  b.translation += limited - moved;
+  return b;
+}
 
-void Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout) {
+void Compositor::reset() { own_state_.reset(); }
+
+ColourTransform Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout,
+                                            const Similarity2& placement) {
   const TextureFrame& tf = *target_->texture_frame;
   const int ch = layout.channels;
   // Colours are paired at a coarse scale (about 1/25 of the face): two
   // different faces agree on where skin, brows and lips are, not on their
   // fine detail.
   cv::GaussianBlur(frame_image_, blurred_, cv::Size(0, 0), std::max(0.8, 0.03 * tf.width()));
-  const int r = std::max(0, static_cast<int>(std::lround(0.03 * tf.width() * placement_.scale / tf.scale())));
+  const int r = std::max(0, static_cast<int>(std::lround(0.03 * tf.width() * placement.scale / tf.scale())));
   for (size_t s = 0; s < colour_pixels_.size(); ++s) {
     const auto& p = tf.pixels()[colour_pixels_[s]];
     const Eigen::Vector2d at = tf.position_at(p, placed_);
@@ -129,22 +145,15 @@ void Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout
     fresh = ColourTransform();
     fresh.translation = (under_rgb_.colwise().mean() - synth_rgb_.colwise().mean()).transpose();
   }
-  if (!have_previous_ || options_.colour_smoothing <= 0) {
-    colour_ = fresh;
-    return;
-  }
-  // Smoothed as an affine colour map (the blend of two similarities).
-  const double s = options_.colour_smoothing;
-  const Eigen::Matrix3d linear = s * colour_.linear() + (1 - s) * fresh.linear();
-  colour_.rotation = linear;
-  colour_.scale = 1.0;
-  colour_.translation = s * colour_.translation + (1 - s) * fresh.translation;
+  return bounded_colour(fresh, synth_rgb_.colwise().mean().transpose(), options_.colour_bounds);
 }
 
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
-                          const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout) {
+                          const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout,
+                          CompositeState& state, bool match_colour) {
   const auto t0 = std::chrono::steady_clock::now();
   timings_ = CompositeTimings();
+  last_ = &state;
   const TextureFrame& tf = *target_->texture_frame;
   if (texture.size() != 3 * tf.pixel_count() || shape.rows() != target_->point_count() ||
       head.rows() != target_->point_count())
@@ -155,23 +164,38 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   } catch (const DegenerateAlignment&) {
     return {};
   }
-  if (have_previous_ && options_.placement_smoothing > 0) {
+  const bool smooth = state.have_previous;
+  if (smooth && options_.placement_smoothing > 0) {
     const double s = options_.placement_smoothing;
-    placement_ = similarity_from_params(s * similarity_params(placement_) + (1 - s) * similarity_params(fresh));
+    state.placement = similarity_from_params(s * similarity_params(state.placement) + (1 - s) * similarity_params(fresh));
   } else {
-    placement_ = fresh;
+    state.placement = fresh;
   }
-  placement_.apply(shape, placed_);
+  state.placement.apply(shape, placed_);
   if (!placed_.allFinite()) return {};
   const auto t1 = std::chrono::steady_clock::now();
   // The colour map is applied to the texture (a few thousand pixels), not to
   // the pixels it covers in the frame.
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
   if (options_.colour_transfer) {
-    estimate_colour(frame, layout);
-    map_colours(frame_image_, colour_);
+    if (match_colour) {
+      const ColourTransform measured = estimate_colour(frame, layout, state.placement);
+      if (!smooth || options_.colour_smoothing <= 0) {
+        state.colour = measured;
+      } else {
+        // Smoothed as an affine colour map (the blend of two similarities).
+        const double s = options_.colour_smoothing;
+        const Eigen::Matrix3d linear = s * state.colour.linear() + (1 - s) * measured.linear();
+        state.colour.rotation = linear;
+        state.colour.scale = 1.0;
+        state.colour.translation = s * state.colour.translation + (1 - s) * measured.translation;
+      }
+    } else if (!smooth) {
+      state.colour = ColourTransform();  // a face in doubt keeps its own colours
+    }
+    map_colours(frame_image_, state.colour);
   }
-  have_previous_ = true;
+  state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();
   const cv::Rect touched = render_frame_image(tf, frame_image_, placed_, frame, layout);
   const auto t3 = std::chrono::steady_clock::now();

@@ -1,5 +1,5 @@
 // Placing a synthesised face on a head and blending it into a frame
-// (NOTES.md sections 2 and 3): a landmark-weighted similarity puts the face
+// (docs/method.md, "Placement", "Colour" and "Compositing"): a landmark-weighted similarity puts the face
 // where the head is, the same solver on RGB matches its colours to the skin
 // underneath, and a Gaussian-feathered mask of the face outline blends it in.
 // Only the face's bounding region is touched; per-frame buffers are reused.
@@ -26,6 +26,20 @@ Similarity2 place_face(const Shape& face, const Shape& head, const Eigen::Vector
 // deviation `feather` × the frame's face width (so it scales with the face).
 cv::Mat feathered_mask(const TextureFrame& frame, const LandmarkScheme& scheme, double feather);
 
+// How far a colour transform may go (docs/method.md, "Colour"): skin seen
+// under any light is turned only a little in RGB, and brightened or darkened
+// within limits; what goes further is a mismatch (a fit on the wrong place,
+// a background face, a hand) and would paint a tint no skin has.
+struct ColourBounds {
+  double max_rotation = 0.17;     // radians (about 10°) about any axis
+  double min_scale = 0.5, max_scale = 2.0;
+  double max_shift = 0.35;        // of the [0, 1] range, per channel
+};
+// The transform brought within `bounds`: the rotation's angle clamped about
+// its own axis, the scale clamped, and the shift of the face's mean colour
+// `mean` limited (so the mean moves no further than max_shift per channel).
+ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds);
+
 struct CompositorOptions {
   bool colour_transfer = true;
   double feather = 0.04;         // Gaussian sd as a fraction of the face width
@@ -36,10 +50,25 @@ struct CompositorOptions {
   // docs/results.md, "Stability") and lags by well under a frame.
   double placement_smoothing = 0.3;
   double colour_smoothing = 0.5;
+  ColourBounds colour_bounds;
 };
 
 struct CompositeTimings {
   double placement_ms = 0, colour_ms = 0, render_ms = 0;
+  double total() const { return placement_ms + colour_ms + render_ms; }
+  CompositeTimings& operator+=(const CompositeTimings& o) {
+    placement_ms += o.placement_ms, colour_ms += o.colour_ms, render_ms += o.render_ms;
+    return *this;
+  }
+};
+
+// What a compositor keeps of one face from frame to frame: the smoothed
+// placement and colour transform.
+struct CompositeState {
+  Similarity2 placement;
+  ColourTransform colour;
+  bool have_previous = false;
+  void reset() { have_previous = false; }
 };
 
 class Compositor {
@@ -48,26 +77,34 @@ class Compositor {
 
   void set_options(const CompositorOptions& options);
   const CompositorOptions& options() const { return options_; }
-  // Forget smoothing state (new shot, seek, new caps).
+  // Forget the smoothing state of draw() without a state of its own (new
+  // shot, seek, new caps).
   void reset();
 
   // Draws the synthesised target face (`shape` in the reference frame,
   // `texture` over the target's texture frame) onto `frame`, placed on the
   // head whose landmarks are `head` (image coordinates) with placement
-  // `weights`. Colours are matched to what lies under the face in `frame`
-  // (or in `colour_reference` when given). Returns the touched rectangle;
-  // an empty one (and the frame untouched) if placement is impossible.
+  // `weights`. Colours are matched to what lies under the face in `frame`,
+  // within the options' bounds; with `match_colour` false (a fit in doubt)
+  // the face keeps the colour transform it had, or its own colours. `state`
+  // is the face's smoothing state (the compositor's own one when omitted).
+  // Returns the touched rectangle; an empty one (and the frame untouched) if
+  // placement is impossible.
   cv::Rect draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head, const Eigen::VectorXd& weights,
-                cv::Mat& frame, const PixelLayout& layout);
+                cv::Mat& frame, const PixelLayout& layout, CompositeState& state, bool match_colour = true);
+  cv::Rect draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head, const Eigen::VectorXd& weights,
+                cv::Mat& frame, const PixelLayout& layout) {
+    return draw(shape, texture, head, weights, frame, layout, own_state_);
+  }
 
   // The last placement and colour transform (for inspection and tests).
-  const Similarity2& placement() const { return placement_; }
-  const ColourTransform& colour() const { return colour_; }
+  const Similarity2& placement() const { return last_->placement; }
+  const ColourTransform& colour() const { return last_->colour; }
   const Shape& placed_shape() const { return placed_; }
   const CompositeTimings& timings() const { return timings_; }
 
  private:
-  void estimate_colour(const cv::Mat& frame, const PixelLayout& layout);
+  ColourTransform estimate_colour(const cv::Mat& frame, const PixelLayout& layout, const Similarity2& placement);
 
   std::shared_ptr<const Model> target_;
   CompositorOptions options_;
@@ -76,10 +113,9 @@ class Compositor {
   cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
   SimilarityTransform<3>::Points synth_rgb_, under_rgb_;
-  Similarity2 placement_;
-  ColourTransform colour_;
+  CompositeState own_state_;
+  const CompositeState* last_ = &own_state_;
   Shape placed_;
-  bool have_previous_ = false;
   CompositeTimings timings_;
 };
 

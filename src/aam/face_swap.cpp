@@ -1,6 +1,7 @@
 #include "aam/face_swap.h"
 #include "aam/timing.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -17,7 +18,20 @@ inline void put_rgb(cv::Mat& frame, const PixelLayout& layout, int x, int y, con
   px[layout.b] = rgb[2];
 }
 
+std::vector<std::shared_ptr<const Model>> one(std::shared_ptr<const Model> target) {
+  return {std::move(target)};
+}
+
 }  // namespace
+
+const char* outcome_name(FaceOutcome outcome) {
+  switch (outcome) {
+    case FaceOutcome::Swapped: return "swapped";
+    case FaceOutcome::Concealed: return "concealed";
+    case FaceOutcome::Drawn: return "drawn";
+    default: return "untouched";
+  }
+}
 
 void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmarks, bool tracked) {
   if (!tracked) return;
@@ -31,45 +45,128 @@ void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmark
   }
 }
 
+MultiFaceTrackerOptions FaceSwapper::tracker_options(const SwapOptions& o) {
+  MultiFaceTrackerOptions t;
+  t.tracker = o.tracker;
+  t.max_faces = o.max_faces;
+  t.background_detection = o.background_detection;
+  t.detect_interval = o.detect_interval;
+  t.linger_frames = o.linger_frames;
+  // Faces beyond max_faces are found only to be hidden.
+  t.report_all_faces = o.conceal != ConcealMode::None;
+  return t;
+}
+
 FaceSwapper::FaceSwapper(std::shared_ptr<const Model> source, std::shared_ptr<const Model> target,
-                         const SwapOptions& options)
-    : mode_(options.mode),
-      identity_frames_(options.identity_frames),
-      identity_forget_frames_(options.identity_forget_frames),
-      tracker_(source, options.tracker),
-      transfer_(source, target, options.alpha),
-      compositor_(target, options.compositor) {
+                         const SwapOptions& options, std::unique_ptr<FaceDetector> detector)
+    : FaceSwapper(std::move(source), one(std::move(target)), options, std::move(detector)) {}
+
+FaceSwapper::FaceSwapper(std::shared_ptr<const Model> source, std::vector<std::shared_ptr<const Model>> targets,
+                         const SwapOptions& options, std::unique_ptr<FaceDetector> detector)
+    : options_(options),
+      tracker_(source, std::move(detector), tracker_options(options)) {
+  if (targets.empty()) throw std::invalid_argument("face swap needs at least one target model");
+  targets_.reserve(targets.size());
+  for (const auto& t : targets) {
+    if (!t) throw std::invalid_argument("face swap: a target model is missing");
+    targets_.emplace_back(source, t, options);
+  }
   set_weights(options.weights);
+  requested_ = options;
+  if (options.identity_frames < 0) throw std::invalid_argument("identity frames must not be negative");
   tracker_.set_compute_appearance(options.mode != SwapMode::Track);
 }
 
 void FaceSwapper::set_alpha(double alpha) {
-  transfer_.set_alpha(alpha);
+  for (Target& t : targets_) t.transfer.set_alpha(alpha);
+  options_.alpha = alpha;
 }
 
 void FaceSwapper::set_weights(const std::vector<double>& weights) {
-  const LandmarkScheme& scheme = *transfer_.target().scheme;
+  const LandmarkScheme& scheme = *targets_.front().transfer.target().scheme;
   weights_ = checked_weights(scheme, weights.empty() ? scheme.default_weights : weights);
+  options_.weights = weights;
 }
 
 void FaceSwapper::set_mode(SwapMode mode) {
   if (mode == SwapMode::ExpressionTransfer && scene_.empty())
-    throw std::invalid_argument("expression transfer needs a target scene");
-  if (mode != mode_) compositor_.reset();
-  mode_ = mode;
+    throw std::invalid_argument(
+        "expression-transfer needs a target-scene (a still image of the target model's person)");
+  if (mode != options_.mode) {
+    for (FaceState& s : states_) s.composite.reset();
+    scene_composite_.reset();
+  }
+  options_.mode = mode;
   // Only a rendered face needs the tracked face's appearance.
   tracker_.set_compute_appearance(mode != SwapMode::Track);
 }
 
 void FaceSwapper::set_compositor_options(const CompositorOptions& options) {
-  compositor_.set_options(options);
+  for (Target& t : targets_) t.compositor.set_options(options);
+  options_.compositor = options;
+}
+
+void FaceSwapper::set_tracking(const SwapOptions& o) {
+  tracker_.set_options(tracker_options(o));
+  options_.conceal = o.conceal;
+  options_.max_faces = o.max_faces;
+  options_.linger_frames = o.linger_frames;
+  options_.detect_interval = o.detect_interval;
+  options_.background_detection = o.background_detection;
+}
+
+void FaceSwapper::set_conceal(ConcealMode mode) {
+  SwapOptions o = options_;
+  o.conceal = mode;
+  set_tracking(o);
+}
+
+void FaceSwapper::set_max_faces(int max_faces) {
+  SwapOptions o = options_;
+  o.max_faces = max_faces;
+  set_tracking(o);
+}
+
+std::vector<std::string> FaceSwapper::update(const SwapOptions& want) {
+  std::vector<std::string> refused;
+  auto attempt = [&](const char* what, auto apply) {
+    try {
+      apply();
+    } catch (const std::exception& e) {
+      refused.push_back(std::string("refusing ") + what + ": " + e.what());
+    }
+  };
+  // Compared with what was asked for last, not with what is in use: a value
+  // refused once is not refused again every frame.
+  const SwapOptions& had = requested_;
+  if (want.alpha != had.alpha) attempt("alpha", [&] { set_alpha(want.alpha); });
+  if (want.weights != had.weights) attempt("landmark-weights", [&] { set_weights(want.weights); });
+  const CompositorOptions &a = want.compositor, &b = had.compositor;
+  if (a.colour_transfer != b.colour_transfer || a.feather != b.feather ||
+      a.placement_smoothing != b.placement_smoothing || a.colour_smoothing != b.colour_smoothing ||
+      a.colour_samples != b.colour_samples)
+    attempt("the compositing settings", [&] { set_compositor_options(want.compositor); });
+  if (want.mode != had.mode) attempt("the mode", [&] { set_mode(want.mode); });
+  if (want.conceal != had.conceal || want.max_faces != had.max_faces || want.linger_frames != had.linger_frames ||
+      want.detect_interval != had.detect_interval || want.background_detection != had.background_detection)
+    attempt("the tracking settings", [&] {
+      SwapOptions o = options_;
+      o.conceal = want.conceal;
+      o.max_faces = want.max_faces;
+      o.linger_frames = want.linger_frames;
+      o.detect_interval = want.detect_interval;
+      o.background_detection = want.background_detection;
+      set_tracking(o);
+    });
+  requested_ = want;
+  return refused;
 }
 
 void FaceSwapper::reset() {
   tracker_.reset();
-  compositor_.reset();
-  identity_count_ = 0;
-  frames_without_face_ = 0;
+  states_.clear();
+  scene_composite_.reset();
+  for (Target& t : targets_) t.compositor.reset();
 }
 
 void FaceSwapper::set_scene(const cv::Mat& scene) {
@@ -81,7 +178,7 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
     cv::cvtColor(scene, bgr, cv::COLOR_BGRA2BGR);
   else
     bgr = scene.clone();
-  const auto& target = transfer_.target_model();
+  const auto& target = targets_.front().transfer.target_model();
   if (!target->fitting) throw std::runtime_error("the target model has no fitting data to find its face in the scene");
   Tracker finder(target);
   const TrackResult& r = finder.detect_and_fit(bgr, PixelLayout::bgr());
@@ -89,7 +186,7 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
   scene_ = bgr;
   scene_shape_ = r.landmarks;
   scaled_size_ = cv::Size();
-  compositor_.reset();
+  scene_composite_.reset();
 }
 
 void FaceSwapper::fit_scene_to(cv::Size size) {
@@ -109,16 +206,63 @@ void FaceSwapper::fit_scene_to(cv::Size size) {
   scaled_size_ = size;
 }
 
-const TrackResult& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layout) {
-  timings_ = SwapTimings();
+FaceSwapper::FaceState& FaceSwapper::state_of(int id) {
+  for (FaceState& s : states_)
+    if (s.id == id) return s;
+  FaceState s;
+  s.id = id;
+  s.target = tracks_started_++ % static_cast<int>(targets_.size());
+  states_.push_back(std::move(s));
+  return states_.back();
+}
+
+void FaceSwapper::conceal(const cv::Rect& region, cv::Mat& frame, const PixelLayout& layout, FaceReport& report) {
+  if (options_.conceal == ConcealMode::None) return;
   const auto t0 = std::chrono::steady_clock::now();
-  const TrackResult& r = tracker_.track(frame, layout);
-  timings_.track_ms = ms_since(t0);
-  if (mode_ == SwapMode::Track) {
-    draw_track(frame, layout, r.landmarks, r.tracked);
-    return r;
+  if (!concealer_.conceal(frame, layout, region, options_.conceal).empty()) report.outcome = FaceOutcome::Concealed;
+  timings_.conceal_ms += ms_since(t0);
+}
+
+void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& frame, const PixelLayout& layout,
+                            FaceReport& report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const TrackResult& r = face.fit;
+  if (options_.identity_frames > 0) {
+    if (state.identity_count == 0) state.identity = r.appearance;
+    if (state.identity_count < options_.identity_frames) {
+      ++state.identity_count;
+      state.identity += (r.appearance - state.identity) / state.identity_count;
+    }
+    expression_ = r.appearance - state.identity;
+  } else {
+    expression_ = r.appearance;
   }
-  if (mode_ == SwapMode::ExpressionTransfer) {
+  const bool onto_scene = options_.mode == SwapMode::ExpressionTransfer;
+  Target& target = targets_[onto_scene ? 0 : state.target];
+  target.transfer.synthesise(expression_, synth_shape_, synth_texture_);
+  timings_.transfer_ms += ms_since(t0);
+  const Shape& head = onto_scene ? scaled_shape_ : r.landmarks;
+  CompositeState& composite = onto_scene ? scene_composite_ : state.composite;
+  // A fit in doubt is drawn with the colours it had: what lies under it may
+  // not be its face.
+  const bool in_doubt = r.quality < tracker_.threshold() + options_.tracker.verify_margin;
+  const cv::Rect drawn =
+      target.compositor.draw(synth_shape_, synth_texture_, head, weights_, frame, layout, composite, !in_doubt);
+  timings_.composite += target.compositor.timings();
+  if (!drawn.empty()) {
+    report.outcome = FaceOutcome::Swapped;
+    ++timings_.swapped;
+  }
+}
+
+const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layout) {
+  timings_ = SwapTimings();
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::vector<TrackedFace>& faces = tracker_.track(frame, layout);
+  timings_.track_ms = tracker_.timings().fit_ms;
+  timings_.detect_ms = tracker_.timings().detect_ms;
+  const SwapMode mode = options_.mode;
+  if (mode == SwapMode::ExpressionTransfer) {
     if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
     fit_scene_to(frame.size());
     // The scene's colour bytes into the frame's order; alpha and padding
@@ -126,30 +270,65 @@ const TrackResult& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layou
     const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
     cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
   }
-  if (!r.tracked) {
-    ++frames_without_face_;
-    return r;
+
+  // States of tracks that ended go (a face found again later is someone new).
+  states_.erase(std::remove_if(states_.begin(), states_.end(),
+                               [&](const FaceState& s) {
+                                 return std::none_of(faces.begin(), faces.end(),
+                                                     [&](const TrackedFace& f) { return f.id == s.id; });
+                               }),
+                states_.end());
+  const std::vector<cv::Rect>& untracked = tracker_.untracked();
+  reports_.resize(faces.size() + untracked.size());
+  size_t k = 0;
+  // In expression transfer the frame shows the scene, not these faces: the
+  // oldest vouched-for track drives it, and nothing is concealed.
+  const bool hide = options_.conceal != ConcealMode::None && mode != SwapMode::ExpressionTransfer;
+  bool scene_driven = false;
+  // First what is hidden, then what is drawn, so that a face drawn over a
+  // concealed region is not blurred.
+  for (const TrackedFace& face : faces) {
+    FaceReport& report = reports_[k++];
+    report.id = face.id;
+    report.outcome = FaceOutcome::Untouched;
+    report.tracked = face.fit.tracked;
+    report.started = face.started;
+    report.vouched = face.vouched;
+    report.quality = face.fit.quality;
+    report.region = face.region;
+    report.pose = face.fit.state.pose;
+    if (face.fit.tracked)
+      report.landmarks = face.fit.landmarks;
+    else
+      report.landmarks.resize(0, 2);
+    report.target = face.fit.tracked ? state_of(face.id).target : -1;
+    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
+    if (hide && !swappable) conceal(face.region, frame, layout, report);
   }
-  const auto t1 = std::chrono::steady_clock::now();
-  if (identity_frames_ > 0) {
-    // A face found after a long absence may be someone else.
-    if (frames_without_face_ > identity_forget_frames_) identity_count_ = 0;
-    if (identity_count_ == 0) identity_ = r.appearance;
-    if (identity_count_ < identity_frames_) {
-      ++identity_count_;
-      identity_ += (r.appearance - identity_) / identity_count_;
+  for (const cv::Rect& box : untracked) {
+    FaceReport& report = reports_[k++];
+    report = FaceReport();
+    report.region = box;
+    if (hide) conceal(box, frame, layout, report);
+  }
+  for (size_t i = 0; i < faces.size(); ++i) {
+    const TrackedFace& face = faces[i];
+    FaceReport& report = reports_[i];
+    if (!face.fit.tracked) continue;
+    if (mode == SwapMode::Track) {
+      draw_track(frame, layout, face.fit.landmarks, true);
+      if (report.outcome != FaceOutcome::Concealed) report.outcome = FaceOutcome::Drawn;
+      continue;
     }
-    expression_ = r.appearance - identity_;
-  } else {
-    expression_ = r.appearance;
+    if (!face.vouched) continue;
+    if (mode == SwapMode::ExpressionTransfer) {
+      if (scene_driven) continue;
+      scene_driven = true;
+    }
+    swap_face(face, state_of(face.id), frame, layout, report);
   }
-  frames_without_face_ = 0;
-  transfer_.synthesise(expression_, synth_shape_, synth_texture_);
-  timings_.transfer_ms = ms_since(t1);
-  const Shape& head = mode_ == SwapMode::FaceSwap ? r.landmarks : scaled_shape_;
-  compositor_.draw(synth_shape_, synth_texture_, head, weights_, frame, layout);
-  timings_.composite = compositor_.timings();
-  return r;
+  timings_.total_ms = ms_since(t_start);
+  return reports_;
 }
 
 }  // namespace aam

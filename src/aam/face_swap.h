@@ -1,21 +1,24 @@
-// The whole per-frame job: track the source face, transfer its expression to
-// the target model, and composite the result (face swap onto the tracked head,
-// or expression transfer onto a still scene of the target). What the
-// GStreamer element and `aamtool swap` drive.
+// The whole per-frame job, for every face in view: track each face with the
+// source model, transfer its expression onto its target model, and composite
+// the result (face swap onto the tracked head, or expression transfer onto a
+// still scene of the target); conceal the faces that are not swapped, when
+// asked to. What the GStreamer element and `aamtool swap` drive.
 #pragma once
 
 #include <memory>
-#include <optional>
+#include <string>
+#include <vector>
 
 #include "aam/compositor.h"
-#include "aam/tracker.h"
+#include "aam/conceal.h"
+#include "aam/face_tracks.h"
 #include "aam/transfer.h"
 
 namespace aam {
 
 enum class SwapMode {
-  FaceSwap,            // the target's face replaces the tracked face
-  ExpressionTransfer,  // each frame is the target scene with the source's expression
+  FaceSwap,            // the target's face replaces each tracked face
+  ExpressionTransfer,  // each frame is the target scene with the (first) source's expression
   Track,               // only draws the tracked landmarks
 };
 
@@ -25,72 +28,166 @@ struct SwapOptions {
   CompositorOptions compositor;
   TrackerOptions tracker;
   std::vector<double> weights;  // placement weights; empty: the scheme's defaults
-  // The source person's own average appearance, learnt over the first this
-  // many frames of a track and subtracted before transfer, so that what is
-  // transferred is the expression and not the person's identity (which a
+  // Each source person's own average appearance, learnt over the first this
+  // many frames of their track and subtracted before transfer, so that what
+  // is transferred is the expression and not the person's identity (which a
   // generic source model would otherwise carry onto the target). Learnt
-  // again when a face is found after more than `identity_forget_frames`
-  // without one (it may be someone else). 0 turns it off (a person-specific
-  // source model's mean already is the person).
+  // afresh for every new track. 0 turns it off (a person-specific source
+  // model's mean already is the person).
   int identity_frames = 100;
-  int identity_forget_frames = 50;
+  int max_faces = 8;  // faces tracked and swapped at once
+  // What hides a face that is not swapped (a face not yet tracked, a fit that
+  // is not vouched for, a face beyond max_faces, a lost face's last region
+  // while it lingers).
+  ConcealMode conceal = ConcealMode::None;
+  // Frames a lost face lingers: concealed where it was, and taking up its
+  // track (target, identity baseline) again if found there.
+  int linger_frames = 12;
+  // Detection on a thread of its own, never stalling process() (streams), or
+  // on the caller's thread (stills, offline runs: the same output every run).
+  bool background_detection = true;
+  // While faces are tracked, look for new ones every this many frames.
+  int detect_interval = 5;
+};
+
+// What happened to one face in a frame.
+enum class FaceOutcome {
+  Swapped,    // the target's face was drawn over it (or, in expression transfer, it drove the scene)
+  Concealed,  // blurred or pixelated
+  Drawn,      // its landmarks were drawn (mode track)
+  Untouched,  // left as it was (not vouched for, lingering or untracked, and conceal is off)
+};
+const char* outcome_name(FaceOutcome outcome);
+
+struct FaceReport {
+  int id = 0;                // track id; 0 for a detected face without a track
+  FaceOutcome outcome = FaceOutcome::Untouched;
+  bool tracked = false;      // fitted in this frame
+  bool started = false;      // its track started (or resumed) in this frame
+  bool vouched = false;      // the fit can be vouched for (only such fits are pasted)
+  double quality = 0;
+  Shape landmarks;           // image coordinates; empty unless tracked
+  Similarity2 pose;          // reference frame → image, when tracked
+  cv::Rect region;           // frame region of the face (its last one while lingering)
+  int target = -1;           // index of its target model, -1 if none
 };
 
 struct SwapTimings {
-  double track_ms = 0, transfer_ms = 0;
+  double track_ms = 0;       // fitting every face
+  double detect_ms = 0;      // detection work on the caller's thread (handing a frame over, or detecting)
+  double transfer_ms = 0;
+  double conceal_ms = 0;
   CompositeTimings composite;
+  int swapped = 0;           // faces swapped in this frame
+  double total_ms = 0;
+};
+
+// Why a setting or a model cannot be used: `what()` names the property or
+// file. The kinds let a caller map it (the element onto GStreamer errors).
+class SwapSetupError : public std::runtime_error {
+ public:
+  enum class Kind { NotFound, Unreadable, Unusable };
+  SwapSetupError(Kind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
+  Kind kind() const { return kind_; }
+
+ private:
+  Kind kind_;
 };
 
 class FaceSwapper {
  public:
   // Throws IncompatibleModels for models that cannot exchange expressions,
   // std::invalid_argument for bad options (weights, alpha) or a source model
-  // without fitting data.
-  FaceSwapper(std::shared_ptr<const Model> source, std::shared_ptr<const Model> target, const SwapOptions& options);
+  // without fitting data. `targets` are assigned to new tracks in turn. A
+  // detector may be given (tests, an application's own); by default the
+  // source model's calibrated one.
+  FaceSwapper(std::shared_ptr<const Model> source, std::vector<std::shared_ptr<const Model>> targets,
+              const SwapOptions& options, std::unique_ptr<FaceDetector> detector = nullptr);
+  FaceSwapper(std::shared_ptr<const Model> source, std::shared_ptr<const Model> target, const SwapOptions& options,
+              std::unique_ptr<FaceDetector> detector = nullptr);
 
-  // The still image for ExpressionTransfer: fitted once with the target
-  // model. Throws std::runtime_error if no face of the target is found in it.
+  // The still image for ExpressionTransfer: fitted once with the first
+  // target model. Throws std::runtime_error if no face of the target is
+  // found in it.
   void set_scene(const cv::Mat& scene_bgr);
   bool has_scene() const { return !scene_.empty(); }
 
+  // Per-frame settings, taking effect at the next frame; each throws
+  // std::invalid_argument (naming the problem) and keeps the old value.
   void set_alpha(double alpha);
   void set_weights(const std::vector<double>& weights);  // empty: defaults
   void set_mode(SwapMode mode);
   void set_compositor_options(const CompositorOptions& options);
-  // Forget the tracked face (seek, flush, new frame size).
+  void set_conceal(ConcealMode mode);
+  void set_max_faces(int max_faces);
+  // Applies every per-frame setting of `options` that differs from the last
+  // ones asked for (alpha, weights, mode, compositing, conceal, max faces,
+  // linger, detection interval and thread); the settings fixed at
+  // construction (models, tracker thresholds, identity frames) are ignored.
+  // Returns a message for each setting refused (the old value stays), empty
+  // if all were taken. What the element calls for every frame.
+  std::vector<std::string> update(const SwapOptions& options);
+  const SwapOptions& options() const { return options_; }
+
+  // Forget every face (seek, flush, new frame size).
   void reset();
 
   // Processes one frame in place (CV_8UC3/CV_8UC4 in `layout`). Frames with
-  // no tracked face are left untouched (in ExpressionTransfer they show the
-  // scene's own face). Returns what the tracker found.
-  const TrackResult& process(cv::Mat& frame, const PixelLayout& layout);
+  // no face are left untouched (in ExpressionTransfer they show the scene's
+  // own face). Returns a report per face: tracked ones first (oldest track
+  // first), then lingering ones, then detected faces without a track.
+  const std::vector<FaceReport>& process(cv::Mat& frame, const PixelLayout& layout);
+  const std::vector<FaceReport>& faces() const { return reports_; }
 
   const SwapTimings& timings() const { return timings_; }
-  const Compositor& compositor() const { return compositor_; }
-  const TransferMatrix& transfer() const { return transfer_; }
-  Tracker& tracker() { return tracker_; }
-  SwapMode mode() const { return mode_; }
+  const MultiFaceTracker& tracker() const { return tracker_; }
+  // The compositor and transfer of target `k`.
+  const Compositor& compositor(size_t k = 0) const { return targets_.at(k).compositor; }
+  const TransferMatrix& transfer(size_t k = 0) const { return targets_.at(k).transfer; }
+  size_t target_count() const { return targets_.size(); }
+  SwapMode mode() const { return options_.mode; }
 
  private:
+  struct Target {
+    TransferMatrix transfer;
+    Compositor compositor;
+    Target(const std::shared_ptr<const Model>& source, const std::shared_ptr<const Model>& target,
+           const SwapOptions& options)
+        : transfer(source, target, options.alpha), compositor(target, options.compositor) {}
+  };
+  // What the swapper keeps of each track.
+  struct FaceState {
+    int id = 0;
+    int target = 0;
+    Eigen::VectorXd identity;  // running mean of the source's appearance parameters
+    int identity_count = 0;
+    CompositeState composite;
+  };
+  FaceState& state_of(int id);
   void fit_scene_to(cv::Size frame_size);
+  void swap_face(const TrackedFace& face, FaceState& state, cv::Mat& frame, const PixelLayout& layout,
+                 FaceReport& report);
+  void conceal(const cv::Rect& region, cv::Mat& frame, const PixelLayout& layout, FaceReport& report);
+  static MultiFaceTrackerOptions tracker_options(const SwapOptions& options);
+  void set_tracking(const SwapOptions& options);
 
-  // Alpha, weights and compositor options live in the parts that use them.
-  SwapMode mode_;
-  int identity_frames_, identity_forget_frames_;
-  Tracker tracker_;
-  TransferMatrix transfer_;
-  Compositor compositor_;
+  SwapOptions options_;
+  SwapOptions requested_;  // what update() was last asked for
+  MultiFaceTracker tracker_;
+  std::vector<Target> targets_;
   Eigen::VectorXd weights_;
-  Eigen::VectorXd identity_;   // running mean of the source's appearance parameters
-  int identity_count_ = 0;
-  int frames_without_face_ = 0;
+  std::vector<FaceState> states_;
+  int tracks_started_ = 0;  // for assigning targets in turn
+  std::vector<FaceReport> reports_;
   Eigen::VectorXd expression_;
   Shape synth_shape_;
   Eigen::VectorXf synth_texture_;
+  Concealer concealer_;
   SwapTimings timings_;
   // The scene, as given and fitted, and as scaled to the current frame size.
   cv::Mat scene_;
   Shape scene_shape_;
+  CompositeState scene_composite_;
   cv::Size scaled_size_;
   cv::Mat scaled_scene_;
   Shape scaled_shape_;

@@ -13,14 +13,70 @@ std::unique_ptr<FaceDetector> cascade_for(const std::shared_ptr<const Model>& mo
 
 }  // namespace
 
+double tracking_threshold(const Model& model, const TrackerOptions& options) {
+  if (options.quality_threshold >= 0) return options.quality_threshold;
+  if (!model.fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
+  return model.fitting->quality.threshold;
+}
+
+FaceFitting::FaceFitting(std::shared_ptr<const Model> model) : model_(model), fitter_(model) {
+  texture_.resize(3 * model_->pixel_count());
+}
+
+bool FaceFitting::fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold) {
+  FitState& state = r.state;
+  if (!fitter_.prepare(frame, layout, state, working_)) return false;
+  fitter_.run(working_, state);
+  r.quality = fitter_.quality(working_, state);
+  r.landmarks = shape_in_image(*model_, state);
+  // The face must lie mostly inside the frame to be believed.
+  const double cx = r.landmarks.col(0).mean(), cy = r.landmarks.col(1).mean();
+  const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
+  return inside && r.quality >= threshold;
+}
+
+bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
+                          double threshold) {
+  r.state = state_from_box(*model_, model_->fitting->detector, box);
+  return fit(frame, layout, r, threshold);
+}
+
+void FaceFitting::refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box,
+                                  TrackResult& r, double threshold) {
+  kept_.state = r.state;
+  kept_.quality = r.quality;
+  kept_.landmarks = r.landmarks;
+  if (!fit_box(frame, layout, box, r, threshold) || r.quality < kept_.quality) {
+    r.state = kept_.state;
+    r.quality = kept_.quality;
+    r.landmarks = kept_.landmarks;
+  }
+}
+
+void FaceFitting::finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r) {
+  if (!r.tracked) {
+    r.landmarks.resize(0, 2);
+    r.texture_params.resize(0);
+    r.appearance.resize(0);
+    return;
+  }
+  if (with_appearance) {
+    sample_rgb(*model_->texture_frame, r.landmarks, frame, layout, texture_.data());
+    model_->texture.project(texture_, centred_texture_, texture_projection_, r.texture_params);
+    model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.appearance);
+  } else {
+    r.texture_params.resize(0);
+    r.appearance.resize(0);
+  }
+}
+
 Tracker::Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options)
     : Tracker(model, cascade_for(model), options) {}
 
 Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
                  const TrackerOptions& options)
-    : model_(model), options_(options), fitter_(model), detector_(std::move(detector)) {
-  threshold_ = options_.quality_threshold >= 0 ? options_.quality_threshold : model_->fitting->quality.threshold;
-  texture_.resize(3 * model_->pixel_count());
+    : options_(options), fitting_(model), detector_(std::move(detector)) {
+  threshold_ = tracking_threshold(*model, options_);
 }
 
 void Tracker::reset() {
@@ -28,36 +84,6 @@ void Tracker::reset() {
   frames_since_detection_ = 0;
   frames_since_verification_ = 0;
   result_ = TrackResult();
-}
-
-bool Tracker::fit(const cv::Mat& frame, const PixelLayout& layout, double threshold) {
-  FitState& state = result_.state;
-  if (!fitter_.prepare(frame, layout, state, working_)) return false;
-  fitter_.run(working_, state);
-  result_.quality = fitter_.quality(working_, state);
-  result_.landmarks = shape_in_image(*model_, state);
-  // The face must lie mostly inside the frame to be believed.
-  const double cx = result_.landmarks.col(0).mean(), cy = result_.landmarks.col(1).mean();
-  const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
-  return inside && result_.quality >= threshold;
-}
-
-void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
-  result_.tracked = tracking_;
-  if (!tracking_) {
-    result_.landmarks.resize(0, 2);
-    result_.texture_params.resize(0);
-    result_.appearance.resize(0);
-    return;
-  }
-  if (options_.compute_appearance) {
-    sample_rgb(*model_->texture_frame, result_.landmarks, frame, layout, texture_.data());
-    model_->texture.project(texture_, centred_texture_, texture_projection_, result_.texture_params);
-    model_->appearance_params(result_.state.params, result_.texture_params, weighted_params_, result_.appearance);
-  } else {
-    result_.texture_params.resize(0);
-    result_.appearance.resize(0);
-  }
 }
 
 bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
@@ -76,20 +102,9 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
   const cv::Rect* box = box_of_face(boxes, s);
   if (!box) return false;
   if (result_.quality < threshold_) {
-    // Below the threshold the fit may have drifted off a face that is still
-    // there: a fresh fit from the detector's box replaces it if it fits better.
-    const FitState kept_state = result_.state;
-    const double kept_quality = result_.quality;
-    const Shape kept_landmarks = result_.landmarks;
     const auto t1 = std::chrono::steady_clock::now();
-    result_.state = state_from_box(*model_, model_->fitting->detector, *box);
-    const bool refitted = fit(frame, layout, threshold_ - options_.keep_margin);
+    fitting_.refit_if_better(frame, layout, *box, result_, threshold_ - options_.keep_margin);
     result_.fit_ms += ms_since(t1);
-    if (!refitted || result_.quality < kept_quality) {
-      result_.state = kept_state;
-      result_.quality = kept_quality;
-      result_.landmarks = kept_landmarks;
-    }
   }
   return true;
 }
@@ -104,7 +119,7 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     result_.state.params *= options_.shape_carry;
     // A track is kept a little below the threshold a new one must reach,
     // while the detector confirms a face there (a blink, a hand passing).
-    tracking_ = fit(frame, layout, threshold_ - options_.keep_margin);
+    tracking_ = fitting_.fit(frame, layout, result_, threshold_ - options_.keep_margin);
     result_.fit_ms = ms_since(t0);
     if (tracking_) tracking_ = confirmed(frame, layout);
     if (result_.quality >= threshold_ + options_.verify_margin) frames_since_verification_ = 0;
@@ -117,7 +132,8 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     }
     ++frames_since_detection_;
   }
-  finish(frame, layout);
+  result_.tracked = tracking_;
+  fitting_.finish(frame, layout, options_.compute_appearance, result_);
   return result_;
 }
 
@@ -131,11 +147,11 @@ const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& lay
   result_.detected = false;
   result_.detect_ms = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  result_.state = state_from_box(*model_, model_->fitting->detector, box);
-  tracking_ = fit(frame, layout, threshold_);
+  tracking_ = fitting_.fit_box(frame, layout, box, result_, threshold_);
   result_.detected = tracking_;
   result_.fit_ms = ms_since(t0);
-  finish(frame, layout);
+  result_.tracked = tracking_;
+  fitting_.finish(frame, layout, options_.compute_appearance, result_);
   return result_;
 }
 
@@ -147,15 +163,15 @@ const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layo
   const auto t1 = std::chrono::steady_clock::now();
   // The largest face first; the first that fits well is taken.
   for (const auto& box : boxes) {
-    result_.state = state_from_box(*model_, model_->fitting->detector, box);
-    if (fit(frame, layout, threshold_)) {
+    if (fitting_.fit_box(frame, layout, box, result_, threshold_)) {
       tracking_ = true;
       result_.detected = true;
       break;
     }
   }
   result_.fit_ms = earlier_fit_ms + ms_since(t1);
-  finish(frame, layout);
+  result_.tracked = tracking_;
+  fitting_.finish(frame, layout, options_.compute_appearance, result_);
   return result_;
 }
 

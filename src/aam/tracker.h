@@ -45,6 +45,43 @@ struct TrackResult {
   double detect_ms = 0;      // detection (0 when it did not run)
 };
 
+// Fitting one face at a time: the model's learnt cascade, its working image
+// and the per-frame buffers, shared by every face a tracker follows (all on
+// one thread).
+class FaceFitting {
+ public:
+  // Throws std::invalid_argument if the model has no fitting data.
+  explicit FaceFitting(std::shared_ptr<const Model> model);
+
+  // Fits from r.state and leaves the fit in `r` (state, quality, landmarks);
+  // whether it is good enough: quality at least `threshold` and the face's
+  // centre inside the frame.
+  bool fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold);
+  // The same, started from what the detector calibration predicts for `box`.
+  bool fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
+               double threshold);
+  // Below the threshold a fit may have drifted off a face that is still
+  // there: a fresh fit from the detector's box replaces it if it fits better.
+  void refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
+                       double threshold);
+  // Completes `r` for output: landmarks cleared when it is not tracked, and
+  // texture and appearance parameters of a tracked face when asked for (a
+  // projection of its texture: only what renders a face needs it).
+  void finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r);
+
+  const Model& model() const { return *model_; }
+  const std::shared_ptr<const Model>& model_ptr() const { return model_; }
+  Fitter& fitter() { return fitter_; }
+
+ private:
+  std::shared_ptr<const Model> model_;
+  Fitter fitter_;
+  WorkingImage working_;
+  Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
+  Eigen::VectorXd weighted_params_;
+  TrackResult kept_;  // the fit refit_if_better may fall back to
+};
+
 class Tracker {
  public:
   // Uses the model's cascade detector. Throws if the model has no fitting
@@ -70,30 +107,25 @@ class Tracker {
   bool tracking() const { return tracking_; }
   double threshold() const { return threshold_; }
   const TrackResult& last() const { return result_; }
-  const Model& model() const { return *model_; }
-  Fitter& fitter() { return fitter_; }
+  const Model& model() const { return fitting_.model(); }
+  Fitter& fitter() { return fitting_.fitter(); }
 
  private:
-  // Fits from result_.state (the start) and leaves the fit there, with its
-  // quality and landmarks; whether it is good enough to track.
-  bool fit(const cv::Mat& frame, const PixelLayout& layout, double threshold);
   // Whether the detector confirms a face where the fit is (for fits in doubt).
   bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
-  void finish(const cv::Mat& frame, const PixelLayout& layout);
 
-  std::shared_ptr<const Model> model_;
   TrackerOptions options_;
-  Fitter fitter_;
+  FaceFitting fitting_;
   std::unique_ptr<FaceDetector> detector_;
-  WorkingImage working_;
   double threshold_ = 0;
   bool tracking_ = false;
   int frames_since_detection_ = 0;
   int frames_since_verification_ = 0;
   TrackResult result_;
-  Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
-  Eigen::VectorXd weighted_params_;
 };
+
+// The learnt threshold of a model, or the one the options set.
+double tracking_threshold(const Model& model, const TrackerOptions& options);
 
 }  // namespace aam

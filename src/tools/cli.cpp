@@ -46,10 +46,22 @@ bool CommandLine::parse(int argc, char** argv) {
       if (i + 1 >= argc) throw UsageError("--" + name + " needs a value (" + spec->value_name + ")");
       value = argv[++i];
     }
-    if (values_.count(name)) throw UsageError("--" + name + " given twice");
+    if (values_.count(name) && !spec->repeatable) throw UsageError("--" + name + " given twice");
     values_[name] = value;
+    all_values_[name].push_back(value);
   }
   return true;
+}
+
+std::string number_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+std::vector<std::string> CommandLine::get_all(const std::string& name) const {
+  auto it = all_values_.find(name);
+  return it == all_values_.end() ? std::vector<std::string>() : it->second;
 }
 
 void CommandLine::reject_positional() const {

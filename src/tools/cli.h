@@ -20,6 +20,7 @@ struct OptionSpec {
   std::string name;        // without the leading "--"
   std::string value_name;  // empty for a flag
   std::string help;
+  bool repeatable = false;  // may be given several times (get_all)
 };
 
 class CommandLine {
@@ -33,6 +34,8 @@ class CommandLine {
   bool has(const std::string& name) const { return values_.count(name) > 0; }
   std::string get(const std::string& name, const std::string& fallback = "") const;
   std::string require(const std::string& name) const;
+  // Every value of a repeatable option, in the order given.
+  std::vector<std::string> get_all(const std::string& name) const;
   int get_int(const std::string& name, int fallback, int min, int max) const;
   double get_double(const std::string& name, double fallback, double min, double max) const;
   // A comma-separated list of numbers, each in [min, max].
@@ -45,9 +48,13 @@ class CommandLine {
  private:
   std::string command_, synopsis_, description_;
   std::vector<OptionSpec> options_;
-  std::map<std::string, std::string> values_;
+  std::map<std::string, std::string> values_;  // the last value of each option
+  std::map<std::string, std::vector<std::string>> all_values_;
   std::vector<std::string> positional_;
 };
+
+// A number as help text shows a default: as short as it can be ("0.6", "1e-05").
+std::string number_text(double v);
 
 // Progress on stderr, redrawn in place, only when stderr is a terminal.
 class Progress {

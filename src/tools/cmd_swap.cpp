@@ -11,7 +11,7 @@
 #include <sstream>
 
 #include "aam/face_swap.h"
-#include "aam/model_io.h"
+#include "aam/swap_setup.h"
 #include "aam/statistics.h"
 #include "cli.h"
 #include "commands.h"
@@ -95,84 +95,133 @@ aam::SwapMode parse_mode(const std::string& m) {
   throw UsageError("--mode must be face-swap, expression-transfer or track (got '" + m + "')");
 }
 
+// One line per face and frame, for applications and benchmarks.
+class FaceReportFile {
+ public:
+  explicit FaceReportFile(const std::string& path) {
+    if (path.empty()) return;
+    out_.open(path);
+    if (!out_) throw std::runtime_error(path + ": cannot write the report");
+    out_ << "frame,id,outcome,tracked,vouched,quality,x,y,width,height,target\n";
+  }
+  void write(const std::string& frame, const std::vector<aam::FaceReport>& faces) {
+    if (!out_.is_open()) return;
+    for (const aam::FaceReport& f : faces)
+      out_ << frame << ',' << f.id << ',' << aam::outcome_name(f.outcome) << ',' << f.tracked << ',' << f.vouched
+           << ',' << f.quality << ',' << f.region.x << ',' << f.region.y << ',' << f.region.width << ','
+           << f.region.height << ',' << f.target << '\n';
+  }
+
+ private:
+  std::ofstream out_;
+};
+
 }  // namespace
 
 int cmd_swap(int argc, char** argv) {
+  const aam::SwapOptions defaults;
   CommandLine cl(
-      "swap", "--source-model S --target-model T --input PATH --output PATH [options]",
-      "Tracks the face in the input with the source model, transfers its expression onto the target\n"
-      "model and composites the result: face swap (the target's face on the tracked head) or, with\n"
-      "--scene, expression transfer onto a still image of the target. Input and output are video\n"
-      "files or folders of images; every frame is written, unchanged when no face is tracked.",
+      "swap", "--source-model S --target-model T [--target-model T2 ...] --input PATH --output PATH [options]",
+      "Tracks every face in the input with the source model, transfers each one's expression onto a\n"
+      "target model and composites the result: face swap (a target's face on each tracked head) or,\n"
+      "with --scene, expression transfer onto a still image of the target. Several target models are\n"
+      "given to tracks in turn. Input and output are video files or folders of images (a folder of\n"
+      "unrelated photos, of any sizes, with --stills); every frame is written, unchanged where no face\n"
+      "is tracked (or with the faces that are not swapped hidden, with --conceal).",
       {
-          {"source-model", "FILE", "model that tracks the person in the input"},
-          {"target-model", "FILE", "model of the identity to render (same scheme and frame)"},
+          {"source-model", "FILE", "model that tracks the people in the input"},
+          {"target-model", "FILE", "model of an identity to render (same scheme and frame); repeatable", true},
           {"input", "PATH", "video file or folder of images"},
           {"output", "PATH", "video file (.mp4, .avi, .mkv, .webm) or folder for PNG frames"},
-          {"alpha", "A", "transfer weight from 0 (projection) to 1 (direct), default 0.6"},
-          {"scene", "IMAGE", "expression transfer onto this still image of the target"},
+          {"stills", "", "the input's images are unrelated photos: each is searched afresh"},
+          {"alpha", "A", "transfer weight from 0 (projection) to 1 (direct), default " + number_text(defaults.alpha)},
+          {"scene", "IMAGE", "expression transfer onto this still image of the (first) target"},
           {"mode", "MODE", "face-swap (default), expression-transfer (needs --scene) or track"},
+          {"max-faces", "N", "faces tracked and swapped at once (default " + std::to_string(defaults.max_faces) + ")"},
+          {"conceal", "HOW", "none (default), blur or pixelate: hide every face that is not swapped"},
+          {"linger", "N", "frames a lost face stays concealed where it was (default " +
+                              std::to_string(defaults.linger_frames) + ")"},
           {"weights", "FILE", "placement weight per landmark (numbers, one per landmark)"},
           {"no-color", "", "do not match the face's colours to the skin underneath"},
-          {"feather", "F", "mask edge softness as a fraction of the face width (default 0.04)"},
-          {"smoothing", "S", "temporal smoothing of the placement, 0 to 0.95 (default 0.3)"},
+          {"feather", "F", "mask edge softness as a fraction of the face width (default " +
+                               number_text(defaults.compositor.feather) + ")"},
+          {"smoothing", "S", "temporal smoothing of the placement, 0 to 0.95 (default " +
+                                 number_text(defaults.compositor.placement_smoothing) + ")"},
           {"range", "A:B", "only frames A to B-1"},
-          {"identity-frames", "N", "learn the source person's average over a track's first N frames and\n"
-                                   "                            transfer only the expression (default 100; 0: everything)"},
+          {"identity-frames", "N", "learn each source person's average over a track's first N frames and\n"
+                                   "                            transfer only the expression (default " +
+                                       std::to_string(defaults.identity_frames) + "; 0: everything)"},
+          {"report", "FILE", "write a line per face and frame (id, outcome, quality, region, target) as CSV"},
       });
   if (!cl.parse(argc, argv)) return 0;
   cl.reject_positional();
   aam::SwapOptions options;
-  options.alpha = cl.get_double("alpha", 0.6, 0, 1);
+  options.alpha = cl.get_double("alpha", defaults.alpha, 0, 1);
   options.compositor.colour_transfer = !cl.has("no-color");
   options.compositor.feather = cl.get_double("feather", options.compositor.feather, 0, 0.5);
   options.compositor.placement_smoothing =
       cl.get_double("smoothing", options.compositor.placement_smoothing, 0, 0.95);
   options.identity_frames = cl.get_int("identity-frames", options.identity_frames, 0, 1000000);
+  options.max_faces = cl.get_int("max-faces", options.max_faces, 1, 64);
+  options.linger_frames = cl.get_int("linger", options.linger_frames, 0, 100000);
+  try {
+    options.conceal = aam::conceal_mode_of(cl.get("conceal", "none"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--") + e.what());
+  }
   options.mode = cl.has("mode") ? parse_mode(cl.get("mode"))
                                 : (cl.has("scene") ? aam::SwapMode::ExpressionTransfer : aam::SwapMode::FaceSwap);
   if (options.mode == aam::SwapMode::ExpressionTransfer && !cl.has("scene"))
     throw UsageError("expression-transfer needs --scene IMAGE");
   if (cl.has("weights")) options.weights = read_weights(cl.get("weights"));
-  const auto source = std::make_shared<const aam::Model>(aam::load_model(cl.require("source-model")));
-  const auto target = std::make_shared<const aam::Model>(aam::load_model(cl.require("target-model")));
-  if (!source->fitting) throw std::runtime_error(cl.get("source-model") + ": the source model has no fitting data");
+  // Offline, detection runs on this thread: the same output every run.
+  options.background_detection = false;
+  aam::SwapFiles files;
+  files.source_model = cl.require("source-model");
+  files.target_models = cl.get_all("target-model");
+  if (files.target_models.empty()) throw UsageError("--target-model is required");
+  files.target_scene = cl.get("scene");
+  const bool stills = cl.has("stills");
   const auto [first, last] = frame_range(cl);
+  aam::ModelCache models;
+  std::vector<aam::SwapSetupError> warnings;
+  const std::unique_ptr<aam::FaceSwapper> swapper = aam::build_face_swapper(files, options, models, &warnings);
+  for (const auto& w : warnings) std::fprintf(stderr, "warning: %s\n", w.what());
   FrameSource input(cl.require("input"), first, last);
   FrameSink output(cl.require("output"), input.fps());
-  aam::FaceSwapper swapper(source, target, options);
-  if (cl.has("scene")) {
-    const cv::Mat scene = cv::imread(cl.get("scene"), cv::IMREAD_COLOR);
-    if (scene.empty()) throw std::runtime_error(cl.get("scene") + ": cannot read the scene image");
-    try {
-      swapper.set_scene(scene);
-    } catch (const std::runtime_error& e) {
-      throw std::runtime_error(cl.get("scene") + ": " + e.what());
-    }
-  }
+  FaceReportFile report(cl.get("report"));
   cv::Mat frame;
+  cv::Size last_size;
   std::string name;
-  int frames = 0, swapped = 0;
+  int frames = 0, with_face = 0, faces_swapped = 0, faces_concealed = 0;
   std::vector<double> track_ms, transfer_ms, composite_ms;
   Progress progress(true);
   while (input.next(frame, name)) {
-    const aam::TrackResult& r = swapper.process(frame, aam::PixelLayout::bgr());
+    // A photo of another size (or any photo, with --stills) is another scene.
+    if (stills || frame.size() != last_size) swapper->reset();
+    last_size = frame.size();
+    const std::vector<aam::FaceReport>& faces = swapper->process(frame, aam::PixelLayout::bgr());
     ++frames;
-    if (r.tracked) {
-      ++swapped;
-      const auto& t = swapper.timings();
+    const aam::SwapTimings& t = swapper->timings();
+    if (t.swapped > 0) {
+      ++with_face;
       track_ms.push_back(t.track_ms);
       transfer_ms.push_back(t.transfer_ms);
-      composite_ms.push_back(t.composite.placement_ms + t.composite.colour_ms + t.composite.render_ms);
+      composite_ms.push_back(t.composite.total());
     }
+    for (const aam::FaceReport& f : faces) {
+      faces_swapped += f.outcome == aam::FaceOutcome::Swapped;
+      faces_concealed += f.outcome == aam::FaceOutcome::Concealed;
+    }
+    report.write(name, faces);
     output.write(frame, name);
     progress.update("swapping", frames, input.size());
   }
   progress.finish();
-  std::printf("frames %d, with a face %d, passed unchanged %d; median ms: tracking %.2f, transfer %.2f, "
-              "placement+colour+compositing %.2f\n",
-              frames, swapped, frames - swapped, aam::percentile(track_ms, 50), aam::percentile(transfer_ms, 50),
-              aam::percentile(composite_ms, 50));
+  std::printf("frames %d, with a face swapped %d, passed unchanged %d; faces swapped %d, concealed %d; "
+              "median ms: tracking %.2f, transfer %.2f, placement+colour+compositing %.2f\n",
+              frames, with_face, frames - with_face, faces_swapped, faces_concealed, aam::percentile(track_ms, 50),
+              aam::percentile(transfer_ms, 50), aam::percentile(composite_ms, 50));
   return 0;
 }
 

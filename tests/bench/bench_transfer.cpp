@@ -79,6 +79,21 @@ double motion(const Shape& a, const Shape& b) {
 
 }  // namespace
 
+// One face, detected on this thread: the figures of every run are the same.
+SwapOptions one_face() {
+  SwapOptions o;
+  o.max_faces = 1;
+  o.background_detection = false;
+  return o;
+}
+
+// The face swapped in a frame, or null.
+const FaceReport* swapped_face(const std::vector<FaceReport>& faces) {
+  for (const FaceReport& f : faces)
+    if (f.outcome == FaceOutcome::Swapped) return &f;
+  return nullptr;
+}
+
 int main() {
   const std::string data = require_shared_data({"webcam_cap12", "fgnet_talking_face"});
   const auto generic = shipped_model("generic-ibug68.aam"), franck = shipped_model("franck-ibug68.aam"), cap12 = shipped_model("cap12-ibug68.aam");
@@ -92,7 +107,7 @@ int main() {
               "tracks only its own colours.\n");
   for (const auto& [source_name, source] : {std::pair{"cap12-ibug68 (person-specific)", cap12}, std::pair{"generic-ibug68", generic}}) {
     for (double alpha : {0.0, 0.6, 1.0}) {
-      SwapOptions o;
+      SwapOptions o = one_face();
       o.alpha = alpha;
       o.compositor.colour_transfer = false;
       FaceSwapper swapper(source, franck, o);
@@ -101,9 +116,9 @@ int main() {
       int lost = 0;
       for (const auto& f : webcam) {
         cv::Mat frame = f.clone();
-        const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
-        if (!r.tracked) continue;
-        const Shape in = r.landmarks;
+        const FaceReport* r = swapped_face(swapper.process(frame, PixelLayout::bgr()));
+        if (!r) continue;
+        const Shape in = r->landmarks;
         const TrackResult& o2 = output_tracker.track(frame, PixelLayout::bgr());
         if (!o2.tracked) {
           ++lost;
@@ -122,14 +137,13 @@ int main() {
 
   std::printf("\nSeam: mean gradient magnitude across the mask edge over that inside the face (input: no swap)\n");
   for (int colour = -1; colour <= 1; ++colour) {
-    SwapOptions o;
+    SwapOptions o = one_face();
     o.compositor.colour_transfer = colour == 1;
     FaceSwapper swapper(generic, franck, o);
     Seam seam;
     for (size_t i = 0; i < webcam.size(); i += 5) {
       cv::Mat frame = webcam[i].clone();
-      const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
-      if (!r.tracked) continue;
+      if (!swapped_face(swapper.process(frame, PixelLayout::bgr()))) continue;
       seam.add(colour < 0 ? webcam[i] : frame, swapper.compositor().placed_shape(), scheme);
     }
     std::printf("  %-26s edge %.1f, inside %.1f, ratio %.2f\n",
@@ -156,7 +170,7 @@ int main() {
       if (ok && m < best_motion) best_motion = m, best = i;
     }
     for (double smoothing : {0.0, 0.3, 0.5}) {
-      SwapOptions o;
+      SwapOptions o = one_face();
       o.compositor.placement_smoothing = smoothing;
       FaceSwapper swapper(generic, franck, o);
       // Lead in so the tracker and the identity average settle.
@@ -168,11 +182,11 @@ int main() {
       std::vector<double> mt, mp;
       for (size_t i = best; i < best + 25; ++i) {
         cv::Mat f = webcam[i].clone();
-        const TrackResult& r = swapper.process(f, PixelLayout::bgr());
-        if (!r.tracked) continue;
+        const FaceReport* r = swapped_face(swapper.process(f, PixelLayout::bgr()));
+        if (!r) continue;
         const Shape placed = swapper.compositor().placed_shape();
-        if (prev_tracked.rows()) mt.push_back(motion(r.landmarks, prev_tracked)), mp.push_back(motion(placed, prev_placed));
-        prev_tracked = r.landmarks, prev_placed = placed;
+        if (prev_tracked.rows()) mt.push_back(motion(r->landmarks, prev_tracked)), mp.push_back(motion(placed, prev_placed));
+        prev_tracked = r->landmarks, prev_placed = placed;
       }
       std::printf("  frames %zu-%zu, placement smoothing %.1f: tracked %.4f, placed %.4f (placed/tracked %.2f)\n", best,
                   best + 24, smoothing, mean_of(mt), mean_of(mp), mean_of(mt) > 0 ? mean_of(mp) / mean_of(mt) : 0);
@@ -187,12 +201,11 @@ int main() {
   for (const auto& [what, frames, target] :
        {std::tuple{"400x300 webcam -> franck", &webcam, franck},
         std::tuple{"720x576 Talking Face -> cap12", static_cast<const std::vector<cv::Mat>*>(&tf_frames), cap12}}) {
-    FaceSwapper swapper(generic, target, SwapOptions{});
+    FaceSwapper swapper(generic, target, one_face());
     std::vector<double> transfer, placement, colour, render, total, tracking;
     for (const auto& f : *frames) {
       cv::Mat frame = f.clone();
-      const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
-      if (!r.tracked) continue;
+      if (!swapped_face(swapper.process(frame, PixelLayout::bgr()))) continue;
       const SwapTimings& t = swapper.timings();
       transfer.push_back(t.transfer_ms);
       placement.push_back(t.composite.placement_ms);

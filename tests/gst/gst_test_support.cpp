@@ -256,6 +256,9 @@ Harness::Harness(const Properties& properties) {
   element = gst_element_factory_make("aamfaceswap", nullptr);
   if (!element) throw std::runtime_error("no aamfaceswap element: is GST_PLUGIN_PATH set to the plugin's folder?");
   gst_object_ref_sink(element);
+  // Unless a test says otherwise, detection runs on the streaming thread, so
+  // that a frame with a face is tracked the moment it is pushed.
+  set("detection", "synchronous");
   for (const auto& [name, value] : properties) set(name, value);
   bus = gst_bus_new();
   gst_element_set_bus(element, bus);

@@ -103,6 +103,7 @@ bool contains(const std::string& haystack, const std::string& needle);
 
 // aamfaceswap in a GstHarness, with the given properties (strings, as on a
 // gst-launch line) set before it starts, and a bus for its messages.
+// Detection is synchronous unless the properties set it.
 using Properties = std::vector<std::pair<std::string, std::string>>;
 class Harness {
  public:

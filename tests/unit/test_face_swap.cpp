@@ -2,6 +2,7 @@
 // rendered from a model and on frames without one.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <opencv2/imgproc.hpp>
 
@@ -35,15 +36,35 @@ cv::Rect changed_region(const cv::Mat& a, const cv::Mat& b) {
   return nz.empty() ? cv::Rect() : cv::boundingRect(nz);
 }
 
+// Detection on the caller's thread: the same result every run.
+SwapOptions synchronous() {
+  SwapOptions o;
+  o.background_detection = false;
+  return o;
+}
+
+int count(const std::vector<FaceReport>& faces, FaceOutcome outcome) {
+  return static_cast<int>(std::count_if(faces.begin(), faces.end(), [&](const FaceReport& f) { return f.outcome == outcome; }));
+}
+
+bool any_tracked(const std::vector<FaceReport>& faces) {
+  return std::any_of(faces.begin(), faces.end(), [](const FaceReport& f) { return f.tracked; });
+}
+
 }  // namespace
 
 TEST(FaceSwap, ReplacesTheTrackedFaceAndNothingElse) {
   const auto source = shipped_model("generic-ibug68.aam"), target = shipped_model("franck-ibug68.aam");
-  FaceSwapper swapper(source, target, SwapOptions{});
+  FaceSwapper swapper(source, target, synchronous());
   const cv::Mat input = face_frame(*source, {640, 480}, 90, {330, 250});
   cv::Mat frame = input.clone();
-  const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
+  const std::vector<FaceReport>& faces = swapper.process(frame, PixelLayout::bgr());
+  ASSERT_EQ(faces.size(), 1u);
+  const FaceReport& r = faces[0];
   ASSERT_TRUE(r.tracked);
+  EXPECT_EQ(r.outcome, FaceOutcome::Swapped);
+  EXPECT_EQ(r.id, 1);
+  EXPECT_TRUE(r.started);
   const cv::Rect changed = changed_region(input, frame);
   ASSERT_GT(changed.area(), 0) << "the face was not replaced";
   const double x0 = r.landmarks.col(0).minCoeff(), x1 = r.landmarks.col(0).maxCoeff();
@@ -59,18 +80,20 @@ TEST(FaceSwap, ReplacesTheTrackedFaceAndNothingElse) {
 }
 
 TEST(FaceSwap, FramesWithoutAFaceAreLeftBitIdentical) {
-  FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), SwapOptions{});
+  SwapOptions o = synchronous();
+  o.conceal = ConcealMode::Blur;
+  FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), o);
   for (unsigned seed : {1u, 2u, 3u}) {
     const cv::Mat input = testing_support::synthetic_texture_image(320, 240, seed);
     cv::Mat frame = input.clone();
-    EXPECT_FALSE(swapper.process(frame, PixelLayout::bgr()).tracked);
+    EXPECT_TRUE(swapper.process(frame, PixelLayout::bgr()).empty());
     EXPECT_EQ(cv::norm(input, frame, cv::NORM_INF), 0.0);
   }
 }
 
 TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
   const auto source = shipped_model("generic-ibug68.aam"), target = shipped_model("franck-ibug68.aam");
-  SwapOptions o;
+  SwapOptions o = synchronous();
   o.mode = SwapMode::ExpressionTransfer;
   FaceSwapper swapper(source, target, o);
   // The scene: the target's own face, in a picture of another size.
@@ -78,7 +101,7 @@ TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
   swapper.set_scene(scene);
   const cv::Mat input = face_frame(*source, {640, 480}, 90, {300, 250});
   cv::Mat frame = input.clone();
-  ASSERT_TRUE(swapper.process(frame, PixelLayout::bgr()).tracked);
+  ASSERT_TRUE(any_tracked(swapper.process(frame, PixelLayout::bgr())));
   // The output is the scene (scaled to cover 640 × 480), not the input.
   cv::Mat scaled;
   cv::resize(scene, scaled, cv::Size(640, 512));
@@ -88,7 +111,8 @@ TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
   EXPECT_GT(cv::norm(frame(corner), input(corner), cv::NORM_L1) / corner.area(), 10.0);
   // A frame without a face shows the scene as it is.
   cv::Mat empty = testing_support::synthetic_texture_image(640, 480, 11);
-  EXPECT_FALSE(swapper.process(empty, PixelLayout::bgr()).tracked);
+  swapper.reset();
+  EXPECT_FALSE(any_tracked(swapper.process(empty, PixelLayout::bgr())));
   EXPECT_LT(cv::norm(empty(corner), expected(corner), cv::NORM_L1) / corner.area(), 10.0);
   // A scene without a face is refused.
   EXPECT_THROW(swapper.set_scene(testing_support::synthetic_texture_image(300, 300, 5)), std::runtime_error);
@@ -96,13 +120,15 @@ TEST(FaceSwap, ExpressionTransferPaintsTheSceneWithTheTargetFace) {
 
 TEST(FaceSwap, TrackModeDrawsOnlyTheLandmarks) {
   const auto source = shipped_model("generic-ibug68.aam");
-  SwapOptions o;
+  SwapOptions o = synchronous();
   o.mode = SwapMode::Track;
   FaceSwapper swapper(source, shipped_model("franck-ibug68.aam"), o);
   const cv::Mat input = face_frame(*source, {640, 480}, 90, {320, 240});
   cv::Mat frame = input.clone();
-  const TrackResult& r = swapper.process(frame, PixelLayout::bgr());
-  ASSERT_TRUE(r.tracked);
+  const std::vector<FaceReport>& faces = swapper.process(frame, PixelLayout::bgr());
+  ASSERT_EQ(faces.size(), 1u);
+  ASSERT_TRUE(faces[0].tracked);
+  EXPECT_EQ(faces[0].outcome, FaceOutcome::Drawn);
   cv::Mat diff;
   cv::absdiff(input, frame, diff);
   cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);

@@ -1,0 +1,147 @@
+#include "aam/detection_feed.h"
+
+#include <algorithm>
+#include <chrono>
+#include <opencv2/imgproc.hpp>
+
+#include "aam/timing.h"
+
+namespace aam {
+namespace {
+
+// Frames are shrunk by a whole factor to at least this width before they are
+// handed to the detector: the detectors work at 200-320 pixels across (the
+// cascade shrinks further itself), and a smaller copy is quicker to make.
+constexpr int kDetectionInputWidth = 320;
+
+}  // namespace
+
+void shrink_to_bgr(const cv::Mat& frame, const PixelLayout& layout, int factor, cv::Mat& out, cv::Mat& scratch) {
+  if (frame.depth() != CV_8U || frame.channels() != layout.channels)
+    throw std::invalid_argument("shrink_to_bgr: image does not match its pixel layout");
+  factor = std::max(1, factor);
+  const cv::Size size(frame.cols / factor, frame.rows / factor);
+  if (size.width < 1 || size.height < 1) {
+    out.release();
+    return;
+  }
+  const cv::Mat* src = &frame;
+  if (factor > 1) {
+    cv::resize(frame, scratch, size, 0, 0, cv::INTER_AREA);
+    src = &scratch;
+  }
+  out.create(size, CV_8UC3);
+  if (layout.channels == 1) {
+    cv::cvtColor(*src, out, cv::COLOR_GRAY2BGR);
+    return;
+  }
+  const int order[] = {layout.b, 0, layout.g, 1, layout.r, 2};
+  cv::mixChannels(src, 1, &out, 1, order, 3);
+}
+
+DetectionFeed::DetectionFeed(std::unique_ptr<FaceDetector> detector, bool background)
+    : detector_(std::move(detector)), background_(background) {
+  if (!detector_) throw std::invalid_argument("a detection feed needs a detector");
+  if (background_) thread_ = std::thread(&DetectionFeed::run, this);
+}
+
+void DetectionFeed::set_background(bool background) {
+  if (background == background_) return;
+  if (background) {
+    if (!thread_.joinable()) thread_ = std::thread(&DetectionFeed::run, this);
+  } else {
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [this] { return !busy_; });
+  }
+  background_ = background;
+}
+
+DetectionFeed::~DetectionFeed() {
+  if (!thread_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+}
+
+bool DetectionFeed::idle() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return !busy_;
+}
+
+void DetectionFeed::submit(const cv::Mat& frame, const PixelLayout& layout, int64_t index) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (busy_) return;
+  }
+  input_factor_ = std::max(1, frame.cols / kDetectionInputWidth);
+  shrink_to_bgr(frame, layout, input_factor_, input_, scratch_);
+  input_index_ = index;
+  if (!background_) {
+    detect_now(false);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    busy_ = true;
+    input_generation_ = generation_;
+  }
+  wake_.notify_all();
+}
+
+void DetectionFeed::detect_now(bool background) {
+  Detections found;
+  found.frame = input_index_;
+  std::string error;
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    if (!input_.empty()) found.boxes = detector_->detect(input_, PixelLayout::bgr());
+  } catch (const std::exception& e) {
+    error = e.what();
+    found.boxes.clear();
+  }
+  found.ms = ms_since(t0);
+  for (cv::Rect& b : found.boxes)
+    b = cv::Rect(b.x * input_factor_, b.y * input_factor_, b.width * input_factor_, b.height * input_factor_);
+  std::lock_guard<std::mutex> lock(mutex_);
+  busy_ = false;
+  done_.notify_all();
+  if (background && input_generation_ != generation_) return;  // discarded meanwhile
+  result_ = std::move(found);
+  ready_ = true;
+  if (!error.empty()) error_ = error;
+}
+
+void DetectionFeed::run() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  for (;;) {
+    wake_.wait(lock, [this] { return stopping_ || busy_; });
+    if (stopping_) return;
+    lock.unlock();
+    detect_now(true);
+    lock.lock();
+  }
+}
+
+bool DetectionFeed::take(Detections& out) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!ready_) return false;
+  std::swap(out, result_);
+  ready_ = false;
+  return true;
+}
+
+void DetectionFeed::discard() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++generation_;
+  ready_ = false;
+}
+
+std::string DetectionFeed::last_error() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return error_;
+}
+
+}  // namespace aam

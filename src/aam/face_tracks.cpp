@@ -1,0 +1,263 @@
+#include "aam/face_tracks.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "aam/timing.h"
+
+namespace aam {
+namespace {
+
+std::unique_ptr<FaceDetector> detector_for(const std::shared_ptr<const Model>& model) {
+  if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
+  return std::make_unique<CascadeDetector>(model->fitting->detector);
+}
+
+void lose(TrackedFace& face) {
+  face.fit.tracked = false;
+  face.vouched = false;
+  face.frames_lost = 1;
+  face.check_requested = face.below_since = face.confirmed_frame = -1;
+}
+
+}  // namespace
+
+cv::Rect face_region(const Shape& landmarks) {
+  if (landmarks.rows() == 0 || !landmarks.allFinite()) return {};
+  const double x0 = std::floor(landmarks.col(0).minCoeff()), y0 = std::floor(landmarks.col(1).minCoeff());
+  const double x1 = std::ceil(landmarks.col(0).maxCoeff()), y1 = std::ceil(landmarks.col(1).maxCoeff());
+  // Bounded, so that a wild fit cannot overflow an int.
+  const double lim = 1 << 24;
+  const int ix0 = static_cast<int>(std::clamp(x0, -lim, lim)), iy0 = static_cast<int>(std::clamp(y0, -lim, lim));
+  const int ix1 = static_cast<int>(std::clamp(x1, -lim, lim)), iy1 = static_cast<int>(std::clamp(y1, -lim, lim));
+  return {ix0, iy0, std::max(1, ix1 - ix0 + 1), std::max(1, iy1 - iy0 + 1)};
+}
+
+bool same_face(const cv::Rect& a, const cv::Rect& b) {
+  if (a.empty() || b.empty()) return false;
+  const double sa = std::max(a.width, a.height), sb = std::max(b.width, b.height);
+  const double dx = (a.x + 0.5 * a.width) - (b.x + 0.5 * b.width), dy = (a.y + 0.5 * a.height) - (b.y + 0.5 * b.height);
+  const double ratio = sa / sb;
+  return std::hypot(dx, dy) < std::max(sa, sb) / 3 && ratio < 1.6 && ratio > 1 / 1.6;
+}
+
+MultiFaceTracker::MultiFaceTracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
+                                   const MultiFaceTrackerOptions& options)
+    : options_(options),
+      fitting_(model),
+      feed_(detector ? std::move(detector) : detector_for(model), options.background_detection) {
+  set_options(options);
+}
+
+void MultiFaceTracker::set_options(const MultiFaceTrackerOptions& options) {
+  if (options.max_faces < 1) throw std::invalid_argument("max-faces must be at least 1");
+  if (options.detect_interval < 1) throw std::invalid_argument("the detection interval must be at least 1 frame");
+  if (options.linger_frames < 0 || options.max_unconfirmed_frames < 1)
+    throw std::invalid_argument("linger and confirmation frames must not be negative");
+  options_ = options;
+  feed_.set_background(options.background_detection);
+  threshold_ = tracking_threshold(fitting_.model(), options_.tracker);
+  // Fewer faces allowed: the youngest tracks go.
+  int tracked = 0;
+  faces_.erase(std::remove_if(faces_.begin(), faces_.end(),
+                              [&](const TrackedFace& f) { return f.fit.tracked && ++tracked > options_.max_faces; }),
+               faces_.end());
+}
+
+void MultiFaceTracker::reset() {
+  faces_.clear();
+  untracked_.clear();
+  feed_.discard();
+  detections_ = Detections();
+  detections_new_ = false;
+  last_submitted_ = -1;
+}
+
+void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, TrackedFace& face) {
+  const TrackerOptions& o = options_.tracker;
+  TrackResult& r = face.fit;
+  r.detected = false;
+  face.started = false;
+  // The previous pose, but the shape pulled towards the mean (as Tracker does).
+  r.state.params *= o.shape_carry;
+  const auto t0 = std::chrono::steady_clock::now();
+  const bool kept = fitting_.fit(frame, layout, r, threshold_ - o.keep_margin);
+  r.fit_ms = ms_since(t0);
+  timings_.fit_ms += r.fit_ms;
+  if (!kept) {
+    lose(face);
+    return;
+  }
+  ++face.age;
+  face.region = face_region(r.landmarks);
+  const int64_t n = frame_index_;
+  if (r.quality >= threshold_ + o.verify_margin) {
+    face.check_requested = face.below_since = -1;
+    face.frames_since_verification = 0;
+  } else if (r.quality >= threshold_) {
+    // Just above the threshold: checked by the detector on the first frame
+    // in doubt and every verify_interval frames after.
+    face.below_since = -1;
+    if (face.check_requested < 0 && face.frames_since_verification++ % std::max(1, o.verify_interval) == 0)
+      face.check_requested = n;
+  } else {
+    // Kept under the threshold only while detections confirm a face there.
+    if (face.below_since < 0) face.below_since = n;
+    if (face.check_requested < 0) face.check_requested = n;
+    if (face.confirmed_frame < face.below_since && n - face.below_since >= options_.max_unconfirmed_frames) lose(face);
+  }
+}
+
+void MultiFaceTracker::use_detections(const cv::Mat& frame, const PixelLayout& layout) {
+  const std::vector<cv::Rect>& boxes = detections_.boxes;
+  for (TrackedFace& face : faces_) {
+    if (!face.fit.tracked || face.check_requested < 0 || face.check_requested > detections_.frame) continue;
+    const cv::Rect* box = box_of_face(boxes, face.fit.landmarks);
+    if (!box) {
+      lose(face);
+      continue;
+    }
+    face.confirmed_frame = detections_.frame;
+    face.check_requested = -1;
+    if (face.fit.quality < threshold_) {
+      const auto t0 = std::chrono::steady_clock::now();
+      fitting_.refit_if_better(frame, layout, *box, face.fit, threshold_ - options_.tracker.keep_margin);
+      timings_.fit_ms += ms_since(t0);
+      face.region = face_region(face.fit.landmarks);
+    }
+  }
+  start_faces(frame, layout);
+  detections_new_ = false;
+}
+
+void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layout) {
+  untracked_.clear();
+  for (const cv::Rect& box : detections_.boxes) {
+    bool known = false;
+    for (const TrackedFace& face : faces_)
+      if (face.fit.tracked && (same_face(face.region, box) || box_of_face({box}, face.fit.landmarks))) known = true;
+    if (known) continue;
+    const int tracked = static_cast<int>(
+        std::count_if(faces_.begin(), faces_.end(), [](const TrackedFace& f) { return f.fit.tracked; }));
+    if (tracked >= options_.max_faces) {
+      untracked_.push_back(box);
+      continue;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool good = fitting_.fit_box(frame, layout, box, trial_, threshold_);
+    timings_.fit_ms += ms_since(t0);
+    if (!good) {
+      untracked_.push_back(box);
+      continue;
+    }
+    const cv::Rect region = face_region(trial_.landmarks);
+    // A face found again where a lost one was takes up its track.
+    auto resumed = std::find_if(faces_.begin(), faces_.end(), [&](const TrackedFace& f) {
+      return f.frames_lost > 0 && same_face(f.region, region);
+    });
+    if (resumed == faces_.end()) {
+      faces_.emplace_back();
+      resumed = faces_.end() - 1;
+      resumed->id = next_id_++;
+    }
+    TrackedFace& face = *resumed;
+    face.fit = trial_;
+    face.fit.tracked = true;
+    face.fit.detected = true;
+    face.started = true;
+    face.age = 0;
+    face.frames_lost = 0;
+    face.region = region;
+    face.check_requested = face.below_since = -1;
+    face.confirmed_frame = detections_.frame;
+    face.frames_since_verification = 0;
+  }
+}
+
+void MultiFaceTracker::drop_duplicates() {
+  // Two tracks on one face (one has jumped onto the other's face, or they
+  // met): the older keeps it.
+  for (size_t i = 0; i < faces_.size(); ++i) {
+    for (size_t j = i + 1; j < faces_.size(); ++j) {
+      TrackedFace& a = faces_[i];
+      TrackedFace& b = faces_[j];
+      if (!a.fit.tracked || !b.fit.tracked || !same_face(a.region, b.region)) continue;
+      const bool a_older = a.age != b.age ? a.age > b.age : a.id < b.id;
+      TrackedFace& loser = a_older ? b : a;
+      loser.fit.tracked = false;
+      loser.frames_lost = options_.linger_frames + 1;  // gone, not lingering: its face is tracked
+    }
+  }
+}
+
+bool MultiFaceTracker::detection_due() const {
+  int tracked = 0;
+  bool checks = false;
+  for (const TrackedFace& f : faces_) {
+    if (!f.fit.tracked) continue;
+    ++tracked;
+    checks = checks || f.check_requested >= 0;
+  }
+  const int64_t since = last_submitted_ < 0 ? INT64_MAX : frame_index_ - last_submitted_;
+  if (tracked == 0) return since >= std::max(1, options_.tracker.detect_interval);
+  if (checks || !untracked_.empty()) return true;
+  return (tracked < options_.max_faces || options_.report_all_faces) && since >= options_.detect_interval;
+}
+
+const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, const PixelLayout& layout) {
+  ++frame_index_;
+  timings_ = MultiFaceTimings();
+  if (feed_.background()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (feed_.take(detections_)) detections_new_ = true;
+    timings_.detect_ms += ms_since(t0);
+  }
+
+  for (TrackedFace& face : faces_) {
+    if (face.fit.tracked)
+      follow(frame, layout, face);
+    else
+      ++face.frames_lost;
+  }
+
+  if (!feed_.background() && detection_due()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    feed_.submit(frame, layout, frame_index_);
+    last_submitted_ = frame_index_;
+    if (feed_.take(detections_)) detections_new_ = true;
+    timings_.detect_ms += ms_since(t0);
+  }
+  if (detections_new_) {
+    timings_.detection_taken = true;
+    timings_.detector_ms = detections_.ms;
+    use_detections(frame, layout);
+  }
+  drop_duplicates();
+  faces_.erase(std::remove_if(faces_.begin(), faces_.end(),
+                              [&](const TrackedFace& f) { return f.frames_lost > options_.linger_frames; }),
+               faces_.end());
+  // Tracked faces first, oldest track first.
+  std::stable_sort(faces_.begin(), faces_.end(), [](const TrackedFace& a, const TrackedFace& b) {
+    if (a.fit.tracked != b.fit.tracked) return a.fit.tracked;
+    return a.id < b.id;
+  });
+  const auto t_finish = std::chrono::steady_clock::now();
+  for (TrackedFace& face : faces_) {
+    if (face.fit.tracked)
+      face.vouched = face.fit.quality >= threshold_ ||
+                     (face.below_since >= 0 && face.confirmed_frame >= face.below_since);
+    if (face.frames_lost <= 1) fitting_.finish(frame, layout, compute_appearance_, face.fit);
+  }
+  timings_.fit_ms += ms_since(t_finish);
+
+  if (feed_.background() && detection_due() && feed_.idle()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    feed_.submit(frame, layout, frame_index_);
+    last_submitted_ = frame_index_;
+    timings_.detect_ms += ms_since(t0);
+  }
+  return faces_;
+}
+
+}  // namespace aam
