@@ -11,6 +11,7 @@ test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
 test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
 
 test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
+  'support/synthetic_world.cpp',
   dependencies : [aamcore_dep, gtest_nomain_dep])
 test_support_dep = declare_dependency(link_with : test_support,
   include_directories : include_directories('support'),
@@ -26,7 +27,8 @@ make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthe
 test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 
 # Unit tests: no shared data needed.
-foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
+foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
+    'compositor', 'conceal', 'face_swap']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)

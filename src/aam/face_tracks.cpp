@@ -90,6 +90,7 @@ void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, T
     return;
   }
   ++face.age;
+  face.previous_region = face.region;
   face.region = face_region(r.landmarks);
   const int64_t n = frame_index_;
   if (r.quality >= threshold_ + o.verify_margin) {
@@ -168,23 +169,41 @@ void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layo
     face.started = true;
     face.age = 0;
     face.frames_lost = 0;
-    face.region = region;
+    face.region = face.previous_region = region;
     face.check_requested = face.below_since = -1;
     face.confirmed_frame = detections_.frame;
     face.frames_since_verification = 0;
   }
 }
 
+namespace {
+
+// How far a face's region moved in this frame, in face sizes.
+double jump_of(const TrackedFace& f) {
+  const cv::Rect &a = f.region, &b = f.previous_region;
+  const double size = std::max(1, std::max(a.width, a.height));
+  return std::hypot((a.x + 0.5 * a.width) - (b.x + 0.5 * b.width), (a.y + 0.5 * a.height) - (b.y + 0.5 * b.height)) /
+         size;
+}
+
+}  // namespace
+
 void MultiFaceTracker::drop_duplicates() {
-  // Two tracks on one face (one has jumped onto the other's face, or they
-  // met): the older keeps it.
+  // Two tracks on one face: one has jumped onto the other's face (it moved
+  // far in this frame), or a detection started a second one. The track that
+  // stayed where it was keeps the face; between equals, the older.
   for (size_t i = 0; i < faces_.size(); ++i) {
     for (size_t j = i + 1; j < faces_.size(); ++j) {
       TrackedFace& a = faces_[i];
       TrackedFace& b = faces_[j];
       if (!a.fit.tracked || !b.fit.tracked || !same_face(a.region, b.region)) continue;
-      const bool a_older = a.age != b.age ? a.age > b.age : a.id < b.id;
-      TrackedFace& loser = a_older ? b : a;
+      const double ja = jump_of(a), jb = jump_of(b);
+      bool a_keeps;
+      if (std::abs(ja - jb) > 0.1)
+        a_keeps = ja < jb;
+      else
+        a_keeps = a.age != b.age ? a.age > b.age : a.id < b.id;
+      TrackedFace& loser = a_keeps ? b : a;
       loser.fit.tracked = false;
       loser.frames_lost = options_.linger_frames + 1;  // gone, not lingering: its face is tracked
     }
@@ -193,15 +212,19 @@ void MultiFaceTracker::drop_duplicates() {
 
 bool MultiFaceTracker::detection_due() const {
   int tracked = 0;
-  bool checks = false;
+  bool checks = false, lingering = false;
   for (const TrackedFace& f : faces_) {
+    lingering = lingering || !f.fit.tracked;
     if (!f.fit.tracked) continue;
     ++tracked;
     checks = checks || f.check_requested >= 0;
   }
   const int64_t since = last_submitted_ < 0 ? INT64_MAX : frame_index_ - last_submitted_;
   if (tracked == 0) return since >= std::max(1, options_.tracker.detect_interval);
-  if (checks || !untracked_.empty()) return true;
+  // A face in doubt waits for a detection to confirm it; a lost one is
+  // looked for again at once (a blink, a hand passing); a detected face
+  // without a track may be started (or must be hidden) where it is now.
+  if (checks || lingering || !untracked_.empty()) return true;
   return (tracked < options_.max_faces || options_.report_all_faces) && since >= options_.detect_interval;
 }
 

@@ -23,7 +23,7 @@ struct MultiFaceTrackerOptions {
   bool background_detection = true;
   // While faces are tracked and there is room for more, look for new ones
   // every this many frames (every frame while none is tracked, while a face
-  // is in doubt, or while a detected face has no track).
+  // is in doubt or lingering, or while a detected face has no track).
   int detect_interval = 5;
   // Also detect on that schedule when every track is taken, so that faces
   // beyond max_faces are reported (what concealing them needs).
@@ -47,6 +47,7 @@ struct TrackedFace {
   int age = 0;              // frames since the track started
   int frames_lost = 0;      // > 0: lingering, not tracked for this many frames
   cv::Rect region;          // bounding box of the face (the last one seen while lingering)
+  cv::Rect previous_region; // the one before this frame's fit
 
   // State of the confirmation by the detector (kept by the tracker).
   int64_t check_requested = -1;   // frame index of a pending request, -1 if none

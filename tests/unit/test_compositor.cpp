@@ -3,6 +3,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <Eigen/Geometry>
+
 #include "aam/compositor.h"
 #include "aam/model_builder.h"
 #include "test_support.h"
@@ -190,4 +192,38 @@ TEST(Compositor, FeatherAndSmoothingOptionsAreChecked) {
   o.feather = 0.04;
   o.placement_smoothing = 1.0;
   EXPECT_THROW(compositor.set_options(o), std::invalid_argument);
+}
+
+// A colour transform is brought within the bounds of what skin under any
+// light can need: a turn of the colours beyond about 10°, an extreme gain,
+// or a large shift of the face's mean colour is a mismatch, not a skin tone.
+TEST(ColourBounds, ClampRotationScaleAndShiftOfTheMean) {
+  const ColourBounds bounds;
+  const Eigen::Vector3d mean(0.6, 0.45, 0.35);
+  ColourTransform c;
+  c.rotation = Eigen::AngleAxisd(0.8, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+  c.scale = 5;
+  c.translation << 0.9, -0.9, 0.0;
+  const ColourTransform b = bounded_colour(c, mean, bounds);
+  const Eigen::AngleAxisd turn(b.rotation);
+  EXPECT_NEAR(turn.angle(), bounds.max_rotation, 1e-9);
+  EXPECT_NEAR((turn.axis() - Eigen::Vector3d(1, 1, 0).normalized()).norm(), 0, 1e-9) << "about the same axis";
+  EXPECT_DOUBLE_EQ(b.scale, bounds.max_scale);
+  const Eigen::Vector3d moved = b.apply(mean) - mean;
+  EXPECT_LE(moved.cwiseAbs().maxCoeff(), bounds.max_shift + 1e-12);
+  // Within the bounds nothing changes.
+  ColourTransform mild;
+  mild.rotation = Eigen::AngleAxisd(0.05, Eigen::Vector3d(0, 0, 1)).toRotationMatrix();
+  mild.scale = 0.9;
+  mild.translation << 0.05, 0.02, -0.03;
+  const ColourTransform same = bounded_colour(mild, mean, bounds);
+  EXPECT_NEAR((same.rotation - mild.rotation).norm(), 0, 1e-12);
+  EXPECT_DOUBLE_EQ(same.scale, mild.scale);
+  EXPECT_NEAR((same.translation - mild.translation).norm(), 0, 1e-12);
+  // Garbage in (NaN) gives the identity, never a NaN colour.
+  ColourTransform nan;
+  nan.scale = std::nan("");
+  const ColourTransform id = bounded_colour(nan, mean, bounds);
+  EXPECT_DOUBLE_EQ(id.scale, 1.0);
+  EXPECT_TRUE(id.translation.isZero());
 }

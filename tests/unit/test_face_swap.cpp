@@ -8,6 +8,7 @@
 
 #include "aam/face_swap.h"
 #include "aam/model_io.h"
+#include "synthetic_world.h"
 #include "test_support.h"
 
 using namespace aam;
@@ -155,4 +156,117 @@ TEST(FaceSwap, ShippedModelsShareOneFrame) {
     EXPECT_TRUE(shipped_model(name)->fitting.has_value()) << name;
     EXPECT_EQ(shipped_model(name)->scheme->name, "ibug68");
   }
+}
+
+namespace {
+
+using synthetic::KnownFaceDetector;
+
+// A copy of the synthetic model whose mean face is redder: a second target
+// that can be told apart in the output.
+std::shared_ptr<const Model> redder(const std::shared_ptr<const Model>& m) {
+  auto r = std::make_shared<Model>(*m);
+  for (Eigen::Index k = 0; k < r->texture.mean.size(); k += 3)
+    r->texture.mean[k] = std::min(1.0f, r->texture.mean[k] + 0.25f);
+  return r;
+}
+
+double red_minus_blue(const cv::Mat& frame, const cv::Rect& r) {
+  const cv::Scalar m = cv::mean(frame(r & cv::Rect(0, 0, frame.cols, frame.rows)));
+  return m[2] - m[0];
+}
+
+}  // namespace
+
+TEST(FaceSwap, SwapsEveryFaceAndGivesTheTargetsInTurn) {
+  const auto model = synthetic::synthetic_model();
+  const Model& m = *model;
+  auto detector = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *detector;
+  SwapOptions o = synchronous();
+  o.identity_frames = 0;
+  o.compositor.colour_transfer = false;
+  FaceSwapper swapper(model, {model, redder(model)}, o, std::move(detector));
+  int first_target_of_left = -1;
+  for (int f = 0; f < 4; ++f) {
+    SCOPED_TRACE("frame " + std::to_string(f));
+    const FitState left = synthetic::state_at(m, 62, 0, 120 + f, 110, {}), right = synthetic::state_at(m, 62, 0, 360 - f, 110, {});
+    cv::Mat frame = testing_support::synthetic_texture_image(480, 220, 70 + f);
+    synthetic::draw_face(m, left, frame);
+    synthetic::draw_face(m, right, frame);
+    det.boxes = {synthetic::box_for(m, left), synthetic::box_for(m, right)};
+    const cv::Mat input = frame.clone();
+    const auto& faces = swapper.process(frame, PixelLayout::bgr());
+    ASSERT_EQ(faces.size(), 2u);
+    EXPECT_EQ(count(faces, FaceOutcome::Swapped), 2);
+    EXPECT_NE(faces[0].id, faces[1].id);
+    EXPECT_NE(faces[0].target, faces[1].target) << "two people do not become the same person";
+    const FaceReport& l = faces[0].region.x < faces[1].region.x ? faces[0] : faces[1];
+    const FaceReport& r = faces[0].region.x < faces[1].region.x ? faces[1] : faces[0];
+    if (f == 0) first_target_of_left = l.target;
+    EXPECT_EQ(l.target, first_target_of_left) << "a face keeps its target";
+    // The redder target shows where it was given.
+    const FaceReport& red = l.target == 1 ? l : r;
+    const FaceReport& plain = l.target == 1 ? r : l;
+    EXPECT_GT(red_minus_blue(frame, red.region) - red_minus_blue(input, red.region),
+              red_minus_blue(frame, plain.region) - red_minus_blue(input, plain.region) + 20);
+  }
+}
+
+TEST(FaceSwap, ConcealHidesEveryFaceThatIsNotSwapped) {
+  const auto model = synthetic::synthetic_model();
+  const Model& m = *model;
+  auto detector = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *detector;
+  SwapOptions o = synchronous();
+  o.max_faces = 1;
+  o.conceal = ConcealMode::Pixelate;
+  o.linger_frames = 3;
+  o.detect_interval = 1;
+  FaceSwapper swapper(model, model, o, std::move(detector));
+  const FitState left = synthetic::state_at(m, 62, 0, 120, 110, {}), right = synthetic::state_at(m, 62, 0, 360, 110, {});
+  auto frame_of = [&](bool with_left, unsigned seed) {
+    cv::Mat frame = testing_support::synthetic_texture_image(480, 220, seed);
+    if (with_left) synthetic::draw_face(m, left, frame);
+    synthetic::draw_face(m, right, frame);
+    det.boxes = {synthetic::box_for(m, right)};
+    if (with_left) det.boxes.insert(det.boxes.begin(), synthetic::box_for(m, left));
+    return frame;
+  };
+  // Two faces, room for one: one swapped, the other hidden.
+  cv::Mat frame = frame_of(true, 3);
+  const cv::Mat input = frame.clone();
+  const auto& faces = swapper.process(frame, PixelLayout::bgr());
+  ASSERT_EQ(faces.size(), 2u);
+  EXPECT_EQ(count(faces, FaceOutcome::Swapped), 1);
+  EXPECT_EQ(count(faces, FaceOutcome::Concealed), 1);
+  const FaceReport& hidden = faces[0].outcome == FaceOutcome::Concealed ? faces[0] : faces[1];
+  EXPECT_EQ(hidden.id, 0) << "a face beyond max-faces has no track";
+  EXPECT_FALSE(hidden.tracked);
+  const cv::Rect area = conceal_area(hidden.region, frame.size());
+  EXPECT_GT(cv::norm(frame(area), input(area), cv::NORM_L1), 0.0);
+  const int tracked_id = faces[0].outcome == FaceOutcome::Swapped ? faces[0].id : faces[1].id;
+  const bool left_is_tracked = (faces[0].outcome == FaceOutcome::Swapped ? faces[0] : faces[1]).region.x < 240;
+  ASSERT_TRUE(left_is_tracked) << "the first (largest, first listed) box is tracked";
+
+  // The tracked face leaves: its last region stays hidden while it lingers.
+  for (int f = 1; f <= 3; ++f) {
+    cv::Mat next = frame_of(false, 3 + f);
+    const cv::Mat before = next.clone();
+    const auto& now = swapper.process(next, PixelLayout::bgr());
+    const auto lingering = std::find_if(now.begin(), now.end(), [&](const FaceReport& r) { return r.id == tracked_id; });
+    ASSERT_NE(lingering, now.end()) << "frame " << f;
+    EXPECT_FALSE(lingering->tracked);
+    EXPECT_EQ(lingering->outcome, FaceOutcome::Concealed);
+    const cv::Rect last = conceal_area(lingering->region, next.size());
+    EXPECT_GT(cv::norm(next(last), before(last), cv::NORM_L1), 0.0) << "frame " << f;
+    // The other face now has the room: swapped once its track starts.
+    if (f >= 1) EXPECT_EQ(count(now, FaceOutcome::Swapped), 1) << "frame " << f;
+  }
+  cv::Mat later = frame_of(false, 9);
+  const auto& after = swapper.process(later, PixelLayout::bgr());
+  EXPECT_TRUE(std::none_of(after.begin(), after.end(), [&](const FaceReport& r) { return r.id == tracked_id; }))
+      << "gone once it has lingered";
+  EXPECT_EQ(count(after, FaceOutcome::Swapped), 1);
+  EXPECT_EQ(count(after, FaceOutcome::Concealed), 0);
 }

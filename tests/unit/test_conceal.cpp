@@ -1,0 +1,102 @@
+// Concealing a face that is not swapped: only the colour bytes of the grown
+// face region change, alpha and padding never do, and what is left of the
+// face is too coarse to recognise.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "aam/conceal.h"
+#include "test_support.h"
+
+using namespace aam;
+
+namespace {
+
+// Detail left in an image: mean absolute Laplacian.
+double detail(const cv::Mat& bgr) {
+  cv::Mat grey, lap;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::Laplacian(grey, lap, CV_32F);
+  return cv::mean(cv::abs(lap))[0];
+}
+
+}  // namespace
+
+TEST(Conceal, ModesByName) {
+  EXPECT_EQ(conceal_mode_of("none"), ConcealMode::None);
+  EXPECT_EQ(conceal_mode_of("blur"), ConcealMode::Blur);
+  EXPECT_EQ(conceal_mode_of("pixelate"), ConcealMode::Pixelate);
+  EXPECT_STREQ(conceal_name(ConcealMode::Pixelate), "pixelate");
+  try {
+    conceal_mode_of("smudge");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("smudge"), std::string::npos);
+  }
+}
+
+TEST(Conceal, AreaCoversTheForeheadAndStaysInTheFrame) {
+  const cv::Rect face(100, 100, 80, 100);
+  const cv::Rect a = conceal_area(face, {640, 480});
+  EXPECT_LE(a.x, 80);
+  EXPECT_GE(a.x + a.width, 200);
+  EXPECT_LE(a.y, 50) << "the forehead above the brows";
+  EXPECT_GE(a.y + a.height, 225);
+  const cv::Rect edge = conceal_area(cv::Rect(600, 440, 80, 100), {640, 480});
+  EXPECT_EQ(edge & cv::Rect(0, 0, 640, 480), edge);
+  EXPECT_TRUE(conceal_area(cv::Rect(), {640, 480}).empty());
+  EXPECT_TRUE(conceal_area(cv::Rect(700, 500, 50, 50), {640, 480}).empty());
+}
+
+TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
+  // Fine detail everywhere, as a face at close range has.
+  cv::Mat bgr = testing_support::synthetic_texture_image(320, 240, 9), noise(240, 320, CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
+  bgr += noise;
+  // An xRGB frame (colour in bytes 1-3, the x byte 0 set to a marker).
+  const PixelLayout xrgb{4, 1, 2, 3};
+  cv::Mat frame(240, 320, CV_8UC4);
+  const int to_xrgb[] = {2, 1, 1, 2, 0, 3};
+  cv::mixChannels(&bgr, 1, &frame, 1, to_xrgb, 3);
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x) frame.at<cv::Vec4b>(y, x)[0] = 0x5a;
+  const cv::Rect face(120, 90, 64, 80);
+  for (ConcealMode mode : {ConcealMode::Blur, ConcealMode::Pixelate}) {
+    SCOPED_TRACE(conceal_name(mode));
+    cv::Mat out = frame.clone();
+    Concealer concealer;
+    const cv::Rect area = concealer.conceal(out, xrgb, face, mode);
+    EXPECT_EQ(area, conceal_area(face, frame.size()));
+    int outside_changed = 0, x_changed = 0;
+    for (int y = 0; y < out.rows; ++y)
+      for (int x = 0; x < out.cols; ++x) {
+        const cv::Vec4b a = frame.at<cv::Vec4b>(y, x), b = out.at<cv::Vec4b>(y, x);
+        x_changed += a[0] != b[0];
+        if (!area.contains(cv::Point(x, y))) outside_changed += a != b;
+      }
+    EXPECT_EQ(outside_changed, 0);
+    EXPECT_EQ(x_changed, 0) << "the x byte is never written";
+    cv::Mat before(area.size(), CV_8UC3), after(area.size(), CV_8UC3);
+    const int from_xrgb[] = {3, 0, 2, 1, 1, 2};
+    cv::Mat in_roi = frame(area), out_roi = out(area);
+    cv::mixChannels(&in_roi, 1, &before, 1, from_xrgb, 3);
+    cv::mixChannels(&out_roi, 1, &after, 1, from_xrgb, 3);
+    if (mode == ConcealMode::Blur) EXPECT_LT(detail(after), 0.15 * detail(before));
+    // The mean colour stays (the head still reads as a head of that tone).
+    const cv::Scalar ma = cv::mean(before), mb = cv::mean(after);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(ma[c], mb[c], 6.0);
+  }
+  // Pixelated: blocks of about an eighth of the face.
+  cv::Mat out = frame.clone();
+  Concealer().conceal(out, xrgb, face, ConcealMode::Pixelate);
+  const cv::Rect area = conceal_area(face, frame.size());
+  int runs = 0;
+  for (int x = area.x + 1; x < area.x + area.width; ++x)
+    runs += out.at<cv::Vec4b>(area.y + area.height / 2, x) != out.at<cv::Vec4b>(area.y + area.height / 2, x - 1);
+  EXPECT_LE(runs, 16);
+  EXPECT_GE(runs, 6);
+  // Nothing to do: no change at all.
+  cv::Mat untouched = frame.clone();
+  EXPECT_TRUE(Concealer().conceal(untouched, xrgb, face, ConcealMode::None).empty());
+  EXPECT_EQ(cv::norm(untouched, frame, cv::NORM_INF), 0.0);
+}
