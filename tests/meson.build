@@ -11,7 +11,7 @@ test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
 test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
 
 test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
-  'support/synthetic_world.cpp',
+  'support/synthetic_world.cpp', 'support/compositions.cpp',
   dependencies : [aamcore_dep, gtest_nomain_dep])
 test_support_dep = declare_dependency(link_with : test_support,
   include_directories : include_directories('support'),
@@ -44,7 +44,7 @@ if build_plugin
 endif
 
 # Data tests: skip (exit 77) when ../shared/data is absent.
-foreach name : ['training', 'tracking']
+foreach name : ['training', 'tracking', 'multi_face']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
