@@ -47,7 +47,7 @@ struct SwapOptions {
   // on the caller's thread (stills, offline runs: the same output every run).
   bool background_detection = true;
   // While faces are tracked, look for new ones every this many frames.
-  int detect_interval = 5;
+  int detect_interval = 2;
 };
 
 // What happened to one face in a frame.

@@ -24,7 +24,7 @@ struct MultiFaceTrackerOptions {
   // While faces are tracked and there is room for more, look for new ones
   // every this many frames (every frame while none is tracked, while a face
   // is in doubt or lingering, or while a detected face has no track).
-  int detect_interval = 5;
+  int detect_interval = 2;
   // Also detect on that schedule when every track is taken, so that faces
   // beyond max_faces are reported (what concealing them needs).
   bool report_all_faces = false;

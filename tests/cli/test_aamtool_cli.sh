@@ -92,16 +92,16 @@ mkdir "$T/clip"
 for i in 0 1 2; do "$RENDER_FACE" "$T/clip/f$i.png" "$M/generic-ibug68.aam" 640 480 $((85 + 5 * i)) || fail "render_face"; done
 for i in 3 4; do "$RENDER_FACE" "$T/clip/f$i.png" "$M/generic-ibug68.aam" 640 480 0 || fail "render_face"; done
 run 0 "--weights FILE" -- "$AAMTOOL" swap --help
-run 0 "^frames 5, with a face 3, passed unchanged 2" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+run 0 "^frames 5, with a face swapped 3, passed unchanged 2; faces swapped 3, concealed 0" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/swapped"
 [ "$(ls "$T/swapped" | wc -l)" -eq 5 ] || fail "swap did not write one picture per frame"
 cmp -s "$T/clip/f0.png" "$T/swapped/f0.png" && fail "the face in f0 was not swapped"
 cmp -s "$T/clip/f3.png" "$T/swapped/f3.png" || fail "a frame without a face changed"
-run 0 "^frames 5, with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+run 0 "^frames 5, with a face swapped 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/cap12-ibug68.aam" --input "$T/clip" --output "$T/swapped.avi" --alpha 1 --no-color --feather 0.1
 [ -s "$T/swapped.avi" ] || fail "no video written"
 for i in $(seq 68); do echo 1; done > "$T/w68.txt"
-run 0 "with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" \
+run 0 "with a face swapped 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" \
   --input "$T/clip" --output "$T/weighted" --weights "$T/w68.txt"
 head -n 60 "$T/w68.txt" > "$T/w60.txt"
 run 1 "60 values given, scheme ibug68 has 68" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
@@ -110,13 +110,34 @@ run 2 "alpha must be a number from 0 to 1" -- "$AAMTOOL" swap --source-model "$M
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --alpha 2
 run 2 "expression-transfer needs --scene" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --mode expression-transfer
-run 1 "nothing.png: cannot read the scene" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+run 1 "target-scene .*nothing.png: no such file" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --scene "$T/nothing.png"
 run 1 "f3.png: no face of the target model was found in the scene" -- "$AAMTOOL" swap \
   --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" \
   --scene "$T/clip/f3.png"
 run 1 "different reference frames" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$T/fit.aam" --input "$T/clip" --output "$T/x"
+# Several faces: two people in one picture get the targets in turn, one
+# line each in the report; with room for one, the other is hidden.
+mkdir "$T/people" "$T/photos"
+"$AAMTOOL" montage --output "$T/people/two.png" --height 480 "$T/clip/f0.png" "$T/clip/f2.png" > /dev/null ||
+  fail "cannot make a picture of two faces"
+run 0 "faces swapped 2, concealed 0" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --target-model "$M/cap12-ibug68.aam" --input "$T/people" \
+  --output "$T/people-out" --report "$T/report.csv"
+[ "$(grep -c ',swapped,' "$T/report.csv")" -eq 2 ] || fail "the report does not list two swapped faces"
+[ "$(grep ',swapped,' "$T/report.csv" | cut -d, -f11 | sort | tr '\n' ' ')" = "0 1 " ] ||
+  fail "the two faces did not get one target each: $(cat "$T/report.csv")"
+run 0 "faces swapped 1, concealed 1" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/people" --output "$T/people-hidden" --max-faces 1 --conceal blur
+run 2 "conceal must be none, blur or pixelate" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/people" --output "$T/x" --conceal smudge
+# A folder of unrelated photos of several sizes.
+"$RENDER_FACE" "$T/photos/a.png" "$M/generic-ibug68.aam" 640 480 90 || fail "render_face"
+"$RENDER_FACE" "$T/photos/b.png" "$M/generic-ibug68.aam" 360 300 60 || fail "render_face"
+cp "$T/people/two.png" "$T/photos/c.png"
+run 0 "^frames 3, with a face swapped 3.*faces swapped 4" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
+  --target-model "$M/franck-ibug68.aam" --input "$T/photos" --output "$T/photos-out" --stills
 run 2 "--output must be a video" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x.txt"
 

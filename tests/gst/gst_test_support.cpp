@@ -101,12 +101,23 @@ TestFrame make_frame(GstVideoFormat format, int width, int height, double face_s
     }
   }
   if (face_scale > 0) {
-    const aam::Model& m = model ? *model : *generic_model();
-    f.face = face_shape(m, face_scale, cx < 0 ? width / 2.0 : cx, cy < 0 ? height / 2.0 : cy);
-    cv::Mat image(height, width, layout.channels == 3 ? CV_8UC3 : CV_8UC4, plane, static_cast<size_t>(stride));
-    aam::render_texture(*m.texture_frame, m.texture.mean.data(), f.face, image, layout);
+    add_face(f, face_scale, cx < 0 ? width / 2.0 : cx, cy < 0 ? height / 2.0 : cy, model);
+    f.face = f.faces.front();
   }
   return f;
+}
+
+void add_face(TestFrame& f, double scale, double cx, double cy, const aam::Model* model) {
+  const aam::Model& m = model ? *model : *generic_model();
+  const GstVideoFormat format = GST_VIDEO_INFO_FORMAT(&f.info);
+  const aam::PixelLayout layout = layout_of(format);
+  const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&f.info, 0);
+  guint8* plane = f.bytes.data() + GST_VIDEO_INFO_PLANE_OFFSET(&f.info, 0);
+  const aam::Shape face = face_shape(m, scale, cx, cy);
+  cv::Mat image(GST_VIDEO_INFO_HEIGHT(&f.info), GST_VIDEO_INFO_WIDTH(&f.info),
+                layout.channels == 3 ? CV_8UC3 : CV_8UC4, plane, static_cast<size_t>(stride));
+  aam::render_texture(*m.texture_frame, m.texture.mean.data(), face, image, layout);
+  f.faces.push_back(face);
 }
 
 cv::Mat bgr_frame(int width, int height, double face_scale, cv::Vec3b background, const aam::Model& model) {
@@ -176,6 +187,31 @@ bool parse_frame_message(GstMessage* message, FrameMessage& out) {
   EXPECT_TRUE(ok) << "a field is missing or of the wrong type in " << gst_structure_to_string(s);
   out.tracked = tracked;
   out.detected = detected;
+  const GValue* faces = gst_structure_get_value(s, "faces");
+  EXPECT_TRUE(faces && GST_VALUE_HOLDS_ARRAY(faces)) << "faces is not a GstValueArray";
+  out.faces.clear();
+  for (guint i = 0; faces && GST_VALUE_HOLDS_ARRAY(faces) && i < gst_value_array_get_size(faces); ++i) {
+    const GValue* v = gst_value_array_get_value(faces, i);
+    EXPECT_TRUE(GST_VALUE_HOLDS_STRUCTURE(v));
+    if (!GST_VALUE_HOLDS_STRUCTURE(v)) continue;
+    const GstStructure* f = gst_value_get_structure(v);
+    EXPECT_TRUE(gst_structure_has_name(f, "face"));
+    FaceMessage m;
+    gboolean tracked = FALSE, started = FALSE, vouched = FALSE, swapped = FALSE, concealed = FALSE;
+    const bool complete =
+        gst_structure_get_int(f, "id", &m.id) && gst_structure_get_int(f, "target", &m.target) &&
+        gst_structure_get_boolean(f, "tracked", &tracked) && gst_structure_get_boolean(f, "started", &started) &&
+        gst_structure_get_boolean(f, "vouched", &vouched) && gst_structure_get_boolean(f, "swapped", &swapped) &&
+        gst_structure_get_boolean(f, "concealed", &concealed) && gst_structure_get_double(f, "quality", &m.quality) &&
+        gst_structure_get_int(f, "x", &m.region.x) && gst_structure_get_int(f, "y", &m.region.y) &&
+        gst_structure_get_int(f, "width", &m.region.width) && gst_structure_get_int(f, "height", &m.region.height);
+    EXPECT_TRUE(complete) << "a face field is missing in " << gst_structure_to_string(f);
+    m.tracked = tracked, m.started = started, m.vouched = vouched, m.swapped = swapped, m.concealed = concealed;
+    const GValue* lm = gst_structure_get_value(f, "landmarks");
+    EXPECT_TRUE(lm && GST_VALUE_HOLDS_ARRAY(lm));
+    if (lm && GST_VALUE_HOLDS_ARRAY(lm)) m.landmarks = gst_value_array_get_size(lm);
+    out.faces.push_back(m);
+  }
   const GValue* landmarks = gst_structure_get_value(s, "landmarks");
   EXPECT_TRUE(landmarks && GST_VALUE_HOLDS_ARRAY(landmarks)) << "landmarks is not a GstValueArray";
   if (landmarks && GST_VALUE_HOLDS_ARRAY(landmarks)) {

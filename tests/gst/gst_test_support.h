@@ -36,6 +36,7 @@ struct TestFrame {
   GstVideoInfo info;            // strides and offsets of the bytes
   std::vector<guint8> bytes;
   aam::Shape face;              // landmarks of the rendered face (empty: no face)
+  std::vector<aam::Shape> faces;  // every face drawn (make_frame's first, then add_face's)
   guint8 other = 0, padding = 0;
 
   // A new buffer holding a copy of the bytes, with a GstVideoMeta giving the
@@ -51,6 +52,8 @@ struct TestFrame {
 TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale,
                      const GstVideoAlignment* align = nullptr, cv::Vec3b background = {150, 120, 90},
                      const aam::Model* model = nullptr, double cx = -1, double cy = -1);
+// Draws one more mean face of `model` (the generic one by default) into `f`.
+void add_face(TestFrame& f, double scale, double cx, double cy, const aam::Model* model = nullptr);
 // The same frame as a BGR cv::Mat (for writing image files).
 cv::Mat bgr_frame(int width, int height, double face_scale, cv::Vec3b background, const aam::Model& model);
 
@@ -66,8 +69,18 @@ struct ByteDiff {
 };
 ByteDiff compare_bytes(const TestFrame& in, const std::vector<guint8>& out, const cv::Rect& allowed);
 
+// One face of a message's "faces" array.
+struct FaceMessage {
+  int id = -1, target = -2;
+  bool tracked = false, started = false, vouched = false, swapped = false, concealed = false;
+  double quality = -1;
+  cv::Rect region;
+  size_t landmarks = 0;  // values (2 per landmark)
+};
+
 // One "aamfaceswap" element message.
 struct FrameMessage {
+  std::vector<FaceMessage> faces;
   GstClockTime timestamp = GST_CLOCK_TIME_NONE, stream_time = GST_CLOCK_TIME_NONE,
                running_time = GST_CLOCK_TIME_NONE, duration = GST_CLOCK_TIME_NONE;
   bool tracked = false, detected = false;
