@@ -25,6 +25,12 @@ make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthe
   dependencies : [test_support_dep, gtest_nomain_dep])
 test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 
+# The judge of identity removal: a face recogniser the project did not write
+# (ONNX networks from npm, read by OpenCV's dnn module). OpenCV only, none of
+# the project's code, so that it sees what a user of the output sees.
+identity_judge = executable('identity_judge', 'tools/identity_judge.cpp', dependencies : [opencv_dep])
+test_env.set('IDENTITY_JUDGE', identity_judge.full_path())
+
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
@@ -51,6 +57,8 @@ test('models_reproduce', bash, args : [files('cli/test_models_reproduce.sh')], e
   depends : [aamtool], timeout : 600)
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
+test('identity_judge', bash, args : [files('cli/test_identity_judge.sh')], env : test_env, suite : 'data',
+  depends : [aamtool, identity_judge], timeout : 300)
 
 if build_plugin
   subdir('gst')
@@ -64,3 +72,8 @@ foreach name : ['tracking', 'transfer']
   # Run alone, so that the times they print are not those of a shared machine.
   test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200, is_parallel : false)
 endforeach
+# Identity removal: how many swapped faces a face recogniser still matches to their input.
+benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env,
+  depends : [aamtool, identity_judge], timeout : 3600)
+test('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env, suite : 'bench',
+  depends : [aamtool, identity_judge], timeout : 3600, is_parallel : false)
