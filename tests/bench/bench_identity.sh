@@ -93,14 +93,20 @@ for variant in "${VARIANTS[@]}"; do
   dir=$work/$(echo "$name" | tr -c 'A-Za-z0-9\n' '_')
   echo
   echo "After the swap ($name${options[*]:+: ${options[*]}}):"
-  echo "  HELEN stills: $(swap_stills "$helen" "$dir/helen" "${options[@]}")"
+  # (Each swap's summary is taken into a variable first, so that a failing swap stops the benchmark.)
+  swapped=$(swap_stills "$helen" "$dir/helen" "${options[@]}")
+  echo "  HELEN stills: $swapped"
   compare "HELEN stills, all 250, $name" "$helen" "$dir/helen" --annotations "$helen"
   compare "HELEN stills 200-249 (held back), $name" "$helen" "$dir/helen" --annotations "$helen" --range 200:250
-  echo "  webcam clip: $(nice "$AAMTOOL" swap "${SWAP_OPTIONS[@]}" "${options[@]}" --input "$frames" --output "$dir/webcam" 2>&1 | tail -1)"
+  swapped=$(nice "$AAMTOOL" swap "${SWAP_OPTIONS[@]}" "${options[@]}" --input "$frames" --output "$dir/webcam" 2>&1) ||
+    { echo "aamtool swap failed on the webcam frames: $swapped" >&2; exit 1; }
+  echo "  webcam clip: $(echo "$swapped" | tail -1)"
   compare "webcam every 5th frame, $name" "$frames" "$dir/webcam" --step 5
-  echo "  2 faces side by side: $(swap_stills "$work/pairs" "$dir/pairs" "${options[@]}")"
+  swapped=$(swap_stills "$work/pairs" "$dir/pairs" "${options[@]}")
+  echo "  2 faces side by side: $swapped"
   compare "2 faces side by side, $name" "$work/pairs" "$dir/pairs" --annotations "$work/pairs"
-  echo "  2x2 faces: $(swap_stills "$work/grids" "$dir/grids" "${options[@]}")"
+  swapped=$(swap_stills "$work/grids" "$dir/grids" "${options[@]}")
+  echo "  2x2 faces: $swapped"
   compare "2x2 faces, $name" "$work/grids" "$dir/grids" --annotations "$work/grids"
 done
 echo

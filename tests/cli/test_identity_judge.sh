@@ -33,7 +33,7 @@ grep -q "^b	0	.*	no$" "$T/r.tsv" || fail "another person was taken for the input
 
 # The input against itself: all recognisable, unchanged.
 out=$("$IDENTITY_JUDGE" compare --input "$T/in" --output "$T/in" --threshold 0.37 2>&1) || fail "compare: $out"
-echo "$out" | grep -q "recognisable 2 of 2 faces (100.0 %) at threshold 0.3700, of which 2 unchanged" || fail "self: $out"
+echo "$out" | grep -q "recognisable 2 of 2 faces (100.0 %) at threshold 0.3700; .*unchanged 2 " || fail "self: $out"
 
 # A face the judge cannot find in the output is not recognisable; a missing output neither.
 rm "$T/out/b.jpg"

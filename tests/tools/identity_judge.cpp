@@ -241,6 +241,7 @@ std::vector<fs::path> pictures_in(const std::string& dir) {
 cv::Mat read_picture(const fs::path& p) {
   cv::Mat m = cv::imread(p.string(), cv::IMREAD_COLOR);
   if (m.empty()) throw std::runtime_error(p.string() + ": cannot read the picture");
+  if (m.cols < 16 || m.rows < 16) throw std::runtime_error(p.string() + ": too small to hold a face");
   return m;
 }
 
@@ -257,7 +258,7 @@ std::vector<cv::Point2f> read_pts(const fs::path& p, bool one_based) {
       continue;
     }
     if (line.find('}') != std::string::npos) break;
-    if (!inside) continue;
+    if (!inside || line.find_first_not_of(" \t\r") == std::string::npos) continue;
     std::istringstream s(line);
     float x, y;
     if (!(s >> x >> y)) throw std::runtime_error(p.string() + ": not a point: '" + line + "'");
@@ -460,7 +461,12 @@ int cmd_calibrate(int argc, char** argv) {
   auto add = [&](const std::string& set, const std::string& identity, const fs::path& picture,
                  const std::vector<cv::Point2f>& points, const cv::Mat& bgr) {
     const auto detections = judge.detect(bgr);
-    const FaceOfAnnotation f = face_of_annotation(judge, bgr, detections, points);
+    FaceOfAnnotation f;
+    try {
+      f = face_of_annotation(judge, bgr, detections, points);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(picture.string() + ": " + e.what());
+    }
     samples.push_back({set, identity, picture.stem().string(), f.face.feature, f.detected});
     found[set].first += f.detected;
     found[set].second += 1;
@@ -587,8 +593,9 @@ std::optional<fs::path> output_picture(const std::string& dir, const std::string
   return std::nullopt;
 }
 
-// A face this close to its input was left as it was (the cosine of a picture
-// with itself is 1; re-detection in a changed picture moves the box a little).
+// A face whose output, at the input face's own points, is this close to the
+// input was left as it was (measured there, not at a new detection, whose box
+// moves a little when anything else in the picture changes).
 constexpr double kUnchanged = 0.99;
 
 int cmd_compare(int argc, char** argv) {
@@ -605,7 +612,7 @@ int cmd_compare(int argc, char** argv) {
         "features is above the threshold; a face the judge cannot find in the output, or an output\n"
         "picture that is missing, counts as not recognisable. Also reported, stricter: the output\n"
         "described at the input face's own five points, whether or not the judge finds a face there.\n"
-        "Faces with a cosine >= 0.99 are counted as unchanged (left as they were).\n\n"
+        "Faces with a cosine >= 0.99 at the input's points are counted as unchanged (left as they were).\n\n"
         "  --annotations DIR  iBUG .pts (1-based) per picture: NAME.pts, or NAME.1.pts, NAME.2.pts ...\n"
         "                     for several faces; the judge's detection that overlaps one best is used,\n"
         "                     the annotation's box when it has none\n"
@@ -660,7 +667,12 @@ int cmd_compare(int argc, char** argv) {
         throw std::runtime_error(o.get("annotations") + ": no " + stem + ".pts (or " + stem + ".1.pts) for " +
                                  picture.string());
       for (const auto& points : annotations) {
-        FaceOfAnnotation f = face_of_annotation(judge, in, detections, points);
+        FaceOfAnnotation f;
+        try {
+          f = face_of_annotation(judge, in, detections, points);
+        } catch (const std::runtime_error& e) {
+          throw std::runtime_error(picture.string() + ": " + e.what());
+        }
         in_faces.push_back(std::move(f.face));
         detected.push_back(f.detected);
       }
@@ -702,7 +714,7 @@ int cmd_compare(int argc, char** argv) {
       }
       const bool match = found && cos > threshold;
       recognisable += match;
-      unchanged += found && cos >= kUnchanged;
+      unchanged += cos_at_points >= kUnchanged;
       recognisable_at_points += cos_at_points > threshold;
       not_found += !out.empty() && !found;
       cosines.push_back(cos);
@@ -715,11 +727,11 @@ int cmd_compare(int argc, char** argv) {
   }
   const std::string label = o.get("label", input);
   const double pct = faces ? 100.0 * recognisable / faces : 0;
-  std::printf("%s: recognisable %d of %d faces (%.1f %%) at threshold %.4f, of which %d unchanged (cosine >= %.2f); "
-              "at the input's points %d (%.1f %%); not found in the output %d; cosine median %.3f, 90th percentile "
-              "%.3f\n",
-              label.c_str(), recognisable, faces, pct, threshold, unchanged, kUnchanged, recognisable_at_points,
-              faces ? 100.0 * recognisable_at_points / faces : 0, not_found, percentile(cosines, 50),
+  std::printf("%s: recognisable %d of %d faces (%.1f %%) at threshold %.4f; recognisable at the input's points %d "
+              "(%.1f %%); unchanged %d (cosine >= %.2f at the input's points); not found in the output %d; cosine "
+              "median %.3f, 90th percentile %.3f\n",
+              label.c_str(), recognisable, faces, pct, threshold, recognisable_at_points,
+              faces ? 100.0 * recognisable_at_points / faces : 0, unchanged, kUnchanged, not_found, percentile(cosines, 50),
               percentile(cosines, 90));
   std::printf("%s: %d pictures", label.c_str(), compared);
   if (input_undetected) std::printf(", %d annotated faces the judge's detector missed in the input (described in the annotation's box)", input_undetected);
