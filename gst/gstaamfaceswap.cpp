@@ -83,7 +83,9 @@
 #include "gstaamfaceswap.h"
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -234,7 +236,8 @@ struct AamFaceSwapState
   std::mutex mutex;
   bool started = false;
   bool worker_running = false;
-  std::thread worker;
+  std::condition_variable worker_done;
+  uint64_t run = 0;             /* counts starts and stops: a build is for one run */
   BuildKey requested;           /* the last settings a build was attempted for */
   std::unique_ptr<aam::FaceSwapper> pending;    /* built, waiting for the next frame */
   aam::ModelCache models;       /* of the newest build, reused by the next */
@@ -250,6 +253,10 @@ struct AamFaceSwapState
 
   /* Set by events and caps, honoured at the next frame. */
   std::atomic<bool> reset_pending {false};
+
+  /* Under the object lock: refusals of property values made while the
+   * element had no bus (on a gst-launch line), posted once it has one. */
+  std::vector<std::string> unposted_refusals;
 };
 
 struct _GstAamFaceSwap
@@ -431,11 +438,16 @@ try_build (GstAamFaceSwap * self, const Settings & s, aam::ModelCache & models,
 }
 
 /* The build worker: builds FaceSwappers for the build settings until they
- * stop changing, handing each over through `pending`. */
+ * stop changing, handing each over through `pending`. It runs detached and
+ * holds a ref on the element, so that stopping never waits for a load in
+ * progress (a slow disk, a big model): a build begun before a stop is
+ * abandoned, and its result dropped, when the element is stopped or
+ * restarted meanwhile. */
 static void
 build_worker (GstAamFaceSwap * self)
 {
   AamFaceSwapState *st = self->state;
+  uint64_t run = 0;
   for (;;) {
     Settings settings;
     BuildKey key;
@@ -450,24 +462,30 @@ build_worker (GstAamFaceSwap * self)
       key = BuildKey (settings);
       if (!st->started || key == st->requested) {
         st->worker_running = false;
-        return;
+        st->worker_done.notify_all ();
+        break;
       }
       st->requested = key;
       models = st->models;
+      run = st->run;
     }
     std::unique_ptr<aam::FaceSwapper> swapper = try_build (self, settings,
         models, GST_MESSAGE_WARNING, "keeping the models and settings in use");
     std::unique_ptr<aam::FaceSwapper> replaced;        /* freed outside the mutex */
     if (swapper) {
       std::lock_guard<std::mutex> lock (st->mutex);
-      if (st->started) {
+      if (st->started && st->run == run) {
         st->models = models;
         st->scheme = swapper->transfer ().target ().scheme;
         replaced = std::move (st->pending);
         st->pending = std::move (swapper);
+      } else {
+        GST_DEBUG_OBJECT (self, "dropping a build the element no longer wants");
+        replaced = std::move (swapper);
       }
     }
   }
+  gst_object_unref (self);
 }
 
 /* Starts the build worker; under st->mutex. Returns why it could not be
@@ -477,10 +495,12 @@ static std::string
 start_worker_locked (GstAamFaceSwap * self)
 {
   AamFaceSwapState *st = self->state;
+  gst_object_ref (self);
   try {
-    st->worker = std::thread (build_worker, self);
+    std::thread (build_worker, self).detach ();
     st->worker_running = true;
   } catch (const std::exception & e) {
+    gst_object_unref (self);
     return e.what ();
   }
   return "";
@@ -495,7 +515,8 @@ warn_worker_problem (GstAamFaceSwap * self, const std::string & problem)
 }
 
 /* After a change of a build setting: builds a new FaceSwapper in the
- * background if the element is running (start() builds the first one). */
+ * background if the element is running (start() builds the first one). A
+ * worker still running takes the change up before it finishes. */
 static void
 request_build (GstAamFaceSwap * self)
 {
@@ -505,25 +526,21 @@ request_build (GstAamFaceSwap * self)
     std::lock_guard<std::mutex> lock (st->mutex);
     if (!st->started || st->worker_running)
       return;
-    if (st->worker.joinable ())
-      st->worker.join ();       /* it has finished: worker_running is false */
     problem = start_worker_locked (self);
   }
   warn_worker_problem (self, problem);
 }
 
-/* Marks the element stopped and waits for a model load in progress. */
+/* Marks the element stopped: a build in progress is abandoned. Waits for it
+ * a little (it is usually about to finish), never long. */
 static void
 stop_worker (AamFaceSwapState * st)
 {
-  std::thread worker;
-  {
-    std::lock_guard<std::mutex> lock (st->mutex);
-    st->started = false;
-    worker = std::move (st->worker);
-  }
-  if (worker.joinable ())
-    worker.join ();
+  std::unique_lock<std::mutex> lock (st->mutex);
+  st->started = false;
+  ++st->run;
+  st->worker_done.wait_for (lock, std::chrono::milliseconds (50),
+      [st] { return !st->worker_running; });
 }
 
 static void gst_aam_face_swap_set_property (GObject * object, guint prop_id,
@@ -720,6 +737,38 @@ path_or_default (const GValue * value, const std::string & fallback)
   return s != NULL && *s != '\0' ? std::string (s) : fallback;
 }
 
+/* Tells the user that a property value was refused: at once on stderr and
+ * in the debug log, and as a warning message on the bus, now or, when the
+ * element has no bus yet (properties set on a gst-launch line), when it
+ * starts. */
+static void
+refuse (GstAamFaceSwap * self, const std::string & text)
+{
+  g_warning ("%s: %s", GST_OBJECT_NAME (self), text.c_str ());
+  GST_WARNING_OBJECT (self, "%s", text.c_str ());
+  GST_OBJECT_LOCK (self);
+  const bool has_bus = GST_ELEMENT_BUS (self) != NULL;
+  if (!has_bus)
+    self->state->unposted_refusals.push_back (text);
+  GST_OBJECT_UNLOCK (self);
+  if (has_bus)
+    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", text.c_str ()),
+        (NULL));
+}
+
+/* Posts the refusals made before the element had a bus. */
+static void
+post_unposted_refusals (GstAamFaceSwap * self)
+{
+  std::vector<std::string> refusals;
+  GST_OBJECT_LOCK (self);
+  refusals.swap (self->state->unposted_refusals);
+  GST_OBJECT_UNLOCK (self);
+  for (const std::string & text:refusals)
+    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", text.c_str ()),
+        ("refused when the property was set, before the element had a bus"));
+}
+
 /* Sets landmark-weights, or refuses them with a warning naming the problem
  * (the previous weights stay). They are checked against the scheme of the
  * loaded models, or, before any is loaded, against every scheme with that
@@ -740,9 +789,8 @@ set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
   const std::string problem = scheme ? aam::weights_problem (*scheme, weights)
       : aam::weights_problem (weights);
   if (!problem.empty ()) {
-    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS,
-        ("Refusing landmark-weights: %s", problem.c_str ()),
-        ("keeping the previous weights"));
+    refuse (self, "Refusing landmark-weights: " + problem + " (keeping the "
+        "previous weights)");
     return;
   }
   GST_OBJECT_LOCK (self);
@@ -938,6 +986,7 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
   GstAamFaceSwap *self = GST_AAM_FACE_SWAP (trans);
   AamFaceSwapState *st = self->state;
 
+  post_unposted_refusals (self);
   GST_OBJECT_LOCK (self);
   const Settings settings = st->settings;
   GST_OBJECT_UNLOCK (self);
@@ -957,6 +1006,7 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
     st->pending.reset ();
     st->swapper = std::move (swapper);
     st->started = true;
+    ++st->run;
     st->awaiting_frame = false;
     st->reset_pending = false;
     st->live = -1;
@@ -964,7 +1014,7 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
     GST_OBJECT_LOCK (self);
     const bool changed = BuildKey (st->settings) != st->requested;
     GST_OBJECT_UNLOCK (self);
-    if (changed)
+    if (changed && !st->worker_running)
       problem = start_worker_locked (self);
   }
   warn_worker_problem (self, problem);

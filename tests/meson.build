@@ -67,7 +67,7 @@ if build_plugin
 endif
 
 # Benchmarks: print figures, never fail on speed. Skip without the shared data.
-foreach name : ['tracking', 'transfer']
+foreach name : ['tracking', 'transfer', 'multi_face']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)

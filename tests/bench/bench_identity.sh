@@ -28,6 +28,7 @@ export IDENTITY_JUDGE_NETWORKS=$(dirname "$cached")
 # `aamtool swap` (e.g. "conceal=blur|--conceal blur").
 VARIANTS=(
   "swap|"
+  "conceal=blur|--conceal blur"
 )
 SWAP_OPTIONS=(--source-model "$AAM_SOURCE_ROOT/models/generic-ibug68.aam"
               --target-model "$AAM_SOURCE_ROOT/models/franck-ibug68.aam" --alpha 0.6)
@@ -47,24 +48,16 @@ echo "Calibration (identity_judge calibrate):"
 judge calibrate --data "$D" --output "$work/calibration.txt" | sed 's/^/  /'
 threshold=$(awk '$1 == "threshold" { print $2 }' "$work/calibration.txt")
 
-# Swaps every picture of a folder on its own (each still is a different scene:
-# a fresh tracker, as a new user would run it on one photo). Prints how many
-# pictures had a face swapped.
+# Swaps every picture of a folder, each as a scene of its own (--stills: a
+# fresh search for faces in every photo, as a new user would run it on
+# photos). Prints aamtool's summary.
 swap_stills() {  # IN OUT OPTIONS...
-  local in=$1 out=$2 one=$work/one picture swapped=0 total=0
+  local in=$1 out=$2 report
   shift 2
   mkdir -p "$out"
-  for picture in "$in"/*.jpg "$in"/*.png; do
-    [ -f "$picture" ] || continue
-    rm -rf "$one"
-    mkdir -p "$one"
-    ln -s "$picture" "$one/"
-    report=$(nice "$AAMTOOL" swap "${SWAP_OPTIONS[@]}" "$@" --input "$one" --output "$out" 2>&1) ||
-      { echo "aamtool swap failed on $picture: $report" >&2; return 1; }
-    total=$((total + 1))
-    case $report in *"with a face 1,"*) swapped=$((swapped + 1)) ;; esac
-  done
-  echo "aamtool swapped a face in $swapped of $total pictures"
+  report=$(nice "$AAMTOOL" swap "${SWAP_OPTIONS[@]}" "$@" --stills --input "$in" --output "$out" 2>&1) ||
+    { echo "aamtool swap failed on $in: $report" >&2; return 1; }
+  echo "$report" | grep '^frames'
 }
 
 # Compares and prints the summary lines, keeping the per-face report.
