@@ -83,6 +83,7 @@
 #include "gstaamfaceswap.h"
 
 #include <atomic>
+#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -437,6 +438,21 @@ try_build (GstAamFaceSwap * self, const Settings & s, aam::ModelCache & models,
   return swapper;
 }
 
+/* Build workers still running, in every element: a process that exits
+ * while one is loading a model waits for it (up to 5 s), so that the
+ * libraries it uses are not torn down under it. */
+static std::mutex running_workers_mutex;
+static std::condition_variable running_workers_done;
+static int running_workers = 0;
+
+static void
+wait_for_running_workers (void)
+{
+  std::unique_lock<std::mutex> lock (running_workers_mutex);
+  running_workers_done.wait_for (lock, std::chrono::seconds (5),
+      [] { return running_workers == 0; });
+}
+
 /* The build worker: builds FaceSwappers for the build settings until they
  * stop changing, handing each over through `pending`. It runs detached and
  * holds a ref on the element, so that stopping never waits for a load in
@@ -486,6 +502,9 @@ build_worker (GstAamFaceSwap * self)
     }
   }
   gst_object_unref (self);
+  std::lock_guard<std::mutex> lock (running_workers_mutex);
+  --running_workers;
+  running_workers_done.notify_all ();
 }
 
 /* Starts the build worker; under st->mutex. Returns why it could not be
@@ -495,12 +514,23 @@ static std::string
 start_worker_locked (GstAamFaceSwap * self)
 {
   AamFaceSwapState *st = self->state;
+  /* Registered once a build has run in start(): the libraries' own state
+   * that a build creates on first use is then older than this handler, so
+   * it is torn down only after the handler has waited. */
+  static std::once_flag wait_at_exit;
+  std::call_once (wait_at_exit, [] { atexit (wait_for_running_workers); });
   gst_object_ref (self);
+  {
+    std::lock_guard<std::mutex> lock (running_workers_mutex);
+    ++running_workers;
+  }
   try {
     std::thread (build_worker, self).detach ();
     st->worker_running = true;
   } catch (const std::exception & e) {
     gst_object_unref (self);
+    std::lock_guard<std::mutex> lock (running_workers_mutex);
+    --running_workers;
     return e.what ();
   }
   return "";
@@ -532,14 +562,14 @@ request_build (GstAamFaceSwap * self)
 }
 
 /* Marks the element stopped: a build in progress is abandoned. Waits for it
- * a little (it is usually about to finish), never long. */
+ * a little (it is usually about to finish), never longer than 100 ms. */
 static void
 stop_worker (AamFaceSwapState * st)
 {
   std::unique_lock<std::mutex> lock (st->mutex);
   st->started = false;
   ++st->run;
-  st->worker_done.wait_for (lock, std::chrono::milliseconds (50),
+  st->worker_done.wait_for (lock, std::chrono::milliseconds (90),
       [st] { return !st->worker_running; });
 }
 

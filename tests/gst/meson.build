@@ -21,7 +21,7 @@ gst_test_support = static_library('gst_test_support', 'gst_test_support.cpp',
 gst_test_support_dep = declare_dependency(link_with : gst_test_support, dependencies : gst_test_deps)
 
 # GoogleTest programs driving the element through GstHarness.
-foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability']
+foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability', 'stress']
   exe = executable('test_element_' + name, 'test_element_' + name + '.cpp', 'gst_test_main.cpp',
     dependencies : gst_test_support_dep)
   env = environment(gst_test_vars)
