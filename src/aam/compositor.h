@@ -42,7 +42,10 @@ ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vecto
 
 struct CompositorOptions {
   bool colour_transfer = true;
-  double feather = 0.04;         // Gaussian sd as a fraction of the face width
+  // Gaussian sd as a fraction of the face width. 0.02: at 0.04 the soft edge
+  // let a third of the swapped HELEN faces show enough of their own eyes,
+  // brows and cheeks to be recognised (docs/results.md, "Identity removal").
+  double feather = 0.02;
   int colour_samples = 400;      // pixels used to estimate the colour transform
   // Temporal smoothing of placement and colour between frames: 0 = none,
   // values towards 1 follow more slowly. A little placement smoothing keeps

@@ -85,7 +85,7 @@ TEST_F(ElementTest, PropertiesDocumentTheirRangesAndDefaults) {
     const char* name;
     double min, max, def;
   };
-  for (const DoubleSpec& d : {DoubleSpec{"alpha", 0, 1, 0.6}, DoubleSpec{"feather", 0, 0.5, 0.04},
+  for (const DoubleSpec& d : {DoubleSpec{"alpha", 0, 1, 0.6}, DoubleSpec{"feather", 0, 0.5, aam::CompositorOptions().feather},
                               DoubleSpec{"smoothing", 0, 0.95, aam::CompositorOptions().placement_smoothing}, DoubleSpec{"quality-threshold", -1, 1, -1}}) {
     GParamSpec* p = pspec_of(e, d.name);
     ASSERT_TRUE(G_IS_PARAM_SPEC_DOUBLE(p)) << d.name;
@@ -152,7 +152,7 @@ TEST_F(ElementTest, OutOfRangeValuesAreRefusedAndTheOldOnesKept) {
     const char* name;
     double value, kept;
   };
-  for (const Bad& b : {Bad{"alpha", 1.5, 0.25}, Bad{"alpha", -0.1, 0.25}, Bad{"feather", 0.6, 0.04},
+  for (const Bad& b : {Bad{"alpha", 1.5, 0.25}, Bad{"alpha", -0.1, 0.25}, Bad{"feather", 0.6, aam::CompositorOptions().feather},
                        Bad{"smoothing", 0.99, aam::CompositorOptions().placement_smoothing}, Bad{"quality-threshold", 1.5, -1}}) {
     const int warnings = glib_warnings();
     g_object_set(e, b.name, b.value, nullptr);
