@@ -90,14 +90,16 @@ void Compositor::set_options(const CompositorOptions& options) {
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds) {
   ColourTransform b = colour;
   if (!b.rotation.allFinite() || !std::isfinite(b.scale) || !b.translation.allFinite()) return ColourTransform();
+  // Where the face's mean colour goes is what the colours under the face
+  // say most reliably: it is kept while the turn and the gain are clamped.
+  const Eigen::Vector3d mean_to = colour.apply(mean);
   const Eigen::AngleAxisd turn(b.rotation);
   if (std::abs(turn.angle()) > bounds.max_rotation)
     b.rotation = Eigen::AngleAxisd(std::copysign(bounds.max_rotation, turn.angle()), turn.axis()).toRotationMatrix();
   b.scale = std::clamp(b.scale, bounds.min_scale, bounds.max_scale);
   // The shift is bounded where it matters, at the face's mean colour.
-  const Eigen::Vector3d moved = b.linear() * mean + b.translation - mean;
-  const Eigen::Vector3d limited = moved.cwiseMax(-bounds.max_shift).cwiseMin(bounds.max_shift);
-  b.translation += limited - moved;
+  const Eigen::Vector3d moved = (mean_to - mean).cwiseMax(-bounds.max_shift).cwiseMin(bounds.max_shift);
+  b.translation = mean + moved - b.linear() * mean;
   return b;
 }
 

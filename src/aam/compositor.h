@@ -36,8 +36,9 @@ struct ColourBounds {
   double max_shift = 0.35;        // of the [0, 1] range, per channel
 };
 // The transform brought within `bounds`: the rotation's angle clamped about
-// its own axis, the scale clamped, and the shift of the face's mean colour
-// `mean` limited (so the mean moves no further than max_shift per channel).
+// its own axis and the scale clamped, with the face's mean colour `mean`
+// still mapped where `colour` maps it, but no further than max_shift per
+// channel.
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds);
 
 struct CompositorOptions {

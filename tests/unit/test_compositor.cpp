@@ -211,6 +211,14 @@ TEST(ColourBounds, ClampRotationScaleAndShiftOfTheMean) {
   EXPECT_DOUBLE_EQ(b.scale, bounds.max_scale);
   const Eigen::Vector3d moved = b.apply(mean) - mean;
   EXPECT_LE(moved.cwiseAbs().maxCoeff(), bounds.max_shift + 1e-12);
+  // A large turn whose shift puts the mean colour in the right place: once
+  // the turn is clamped the mean still goes there (not to a tint of its own).
+  ColourTransform turned;
+  turned.rotation = Eigen::AngleAxisd(1.0, Eigen::Vector3d(1, -1, 0.5).normalized()).toRotationMatrix();
+  const Eigen::Vector3d skin_under(0.74, 0.41, 0.29);
+  turned.translation = skin_under - turned.rotation * mean;
+  const ColourTransform kept = bounded_colour(turned, mean, bounds);
+  EXPECT_NEAR((kept.apply(mean) - skin_under).norm(), 0, 1e-12);
   // Within the bounds nothing changes.
   ColourTransform mild;
   mild.rotation = Eigen::AngleAxisd(0.05, Eigen::Vector3d(0, 0, 1)).toRotationMatrix();
