@@ -22,10 +22,17 @@ glib_dep = dependency('glib-2.0', version : '>= 2.64')
 opencv_dep = dependency('opencv4', version : '>= 4.2', include_type : 'system')
 eigen_dep = dependency('eigen3', version : '>= 3.3', include_type : 'system')
 thread_dep = dependency('threads')
+# Optional: dlib's HOG face detector (a measured detector candidate) and the
+# labeller models/build-models.sh uses (Debian libdlib-dev).
+dlib_dep = dependency('dlib-1', required : get_option('dlib'))
 
 # Where the shipped models are installed and where the element looks for them.
 models_install_dir = get_option('datadir') / 'aamfaceswap' / 'models'
 models_full_dir = get_option('prefix') / models_install_dir
+# Where an installed face detector network is looked for last (after
+# $AAM_DETECTOR_DIR and the asset cache); nothing is installed there by the
+# build, the network is fetched by scripts/fetch-asset.sh.
+detector_install_dir = get_option('prefix') / get_option('datadir') / 'aamfaceswap' / 'detectors'
 
 # The shared face data used by the data-dependent tests and benchmarks. Tests
 # skip with a message when it is absent.

@@ -5,8 +5,7 @@ models_source_dir = meson.current_source_dir()
 
 # Rebuilding the generic model labels the IMM faces with dlib's shape
 # predictor (Debian libdlib-dev, libdlib-data); optional, only for
-# models/build-models.sh.
-dlib_dep = dependency('dlib-1', required : false)
+# models/build-models.sh (dlib_dep is looked for in the top meson.build).
 if dlib_dep.found()
   dlib_label = executable('dlib-label', 'tools/dlib-label.cpp', dependencies : [aamcore_dep, dlib_dep])
 endif

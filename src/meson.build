@@ -6,6 +6,7 @@ zlib_dep = dependency('zlib')
 aamcore_sources = files(
   'aam/compositor.cpp',
   'aam/dataset.cpp',
+  'aam/cnn_detector.cpp',
   'aam/detector.cpp',
   'aam/face_swap.cpp',
   'aam/fitter.cpp',
@@ -26,6 +27,10 @@ aamcore_sources = files(
 )
 
 aamcore_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
+if dlib_dep.found()
+  aamcore_sources += files('aam/hog_detector.cpp')
+  aamcore_deps += dlib_dep
+endif
 
 aamcore_inc = include_directories('.')
 

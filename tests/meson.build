@@ -26,7 +26,8 @@ make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthe
 test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 
 # Unit tests: no shared data needed.
-foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
+foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap',
+    'detection']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)

@@ -118,47 +118,86 @@ FitState perturbed_start(const Model& model, const FitState& truth, const Detect
 }
 
 
+std::vector<std::string> default_training_detectors() {
+  std::vector<std::string> names{kHaarCascade};
+  try {
+    find_detector_file(kCnnDetector);
+    names.push_back(kCnnDetector);
+  } catch (const DetectorUnavailable&) {
+  }
+  return names;
+}
+
+DetectorCalibration widest_spread(const std::vector<DetectorCalibration>& calibrations) {
+  DetectorCalibration widest;
+  for (const auto& c : calibrations) {
+    widest.scale_sd = std::max(widest.scale_sd, c.scale_sd);
+    widest.offset_sd = std::max(widest.offset_sd, c.offset_sd);
+    widest.rotation_sd = std::max(widest.rotation_sd, c.rotation_sd);
+  }
+  return widest;
+}
+
 FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<TrainingImage>& images,
                                        const FitterTrainingOptions& options) {
   if (images.size() < 2) throw std::runtime_error("fitting needs at least two training images");
   const LandmarkScheme& scheme = *model.scheme;
   image_count_ = static_cast<int>(images.size());
-  calibration_.cascade = options.cascade;
-  const std::string cascade_dir = options.cascade_dir.empty() ? default_cascade_dir() : options.cascade_dir;
+  const bool learn_calibrations = options.calibrations.empty();
+  std::vector<DetectorCalibration> settings;
+  if (learn_calibrations) {
+    const std::vector<std::string> names = options.detectors.empty() ? default_training_detectors() : options.detectors;
+    for (const auto& name : names) {
+      for (const auto& s : settings)
+        if (s.detector == name) throw std::invalid_argument("face detector " + name + " asked for twice");
+      settings.push_back(default_detector_settings(name));
+    }
+  }
+  const size_t n_det = settings.size();
 
   crops_.resize(images.size());
-  std::vector<int> detected(images.size(), 0);
-  std::vector<BoxRelation> relations(images.size()), square_relations(images.size());
-  // One detector per worker: cascades are not safe to share between threads.
+  // Per detector and image: whether it found the face, and the truth's pose
+  // relative to its box.
+  std::vector<std::vector<char>> detected(n_det, std::vector<char>(images.size(), 0));
+  std::vector<std::vector<BoxRelation>> relations(n_det, std::vector<BoxRelation>(images.size()));
+  std::vector<BoxRelation> square_relations(images.size());
+  // One set of detectors per worker: a detector is used by one thread at a time.
+  using DetectorSet = std::vector<std::unique_ptr<FaceDetector>>;
+  auto make_set = [&] {
+    DetectorSet set;
+    for (const auto& s : settings) set.push_back(make_detector(s, options.cascade_dir));
+    return set;
+  };
   std::mutex pool_mutex;
-  std::vector<std::unique_ptr<CascadeDetector>> pool;
-  if (!options.calibration) pool.push_back(std::make_unique<CascadeDetector>(calibration_, cascade_dir));
+  std::vector<DetectorSet> pool;
+  if (n_det) pool.push_back(make_set());  // fails here, before any work, if a detector is unavailable
   std::atomic<int> done{0};
   parallel_for(
       image_count_,
       [&](int i) {
         const cv::Mat colour = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
         if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
-        cv::Mat grey;
-        to_grey(colour, PixelLayout::bgr(), grey);
-        std::vector<cv::Rect> boxes;
-        if (!options.calibration) {
-          std::unique_ptr<CascadeDetector> det;
+        const FitState truth = state_of_shape(model, images[i].shape);
+        if (n_det) {
+          DetectorSet det;
           {
             std::lock_guard<std::mutex> lock(pool_mutex);
             if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
           }
-          if (!det) det = std::make_unique<CascadeDetector>(calibration_, cascade_dir);
-          boxes = det->detect(grey, PixelLayout::grey());
+          if (det.empty()) det = make_set();
+          for (size_t d = 0; d < n_det; ++d) {
+            const std::vector<cv::Rect> boxes = det[d]->detect(colour, PixelLayout::bgr());
+            if (const cv::Rect* b = box_of_face(boxes, images[i].shape)) {
+              detected[d][i] = 1;
+              relations[d][i] = relate(truth, *b);
+            }
+          }
           std::lock_guard<std::mutex> lock(pool_mutex);
           pool.push_back(std::move(det));
         }
-        const FitState truth = state_of_shape(model, images[i].shape);
-        if (const cv::Rect* b = box_of_face(boxes, images[i].shape)) {
-          detected[i] = 1;
-          relations[i] = relate(truth, *b);
-        }
         square_relations[i] = relate(truth, bounding_square(images[i].shape));
+        cv::Mat grey;
+        to_grey(colour, PixelLayout::bgr(), grey);
         // Room for every perturbation around the face.
         const cv::Rect roi = region_around(images[i].shape, grey.size(), 1.2);
         Crop& c = crops_[i];
@@ -195,37 +234,42 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
     }
   }
 
-  if (options.calibration) {
-    calibration_ = *options.calibration;
-    calibration_.training_images = image_count_;
+  if (!learn_calibrations) {
+    calibrations_ = options.calibrations;
+    for (auto& c : calibrations_) c.training_images = image_count_;
     return;
   }
 
-  // Detector calibration: the truth's pose relative to the detector's box.
-  // With too few detections (e.g. synthetic faces) the landmarks' bounding
-  // square stands in for the box.
-  const bool use_detections = std::count(detected.begin(), detected.end(), 1) >= 5;
-  std::vector<double> ratio, ox, oy, rot;
-  for (int i = 0; i < image_count_; ++i) {
-    if (use_detections && !detected[i]) continue;
-    const BoxRelation& r = use_detections ? relations[i] : square_relations[i];
-    ratio.push_back(r.ratio), ox.push_back(r.offset_x), oy.push_back(r.offset_y), rot.push_back(r.rotation);
-  }
-  DetectorCalibration& c = calibration_;
-  c.scale_ratio = median(ratio);
-  c.offset_x = median(ox);
-  c.offset_y = median(oy);
-  std::vector<double> rel_scale, offsets;
-  for (double r : ratio) rel_scale.push_back(std::log(r / c.scale_ratio));
-  c.scale_sd = robust_sd(rel_scale);
-  for (size_t k = 0; k < ox.size(); ++k) offsets.push_back(std::hypot(ox[k] - c.offset_x, oy[k] - c.offset_y) / std::sqrt(2.0));
-  // Offsets are in box widths; perturbations want face widths.
+  // Each detector's calibration: the truth's pose relative to its box. With
+  // too few detections (e.g. synthetic faces) the landmarks' bounding square
+  // stands in for the box.
   const Shape& ref = model.frame.reference_shape;
   const double ref_width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
-  c.offset_sd = median(offsets) * 1.4826 / std::max(1e-9, c.scale_ratio * ref_width);
-  c.rotation_sd = robust_sd(rot);
-  c.calibration_images = static_cast<int>(std::count(detected.begin(), detected.end(), 1));
-  c.training_images = image_count_;
+  for (size_t d = 0; d < n_det; ++d) {
+    const long found = std::count(detected[d].begin(), detected[d].end(), 1);
+    const bool use_detections = found >= 5;
+    std::vector<double> ratio, ox, oy, rot;
+    for (int i = 0; i < image_count_; ++i) {
+      if (use_detections && !detected[d][i]) continue;
+      const BoxRelation& r = use_detections ? relations[d][i] : square_relations[i];
+      ratio.push_back(r.ratio), ox.push_back(r.offset_x), oy.push_back(r.offset_y), rot.push_back(r.rotation);
+    }
+    DetectorCalibration c = settings[d];
+    c.scale_ratio = median(ratio);
+    c.offset_x = median(ox);
+    c.offset_y = median(oy);
+    std::vector<double> rel_scale, offsets;
+    for (double r : ratio) rel_scale.push_back(std::log(r / c.scale_ratio));
+    c.scale_sd = robust_sd(rel_scale);
+    for (size_t k = 0; k < ox.size(); ++k)
+      offsets.push_back(std::hypot(ox[k] - c.offset_x, oy[k] - c.offset_y) / std::sqrt(2.0));
+    // Offsets are in box widths; perturbations want face widths.
+    c.offset_sd = median(offsets) * 1.4826 / std::max(1e-9, c.scale_ratio * ref_width);
+    c.rotation_sd = robust_sd(rot);
+    c.calibration_images = static_cast<int>(found);
+    c.training_images = image_count_;
+    calibrations_.push_back(c);
+  }
 }
 
 FittingData train_fitting(const Model& model, const FittingTrainingSet& set, const FitterTrainingOptions& options,
@@ -247,7 +291,8 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
   fd.shape_limit = options.shape_limit;
   fd.samples_per_image = options.samples_per_image;
   fd.quality.frame_width = options.quality_width;
-  fd.detector = set.calibration();
+  fd.detectors = set.calibrations();
+  const DetectorCalibration spread = widest_spread(fd.detectors);
 
   // Which crops learn and which validate (mirrored copies follow their image).
   std::vector<char> in_train(set.image_count(), train.empty() ? 1 : 0), in_validation(set.image_count(), 0);
@@ -290,7 +335,7 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
       for (int s = 0; s < per_crop; ++s) {
         Sample smp;
         smp.crop = c;
-        smp.state = perturbed_start(model, truth[c], fd.detector, s % 2 == 0, gen);
+        smp.state = perturbed_start(model, truth[c], spread, s % 2 == 0, gen);
         out.push_back(std::move(smp));
       }
     parallel_for(

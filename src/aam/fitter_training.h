@@ -2,7 +2,8 @@
 // perturb the ground-truth pose and shape of every training image, sample
 // features at the perturbed state, and learn the correction by ridge
 // regression; each stage learns from where the stages before it left the
-// samples. Also learns the fit-quality threshold and the detector calibration.
+// samples. Also learns the fit-quality threshold and the calibration of each
+// face detector asked for.
 #pragma once
 
 #include <functional>
@@ -34,10 +35,12 @@ struct FitterTrainingOptions {
   // How much more losing a good fit costs than keeping a wrong one, when the
   // quality threshold is chosen.
   double quality_miss_weight = 3.0;
-  std::string cascade = "haarcascade_frontalface_alt2.xml";
-  // A calibration to use instead of learning one by running the cascade on
-  // the training images (for faces no cascade finds, such as test renderings).
-  std::optional<DetectorCalibration> calibration;
+  // The face detectors to calibrate, by name (make_detector), each run with
+  // its default settings; empty: default_training_detectors().
+  std::vector<std::string> detectors;
+  // Calibrations to use instead of learning them by running detectors on
+  // the training images (for faces no detector finds, such as test renderings).
+  std::vector<DetectorCalibration> calibrations;
   std::string cascade_dir;     // empty: default_cascade_dir()
   // How far fitted shape parameters may go, in standard deviations. 3 keeps
   // a generic model's shapes plausible; a person-specific model whose minor
@@ -68,7 +71,8 @@ class FittingTrainingSet {
                      const FitterTrainingOptions& options);
 
   int image_count() const { return image_count_; }
-  const DetectorCalibration& calibration() const { return calibration_; }
+  // One per detector, in the order asked for.
+  const std::vector<DetectorCalibration>& calibrations() const { return calibrations_; }
 
   struct Crop {
     cv::Mat grey;
@@ -80,8 +84,17 @@ class FittingTrainingSet {
  private:
   int image_count_ = 0;
   std::vector<Crop> crops_;
-  DetectorCalibration calibration_;
+  std::vector<DetectorCalibration> calibrations_;
 };
+
+// The detectors a model is calibrated for unless told otherwise: the Haar
+// cascade, and the CNN when its network file is found (find_detector_file).
+std::vector<std::string> default_training_detectors();
+
+// The widest spread of the truth about the prediction among `calibrations`
+// (each of scale, offset and rotation): detection-like training starts are
+// drawn with it, so that the fitting copes with whichever detector starts it.
+DetectorCalibration widest_spread(const std::vector<DetectorCalibration>& calibrations);
 
 // A start near the truth: like a detection (mean shape, the detector's spread
 // of pose) or like the previous frame of a track (small pose and shape error).

@@ -1,7 +1,7 @@
 // Learnt fitting and detection data stored in a model (section FITD):
 // a cascade of linear regressors learnt through simulation (Saragih & Goecke
-// 2009), a fit-quality model with its learnt threshold, and the calibration
-// that turns a face detector's box into a starting pose.
+// 2009), a fit-quality model with its learnt threshold, and the calibrations
+// that turn face detectors' boxes into a starting pose.
 #pragma once
 
 #include <Eigen/Core>
@@ -32,19 +32,26 @@ struct QualityModel {
   double bad_median = 0;   // median quality of wrong fits at training
 };
 
-// How a face detector's box relates to the model's pose, learnt by running the
-// same detector on the training images: pose scale = box width × scale_ratio,
-// pose centre = box centre + box width × (offset_x, offset_y).
+// A face detector, how it runs, and how its box relates to the model's pose,
+// learnt by running the same detector on the training images: pose scale =
+// box width × scale_ratio, pose centre = box centre + box width × (offset_x,
+// offset_y). A model holds one for each detector it was trained with.
 struct DetectorCalibration {
-  std::string cascade;          // file name in the cascade folder
-  double detection_width = 200; // frames are shrunk by a whole factor to at most this width to detect
-  double scale_factor = 1.2;
-  int min_neighbours = 3;
-  double min_face_fraction = 0.08;  // smallest face, as a fraction of the shrunk width
+  std::string detector;  // detector name, as make_detector() takes it
+  // How the detector runs (set before training; not learnt). Each detector
+  // reads only the settings that concern it.
+  double detection_width = 200;     // cascades, dlib-hog: frames are shrunk by a whole factor to at most this width
+  double scale_factor = 1.2;        // cascades
+  int min_neighbours = 3;           // cascades
+  double min_face_fraction = 0.08;  // cascades: smallest face, as a fraction of the shrunk width
+  double score_threshold = 0.65;    // fr_detect.onnx: face probability; dlib-hog: SVM score
+  double overlap_threshold = 0.4;   // fr_detect.onnx: boxes overlapping more (IoU) are one face
+  int tiles = 1;                    // fr_detect.onnx: n > 1 also searches n × n overlapping tiles (small faces)
+  // Learnt.
   double scale_ratio = 0;
   double offset_x = 0, offset_y = 0;
   double scale_sd = 0, offset_sd = 0, rotation_sd = 0;  // spread of the truth about the prediction
-  int calibration_images = 0;   // images whose face the detector found at training
+  int calibration_images = 0;  // images whose face the detector found at training
   int training_images = 0;
 };
 
@@ -59,13 +66,22 @@ struct FittingData {
   // where the face is closest to it.
   std::vector<RegressionStage> stages;
   QualityModel quality;
-  DetectorCalibration detector;
+  // One calibration per detector the model was trained with (at least one);
+  // the tracker picks among them (detector.h, make_detector_for).
+  std::vector<DetectorCalibration> detectors;
   // How far (in shape standard deviations) fitted shape parameters may go.
   double shape_limit = 3.0;
   // Training facts, for `aamtool inspect`.
   int samples_per_image = 0;
   double training_seconds = 0;
   double validation_error = 0;  // mean normalised point error on held-out starts
+
+  // The calibration of the detector of this name, or null.
+  const DetectorCalibration* calibration_for(const std::string& detector) const {
+    for (const auto& c : detectors)
+      if (c.detector == detector) return &c;
+    return nullptr;
+  }
 };
 
 }  // namespace aam

@@ -4,4 +4,6 @@ version_h = configure_file(
   configuration : {
     'version' : meson.project_version(),
     'cascade_dir' : get_option('cascade_dir'),
+    'detector_install_dir' : detector_install_dir,
+    'have_dlib' : dlib_dep.found() ? 1 : 0,
   })

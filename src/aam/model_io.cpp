@@ -46,7 +46,8 @@ std::vector<uint8_t> container(const char magic[8], const std::vector<std::pair<
 }
 
 // Splits a file into its sections, checking magic, version, size and CRCs.
-Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model) {
+Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model,
+                        uint32_t& format_version) {
   if (size < kHeaderSize) throw ModelFileError(name, "file is too short to be a model (" + std::to_string(size) + " bytes)");
   if (std::memcmp(data, kModelMagic, 8) == 0)
     is_model = true;
@@ -56,6 +57,7 @@ Sections read_container(const uint8_t* data, size_t size, const std::string& nam
     throw ModelFileError(name, "not an aamfaceswap model file (wrong magic)");
   ByteReader header(data + 8, kHeaderSize - 8);
   const uint32_t version = header.u32();
+  format_version = version;
   const uint32_t count = header.u32();
   const uint64_t total = header.u64();
   if (version == 0 || version > kModelFormatVersion)
@@ -137,6 +139,72 @@ ReferenceFrame read_frame(ByteReader& r) {
   return f;
 }
 
+// Detector calibrations, the end of FITD. Version 1 files hold one
+// calibration of a cascade; version 2 a list of any detectors, with the
+// settings of the CNN's.
+void write_detector_calibrations(ByteWriter& w, const std::vector<DetectorCalibration>& list) {
+  w.u32(static_cast<uint32_t>(list.size()));
+  for (const DetectorCalibration& d : list) {
+    w.str(d.detector);
+    w.f64(d.detection_width);
+    w.f64(d.scale_factor);
+    w.u32(static_cast<uint32_t>(d.min_neighbours));
+    w.f64(d.min_face_fraction);
+    w.f64(d.score_threshold);
+    w.f64(d.overlap_threshold);
+    w.u32(static_cast<uint32_t>(d.tiles));
+    for (double v : {d.scale_ratio, d.offset_x, d.offset_y, d.scale_sd, d.offset_sd, d.rotation_sd}) w.f64(v);
+    w.u32(static_cast<uint32_t>(d.calibration_images));
+    w.u32(static_cast<uint32_t>(d.training_images));
+  }
+}
+
+void check_range(double v, double lo, double hi, const std::string& what);
+
+DetectorCalibration read_detector_calibration(ByteReader& r, uint32_t version) {
+  DetectorCalibration d;
+  d.detector = r.str(256);
+  if (d.detector.empty()) throw FormatError("no face detector named");
+  d.detection_width = r.f64();
+  check_range(d.detection_width, 32, 4096, "detection width");
+  d.scale_factor = r.f64();
+  check_range(d.scale_factor, 1.01, 2.0, "detector scale factor");
+  d.min_neighbours = static_cast<int>(r.u32());
+  if (d.min_neighbours > 100) throw FormatError("detector neighbour count is out of range");
+  d.min_face_fraction = r.f64();
+  check_range(d.min_face_fraction, 0.001, 1.0, "smallest detected face");
+  if (version >= 2) {
+    d.score_threshold = r.f64();
+    check_range(d.score_threshold, -100, 100, "detector score threshold");
+    d.overlap_threshold = r.f64();
+    check_range(d.overlap_threshold, 0, 1, "detector overlap threshold");
+    const uint32_t tiles = r.u32();
+    if (tiles < 1 || tiles > 8) throw FormatError("detector tile count is out of range");
+    d.tiles = static_cast<int>(tiles);
+  }
+  for (double* v : {&d.scale_ratio, &d.offset_x, &d.offset_y, &d.scale_sd, &d.offset_sd, &d.rotation_sd}) {
+    *v = r.f64();
+    if (!std::isfinite(*v)) throw FormatError("detector calibration holds NaN or infinite values");
+  }
+  if (!(d.scale_ratio > 0)) throw FormatError("detector calibration scale is not positive");
+  d.calibration_images = static_cast<int>(r.u32());
+  d.training_images = static_cast<int>(r.u32());
+  return d;
+}
+
+std::vector<DetectorCalibration> read_detector_calibrations(ByteReader& r, uint32_t version) {
+  if (version < 2) return {read_detector_calibration(r, version)};
+  const uint32_t n = r.u32();
+  if (n == 0 || n > 16) throw FormatError("implausible number of detector calibrations " + std::to_string(n));
+  std::vector<DetectorCalibration> list;
+  for (uint32_t k = 0; k < n; ++k) {
+    list.push_back(read_detector_calibration(r, version));
+    for (uint32_t j = 0; j < k; ++j)
+      if (list[j].detector == list[k].detector) throw FormatError("two calibrations of " + list[k].detector);
+  }
+  return list;
+}
+
 void write_fitting(ByteWriter& w, const FittingData& fd) {
   w.f64(fd.working_face_width);
   w.f64(fd.outline_margin);
@@ -156,22 +224,15 @@ void write_fitting(ByteWriter& w, const FittingData& fd) {
   w.f64(q.threshold);
   w.f64(q.good_median);
   w.f64(q.bad_median);
-  const DetectorCalibration& d = fd.detector;
-  w.str(d.cascade);
-  w.f64(d.detection_width);
-  w.f64(d.scale_factor);
-  w.u32(static_cast<uint32_t>(d.min_neighbours));
-  w.f64(d.min_face_fraction);
-  for (double v : {d.scale_ratio, d.offset_x, d.offset_y, d.scale_sd, d.offset_sd, d.rotation_sd}) w.f64(v);
-  w.u32(static_cast<uint32_t>(d.calibration_images));
-  w.u32(static_cast<uint32_t>(d.training_images));
+  write_detector_calibrations(w, fd.detectors);
 }
 
 void check_range(double v, double lo, double hi, const std::string& what) {
   if (!(v >= lo && v <= hi)) throw FormatError(what + " is out of range");
 }
 
-FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const LandmarkScheme& scheme, int shape_modes) {
+FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const LandmarkScheme& scheme, int shape_modes,
+                         uint32_t version) {
   FittingData fd;
   fd.working_face_width = r.f64();
   check_range(fd.working_face_width, 8, 1024, "working face width");
@@ -222,24 +283,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
   check_range(q.threshold, 0, 1, "fit-quality threshold");
   q.good_median = r.f64();
   q.bad_median = r.f64();
-  DetectorCalibration& d = fd.detector;
-  d.cascade = r.str(256);
-  if (d.cascade.empty()) throw FormatError("no detector cascade named");
-  d.detection_width = r.f64();
-  check_range(d.detection_width, 32, 4096, "detection width");
-  d.scale_factor = r.f64();
-  check_range(d.scale_factor, 1.01, 2.0, "detector scale factor");
-  d.min_neighbours = static_cast<int>(r.u32());
-  if (d.min_neighbours > 100) throw FormatError("detector neighbour count is out of range");
-  d.min_face_fraction = r.f64();
-  check_range(d.min_face_fraction, 0.001, 1.0, "smallest detected face");
-  for (double* v : {&d.scale_ratio, &d.offset_x, &d.offset_y, &d.scale_sd, &d.offset_sd, &d.rotation_sd}) {
-    *v = r.f64();
-    if (!std::isfinite(*v)) throw FormatError("detector calibration holds NaN or infinite values");
-  }
-  if (!(d.scale_ratio > 0)) throw FormatError("detector calibration scale is not positive");
-  d.calibration_images = static_cast<int>(r.u32());
-  d.training_images = static_cast<int>(r.u32());
+  fd.detectors = read_detector_calibrations(r, version);
   return fd;
 }
 
@@ -287,7 +331,7 @@ void read_pca_part(ByteReader& r, int dimension, const std::string& what,
       throw FormatError(what + " basis column " + std::to_string(k) + " is not of unit length");
 }
 
-Model parse_sections(const Sections& sections, const std::string& name) {
+Model parse_sections(const Sections& sections, uint32_t version, const std::string& name) {
   auto section = [&](const char* tag) -> ByteReader {
     auto it = sections.find(tag);
     if (it == sections.end()) throw ModelFileError(name, std::string("missing section ") + tag);
@@ -339,7 +383,7 @@ Model parse_sections(const Sections& sections, const std::string& name) {
     if (sections.count("FITD")) {
       current = "FITD";
       ByteReader dr = section("FITD");
-      m.fitting = read_fitting(dr, m.frame, *m.scheme, m.shape.modes());
+      m.fitting = read_fitting(dr, m.frame, *m.scheme, m.shape.modes(), version);
       if (dr.remaining() != 0) throw FormatError("unexpected trailing bytes");
     }
     for (const auto& [tag, bytes] : sections) {
@@ -425,9 +469,10 @@ std::vector<uint8_t> serialise_model(const Model& model) {
 
 Model parse_model(const uint8_t* data, size_t size, const std::string& name) {
   bool is_model = false;
-  const Sections sections = read_container(data, size, name, is_model);
+  uint32_t version = 0;
+  const Sections sections = read_container(data, size, name, is_model, version);
   if (!is_model) throw ModelFileError(name, "is a reference-frame file, not a model");
-  return parse_sections(sections, name);
+  return parse_sections(sections, version, name);
 }
 
 void save_model(const Model& model, const std::string& path) { write_file_atomically(serialise_model(model), path); }
@@ -447,8 +492,9 @@ void save_frame(const ReferenceFrame& frame, const std::string& path) {
 ReferenceFrame load_frame(const std::string& path) {
   const std::vector<uint8_t> data = read_file(path);
   bool is_model = false;
-  const Sections sections = read_container(data.data(), data.size(), path, is_model);
-  if (is_model) return parse_sections(sections, path).frame;
+  uint32_t version = 0;
+  const Sections sections = read_container(data.data(), data.size(), path, is_model, version);
+  if (is_model) return parse_sections(sections, version, path).frame;
   auto it = sections.find("FRAM");
   if (it == sections.end()) throw ModelFileError(path, "missing section FRAM");
   try {

@@ -21,7 +21,9 @@ class ModelFileError : public std::runtime_error {
   std::string path_, problem_;
 };
 
-constexpr uint32_t kModelFormatVersion = 1;
+// Version 2: the fitting data holds a list of detector calibrations (version
+// 1, still read, held one cascade's).
+constexpr uint32_t kModelFormatVersion = 2;
 
 // Writes atomically: the file is written beside `path` and renamed over it,
 // so a failed save never leaves a partial file behind.

@@ -6,21 +6,38 @@
 namespace aam {
 namespace {
 
-std::unique_ptr<FaceDetector> cascade_for(const std::shared_ptr<const Model>& model) {
+const FittingData& fitting_of(const std::shared_ptr<const Model>& model) {
   if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
-  return std::make_unique<CascadeDetector>(model->fitting->detector);
+  if (model->fitting->detectors.empty()) throw std::invalid_argument("the model has no face detector calibration");
+  return *model->fitting;
+}
+
+ChosenDetector with_calibration(const std::shared_ptr<const Model>& model, std::unique_ptr<FaceDetector> detector) {
+  const FittingData& fd = fitting_of(model);
+  if (!detector) throw std::invalid_argument("no face detector given");
+  const DetectorCalibration* c = fd.calibration_for(detector->name());
+  return {std::move(detector), c ? *c : fd.detectors.front()};
 }
 
 }  // namespace
 
 Tracker::Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options)
-    : Tracker(model, cascade_for(model), options) {}
+    : Tracker(model, make_detector_for(fitting_of(model), options.detector), options) {}
 
 Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
                  const TrackerOptions& options)
-    : model_(model), options_(options), fitter_(model), detector_(std::move(detector)) {
+    : Tracker(model, with_calibration(model, std::move(detector)), options) {}
+
+Tracker::Tracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const TrackerOptions& options)
+    : model_(model),
+      options_(options),
+      fitter_(model),
+      detector_(std::move(chosen.detector)),
+      calibration_(std::move(chosen.calibration)) {
   threshold_ = options_.quality_threshold >= 0 ? options_.quality_threshold : model_->fitting->quality.threshold;
   texture_.resize(3 * model_->pixel_count());
+  const Shape& ref = model_->frame.reference_shape;
+  reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
 void Tracker::reset() {
@@ -40,6 +57,34 @@ bool Tracker::fit(const cv::Mat& frame, const PixelLayout& layout, double thresh
   const double cx = result_.landmarks.col(0).mean(), cy = result_.landmarks.col(1).mean();
   const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
   return inside && result_.quality >= threshold;
+}
+
+bool Tracker::fit_from_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, double threshold) {
+  const FitState predicted = state_from_box(*model_, calibration_, box);
+  const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
+  bool best_good = false;
+  double best_quality = -1;
+  FitState best_state;
+  Shape best_landmarks;
+  for (int k = 0; k < std::max(1, options_.box_starts); ++k) {
+    const int side = (k + 1) / 2 * (k % 2 ? -1 : 1);  // 0, -1, +1, -2, +2, ...
+    result_.state = predicted;
+    result_.state.pose.translation.x() += side * shift;
+    result_.quality = 0;
+    result_.landmarks.resize(0, 2);
+    const bool good = fit(frame, layout, threshold);
+    if (result_.landmarks.rows() > 0 && result_.quality > best_quality) {
+      best_good = good;
+      best_quality = result_.quality;
+      best_state = result_.state;
+      best_landmarks = result_.landmarks;
+    }
+  }
+  if (best_quality < 0) return false;
+  result_.state = best_state;
+  result_.quality = best_quality;
+  result_.landmarks = best_landmarks;
+  return best_good;
 }
 
 void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
@@ -82,7 +127,7 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
     const double kept_quality = result_.quality;
     const Shape kept_landmarks = result_.landmarks;
     const auto t1 = std::chrono::steady_clock::now();
-    result_.state = state_from_box(*model_, model_->fitting->detector, *box);
+    result_.state = state_from_box(*model_, calibration_, *box);
     const bool refitted = fit(frame, layout, threshold_ - options_.keep_margin);
     result_.fit_ms += ms_since(t1);
     if (!refitted || result_.quality < kept_quality) {
@@ -131,8 +176,7 @@ const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& lay
   result_.detected = false;
   result_.detect_ms = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  result_.state = state_from_box(*model_, model_->fitting->detector, box);
-  tracking_ = fit(frame, layout, threshold_);
+  tracking_ = fit_from_box(frame, layout, box, threshold_);
   result_.detected = tracking_;
   result_.fit_ms = ms_since(t0);
   finish(frame, layout);
@@ -147,8 +191,7 @@ const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layo
   const auto t1 = std::chrono::steady_clock::now();
   // The largest face first; the first that fits well is taken.
   for (const auto& box : boxes) {
-    result_.state = state_from_box(*model_, model_->fitting->detector, box);
-    if (fit(frame, layout, threshold_)) {
+    if (fit_from_box(frame, layout, box, threshold_)) {
       tracking_ = true;
       result_.detected = true;
       break;

@@ -32,6 +32,18 @@ struct TrackerOptions {
   // A face already tracked is kept down to this much below the threshold if
   // the detector confirms a face there (every such frame).
   double keep_margin = 0.05;
+  // A fit from a detector box starts from the calibration's prediction and,
+  // for more starts, from there shifted sideways by one, two, ... spreads of
+  // the prediction's offset, to either side; the fit of the highest quality
+  // is kept. The CNN's boxes frame the head, so a turned face's landmarks lie
+  // off the box's centre. Measured on HELEN 200-249 with a generic model of
+  // 0-199: mean error from the CNN's boxes 0.079 with 1 start, 0.064 with 3,
+  // 0.069 with 5; from the Haar cascade's 0.066, 0.064, 0.062.
+  int box_starts = 3;
+  // The face detector (a name make_detector() knows) the model must have a
+  // calibration for; empty: the best the model has that can be made here
+  // (make_detector_for).
+  std::string detector;
 };
 
 struct TrackResult {
@@ -47,10 +59,13 @@ struct TrackResult {
 
 class Tracker {
  public:
-  // Uses the model's cascade detector. Throws if the model has no fitting
-  // data or the cascade cannot be loaded.
+  // Uses the best detector the model is calibrated for (options.detector,
+  // make_detector_for). Throws std::invalid_argument if the model has no
+  // fitting data, DetectorUnavailable if none of its detectors can be made.
   explicit Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options = {});
-  // With another detector (tests, or an application's own).
+  // With another detector (tests, or an application's own); its boxes are
+  // read with the model's calibration of the detector's name(), or the
+  // model's first calibration if it has none of that name.
   Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
           const TrackerOptions& options = {});
 
@@ -61,6 +76,8 @@ class Tracker {
   // Fits starting from a face box (from any detector); tracked if the fit is good.
   const TrackResult& fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box);
   FaceDetector& detector() { return *detector_; }
+  // The calibration that turns the detector's boxes into starting poses.
+  const DetectorCalibration& calibration() const { return calibration_; }
   // Forgets the face (after a seek, a flush or a change of frame size).
   void reset();
 
@@ -74,9 +91,14 @@ class Tracker {
   Fitter& fitter() { return fitter_; }
 
  private:
+  Tracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const TrackerOptions& options);
   // Fits from result_.state (the start) and leaves the fit there, with its
   // quality and landmarks; whether it is good enough to track.
   bool fit(const cv::Mat& frame, const PixelLayout& layout, double threshold);
+  // Fits from the starts a detector box gives (TrackerOptions::box_starts)
+  // and leaves the best fit there; whether it is good enough to track.
+  bool fit_from_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, double threshold);
+  bool fit_from_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box);
   // Whether the detector confirms a face where the fit is (for fits in doubt).
   bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
@@ -86,6 +108,8 @@ class Tracker {
   TrackerOptions options_;
   Fitter fitter_;
   std::unique_ptr<FaceDetector> detector_;
+  DetectorCalibration calibration_;
+  double reference_width_ = 0;  // of the model's reference shape
   WorkingImage working_;
   double threshold_ = 0;
   bool tracking_ = false;

@@ -46,8 +46,9 @@ bool CommandLine::parse(int argc, char** argv) {
       if (i + 1 >= argc) throw UsageError("--" + name + " needs a value (" + spec->value_name + ")");
       value = argv[++i];
     }
-    if (values_.count(name)) throw UsageError("--" + name + " given twice");
+    if (values_.count(name) && !spec->repeatable) throw UsageError("--" + name + " given twice");
     values_[name] = value;
+    all_values_[name].push_back(value);
   }
   return true;
 }
@@ -59,6 +60,11 @@ void CommandLine::reject_positional() const {
 std::string CommandLine::get(const std::string& name, const std::string& fallback) const {
   auto it = values_.find(name);
   return it == values_.end() ? fallback : it->second;
+}
+
+std::vector<std::string> CommandLine::get_all(const std::string& name) const {
+  auto it = all_values_.find(name);
+  return it == all_values_.end() ? std::vector<std::string>() : it->second;
 }
 
 std::string CommandLine::require(const std::string& name) const {
@@ -120,7 +126,9 @@ std::string CommandLine::help() const {
       out << std::string(28 - left.size(), ' ');
     else
       out << "\n" << std::string(28, ' ');
-    out << o.help << "\n";
+    // Later lines of a long help text line up under its first.
+    for (char c : o.help) out << c << (c == '\n' ? std::string(28, ' ') : "");
+    out << "\n";
   }
   return out.str();
 }

@@ -20,6 +20,7 @@ struct OptionSpec {
   std::string name;        // without the leading "--"
   std::string value_name;  // empty for a flag
   std::string help;
+  bool repeatable = false;  // may be given several times (get_all)
 };
 
 class CommandLine {
@@ -32,6 +33,8 @@ class CommandLine {
 
   bool has(const std::string& name) const { return values_.count(name) > 0; }
   std::string get(const std::string& name, const std::string& fallback = "") const;
+  // Every value of a repeatable option, in the order given.
+  std::vector<std::string> get_all(const std::string& name) const;
   std::string require(const std::string& name) const;
   int get_int(const std::string& name, int fallback, int min, int max) const;
   double get_double(const std::string& name, double fallback, double min, double max) const;
@@ -46,6 +49,7 @@ class CommandLine {
   std::string command_, synopsis_, description_;
   std::vector<OptionSpec> options_;
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_values_;
   std::vector<std::string> positional_;
 };
 

@@ -85,9 +85,10 @@ int cmd_inspect(int argc, char** argv) {
               << ", shape limit " << fd.shape_limit << " sd, " << fd.samples_per_image << " starts per image, "
               << fixed(fd.training_seconds, 1) << " s\n"
               << "  fit quality:     threshold " << fixed(fd.quality.threshold, 3) << " (good fits "
-              << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n"
-              << "  detector:        " << fd.detector.cascade << ", found the face in " << fd.detector.calibration_images
-              << " of " << fd.detector.training_images << " training images\n";
+              << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n";
+    for (const auto& d : fd.detectors)
+      std::cout << "  detector:        " << d.detector << ", found the face in " << d.calibration_images << " of "
+                << d.training_images << " training images\n";
   } else {
     std::cout << "  fitting:         none (an appearance model only: it cannot track)\n";
   }

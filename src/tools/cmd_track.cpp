@@ -48,6 +48,7 @@ struct Timings {
 aam::TrackerOptions tracker_options(const CommandLine& cl) {
   aam::TrackerOptions o;
   o.quality_threshold = cl.get_double("threshold", -1, -1, 1);
+  o.detector = cl.get("detector");
   return o;
 }
 
@@ -66,6 +67,7 @@ int cmd_track(int argc, char** argv) {
                      {"stills", "", "detect every image afresh instead of tracking"},
                      {"range", "A:B", "only frames A to B-1 (decode order or name order)"},
                      {"threshold", "Q", "fit quality below which the face is lost (default: learnt)"},
+                     {"detector", "NAME", "face detector the model is calibrated for (default: the best available)"},
                  });
   if (!cl.parse(argc, argv)) return 0;
   cl.reject_positional();
@@ -117,6 +119,7 @@ int cmd_eval(int argc, char** argv) {
                      {"stills", "", "detect every image afresh instead of tracking"},
                      {"range", "A:B", "only images A to B-1 in name order"},
                      {"threshold", "Q", "fit quality below which the face is lost (default: learnt)"},
+                     {"detector", "NAME", "face detector the model is calibrated for (default: the best available)"},
                      {"csv", "FILE", "write per-frame results (name, tracked, error, quality, ms)"},
                  });
   if (!cl.parse(argc, argv)) return 0;

@@ -75,7 +75,11 @@ int cmd_train(int argc, char** argv) {
           {"samples", "N", "simulated starts per image for learning the fitting (default 10)"},
           {"working-width", "PX", "face width the fitter works at (default 64)"},
           {"ridge", "R", "regularisation of the fitting regression (default 0.05)"},
-          {"cascade", "NAME", "OpenCV face cascade (default haarcascade_frontalface_alt2.xml)"},
+          {"detector", "NAME",
+           "face detector to calibrate, repeatable: an OpenCV cascade (haarcascade_frontalface_alt2.xml,\n"
+           "lbpcascade_frontalface_improved.xml, ...), fr_detect.onnx (bash scripts/fetch-asset.sh fr_detect.onnx)\n"
+           "or dlib-hog (default: haarcascade_frontalface_alt2.xml, and fr_detect.onnx when it is found)",
+           true},
           {"validation-every", "K", "for --shape-modes auto: validate on every K-th image (default 5)"},
           {"seed", "N", "random seed of the simulated starts (default 1)"},
           {"resolutions", "S,S,...", "also learn fitting from the images shrunk by these factors (< 1)"},
@@ -124,7 +128,14 @@ int cmd_train(int argc, char** argv) {
   fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
   fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
   fo.ridge = cl.get_double("ridge", fo.ridge, 1e-6, 100);
-  fo.cascade = cl.get("cascade", fo.cascade);
+  fo.detectors = cl.get_all("detector");
+  for (const auto& name : fo.detectors) {
+    try {
+      aam::default_detector_settings(name);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
   fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
   fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
   fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
@@ -229,8 +240,9 @@ int cmd_train(int argc, char** argv) {
     std::cout << "\n";
     std::cout << "  fit quality: threshold " << fd.quality.threshold << " (good fits " << fd.quality.good_median
               << ", wrong fits " << fd.quality.bad_median << ", " << fit_report.bad_samples << " wrong fits seen, " << 100 * fit_report.quality_error_rate << "% misjudged)\n";
-    std::cout << "  detector:   " << fd.detector.cascade << " found the face in " << fd.detector.calibration_images
-              << " of " << fd.detector.training_images << " images\n";
+    for (const auto& d : fd.detectors)
+      std::cout << "  detector:   " << d.detector << " found the face in " << d.calibration_images << " of "
+                << d.training_images << " images\n";
     std::cout.precision(1);
     std::cout << "  fitting trained in " << fd.training_seconds << " s\n";
   }

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 #include <unistd.h>
 
+#include "aam/detector.h"
 #include "aam/landmark_io.h"
 #include "aam/model_io.h"
 
@@ -49,6 +50,25 @@ std::string require_shared_data(const std::vector<std::string>& subfolders) {
     }
   }
   return dir;
+}
+
+std::string detector_network_path(std::string* why) {
+  try {
+    return aam::find_detector_file(aam::kCnnDetector);
+  } catch (const aam::DetectorUnavailable& e) {
+    if (why) *why = e.what();
+    return "";
+  }
+}
+
+std::string require_detector_network() {
+  std::string why;
+  const std::string path = detector_network_path(&why);
+  if (path.empty()) {
+    std::cout << "SKIP: " << why << "\n";
+    std::exit(77);
+  }
+  return path;
 }
 
 aam::Similarity2 similarity(double scale, double angle, double tx, double ty) {

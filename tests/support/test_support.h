@@ -42,6 +42,13 @@ std::string shared_data_dir();
 // why the tests skip and exits with meson's skip status (77).
 std::string require_shared_data(const std::vector<std::string>& subfolders);
 
+// The CNN face detector's network file (aam::find_detector_file of
+// fr_detect.onnx), or "" when it is not here, with the reason in `why`.
+std::string detector_network_path(std::string* why = nullptr);
+// For a test binary that needs it: the path, or prints why the tests skip
+// (and how to fetch it) and exits with meson's skip status (77).
+std::string require_detector_network();
+
 // A shipped model's path: in AAMFACESWAP_MODEL_DIR (set by meson to the
 // source tree's models/), or ./models.
 std::string shipped_model_path(const std::string& file);

@@ -23,13 +23,12 @@ FitterTrainingOptions small_fitting_options() {
   FitterTrainingOptions o;
   // A fixed calibration: boxes as wide as the reference shape's scale,
   // centred on the face, with the spread of a typical detector.
-  DetectorCalibration c;
-  c.cascade = o.cascade;
+  DetectorCalibration c = default_detector_settings(kHaarCascade);
   c.scale_ratio = 0.4;
   c.scale_sd = 0.06;
   c.offset_sd = 0.06;
   c.rotation_sd = 0.08;
-  o.calibration = c;
+  o.calibrations = {c};
   o.stage_widths = {24, 32, 40, 40};
   o.samples_per_image = 16;
   o.quality_width = 32;
@@ -129,7 +128,7 @@ class KnownFaceDetector : public FaceDetector {
 };
 
 cv::Rect box_for(const Model& m, const FitState& face) {
-  const DetectorCalibration& c = m.fitting->detector;
+  const DetectorCalibration& c = m.fitting->detectors.front();
   const double w = face.pose.scale / c.scale_ratio;
   const double cx = face.pose.translation.x() - w * c.offset_x, cy = face.pose.translation.y() - w * c.offset_y;
   return {static_cast<int>(std::lround(cx - 0.5 * w)), static_cast<int>(std::lround(cy - 0.5 * w)),
@@ -395,8 +394,9 @@ TEST(FittingFile, FittingDataRoundTripsAndIsValidated) {
   ASSERT_EQ(r.fitting->stages.size(), m.fitting->stages.size());
   for (size_t s = 0; s < m.fitting->stages.size(); ++s) EXPECT_EQ(r.fitting->stages[s].weights, m.fitting->stages[s].weights);
   EXPECT_EQ(r.fitting->quality.threshold, m.fitting->quality.threshold);
-  EXPECT_EQ(r.fitting->detector.cascade, m.fitting->detector.cascade);
-  EXPECT_EQ(r.fitting->detector.scale_ratio, m.fitting->detector.scale_ratio);
+  ASSERT_EQ(r.fitting->detectors.size(), m.fitting->detectors.size());
+  EXPECT_EQ(r.fitting->detectors[0].detector, m.fitting->detectors[0].detector);
+  EXPECT_EQ(r.fitting->detectors[0].scale_ratio, m.fitting->detectors[0].scale_ratio);
   EXPECT_NO_THROW(Fitter(std::make_shared<const Model>(r)));
 
   auto expect_rejected = [&](Model bad, const std::string& words) {
@@ -419,21 +419,48 @@ TEST(FittingFile, FittingDataRoundTripsAndIsValidated) {
   bad.fitting->quality.threshold = 1.5;
   expect_rejected(bad, "fit-quality threshold is out of range");
   bad = m;
-  bad.fitting->detector.scale_ratio = -1;
+  bad.fitting->detectors[0].scale_ratio = -1;
   expect_rejected(bad, "scale is not positive");
   bad = m;
-  bad.fitting->detector.cascade.clear();
-  expect_rejected(bad, "no detector cascade");
+  bad.fitting->detectors[0].detector.clear();
+  expect_rejected(bad, "no face detector named");
 }
 
 TEST(CascadeDetector, MissingCascadeIsAClearError) {
   DetectorCalibration c;
-  c.cascade = "no_such_cascade.xml";
+  c.detector = "no_such_cascade.xml";
   try {
     CascadeDetector d(c, "/nonexistent");
     FAIL();
-  } catch (const std::runtime_error& e) {
+  } catch (const DetectorUnavailable& e) {
     EXPECT_NE(std::string(e.what()).find("no_such_cascade.xml"), std::string::npos);
     EXPECT_NE(std::string(e.what()).find("opencv-data"), std::string::npos);
   }
+}
+
+// A box whose prediction lies off the face sideways (as the CNN's do for
+// turned faces): more starts find a fit at least as good, and here better.
+TEST(Tracker, StartsBesideAnOffCentreBoxFindTheFace) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const FitState truth = state_at(m, 62, 0.03, 120, 110, {});
+  const cv::Mat frame = render_frame(m, truth, {240, 220}, 77);
+  const DetectorCalibration& c = m.fitting->detectors.front();
+  const Shape& ref = m.frame.reference_shape;
+  const double spread = c.offset_sd * truth.pose.scale * (ref.col(0).maxCoeff() - ref.col(0).minCoeff());
+  // Four spreads off: too far for one start (error 0.07 when written), not
+  // for the start one spread back towards the face.
+  const cv::Rect box = box_for(m, truth) + cv::Point(static_cast<int>(std::lround(4 * spread)), 0);
+  double quality[2], error[2];
+  for (int k = 0; k < 2; ++k) {
+    TrackerOptions o;
+    o.box_starts = k == 0 ? 1 : 3;
+    Tracker tracker(model, std::make_unique<KnownFaceDetector>(), o);
+    const TrackResult& r = tracker.fit_box(frame, PixelLayout::bgr(), box);
+    quality[k] = r.quality;
+    error[k] = error_of(m, shape_in_image(m, r.state), shape_in_image(m, truth));
+  }
+  EXPECT_GE(quality[1], quality[0]);
+  EXPECT_LT(error[1], 0.6 * error[0]) << "1 start: error " << error[0] << ", 3 starts: " << error[1];
+  EXPECT_LT(error[1], 0.035);
 }
