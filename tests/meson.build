@@ -9,6 +9,9 @@ test_env.set('AAM_SHARED_DATA', shared_data_dir)
 test_env.set('AAMTOOL', aamtool.full_path())
 test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
 test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
+# The CNN face detector's network is found as at run time: $AAM_DETECTOR_DIR
+# if set when the tests run, else the asset cache that scripts/fetch-asset.sh
+# fills (scripts/test.sh fetches it). Tests that need it skip without it.
 
 test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
   dependencies : [aamcore_dep, gtest_nomain_dep])
@@ -43,7 +46,7 @@ if build_plugin
 endif
 
 # Data tests: skip (exit 77) when ../shared/data is absent.
-foreach name : ['training', 'tracking']
+foreach name : ['training', 'tracking', 'detection']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
@@ -58,7 +61,7 @@ if build_plugin
 endif
 
 # Benchmarks: print figures, never fail on speed. Skip without the shared data.
-foreach name : ['tracking', 'transfer']
+foreach name : ['tracking', 'transfer', 'detection']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)

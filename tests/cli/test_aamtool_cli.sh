@@ -73,6 +73,21 @@ run 2 "--model is required" -- "$AAMTOOL" track --input "$T/faces" --output-dir 
 run 1 "has no fitting data" -- "$AAMTOOL" track --model "$T/m.aam" --input "$T/faces" --output-dir "$T/out"
 run 0 "fitting: +2 stages" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/fit.aam" \
   --texture-size 48 --shape-modes 4 --samples 4 --stages 24,32
+# Face detectors: each one asked for gets a calibration; track can insist on one.
+run 0 "detector: +lbpcascade_frontalface_improved.xml found the face in [0-9]+ of 20" -- \
+  "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/two.aam" --texture-size 48 --shape-modes 4 \
+  --samples 4 --stages 24 --detector haarcascade_frontalface_alt2.xml --detector lbpcascade_frontalface_improved.xml
+run 0 "detector: +haarcascade_frontalface_alt2.xml, found" -- "$AAMTOOL" inspect "$T/two.aam"
+run 0 "detector: +lbpcascade_frontalface_improved.xml, found" -- "$AAMTOOL" inspect "$T/two.aam"
+run 0 "^frames 21" -- "$AAMTOOL" track --model "$T/two.aam" --input "$T/faces" --output-dir "$T/out2" --stills \
+  --detector lbpcascade_frontalface_improved.xml
+run 1 "no calibration for the face detector dlib-hog" -- \
+  "$AAMTOOL" track --model "$T/two.aam" --input "$T/faces" --output-dir "$T/out2" --detector dlib-hog
+run 2 "unknown face detector 'yolo'" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --detector yolo
+run 1 "no face detector network fr_detect.onnx in .*fetch-asset.sh fr_detect.onnx" -- \
+  env AAM_DETECTOR_DIR="$T/empty" XDG_CACHE_HOME="$T/empty" "$AAMTOOL" train --scheme ibug68 --images "$T/faces" \
+  --output "$T/x.aam" --texture-size 48 --detector fr_detect.onnx
+[ -e "$T/x.aam" ] && fail "a training without its detector left a model file"
 run 1 "nowhere: no such file or folder" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/nowhere" --output-dir "$T/out"
 run 1 "empty: no images" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/empty" --output-dir "$T/out"
 echo "not a video" > "$T/fake.mp4"

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
@@ -70,6 +71,22 @@ SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::Trai
       ++r.lost;
   }
   return r;
+}
+
+double head_yaw_degrees(const aam::Shape& s, cv::Size size) {
+  if (s.rows() != 68) throw std::invalid_argument("head yaw needs 68 iBUG points");
+  // A generic head, in millimetre-like units, y up, z towards the camera.
+  const std::vector<cv::Point3d> head{{0, 0, 0},        {0, -330, -65},     {-225, 170, -135},
+                                      {225, 170, -135}, {-150, -150, -125}, {150, -150, -125}};
+  std::vector<cv::Point2d> image;
+  for (int k : {30, 8, 36, 45, 48, 54}) image.emplace_back(s(k, 0), s(k, 1));
+  const double f = size.width;
+  const cv::Matx33d camera(f, 0, 0.5 * size.width, 0, f, 0.5 * size.height, 0, 0, 1);
+  cv::Vec3d rotation, translation;
+  cv::solvePnP(head, image, camera, cv::noArray(), rotation, translation);
+  cv::Matx33d r;
+  cv::Rodrigues(rotation, r);
+  return std::asin(std::clamp(-r(2, 0), -1.0, 1.0)) * 180 / M_PI;
 }
 
 double mean_of(const std::vector<double>& v) {

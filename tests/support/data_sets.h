@@ -1,6 +1,7 @@
 // The shared data sets as the data tests and benchmarks use them.
 #pragma once
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -32,5 +33,11 @@ struct SequenceResult {
 SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames);
 
 double mean_of(const std::vector<double>& v);
+
+// Head yaw in degrees of an iBUG 68-point face in an image of `image_size`
+// (positive when the nose moves towards the image's left): the pose of a
+// generic 3D face (nose tip, chin, outer eye corners, mouth corners) that
+// projects onto those six landmarks (cv::solvePnP, focal length = image width).
+double head_yaw_degrees(const aam::Shape& ibug68, cv::Size image_size);
 
 }  // namespace testing_support
