@@ -22,7 +22,17 @@ ChosenDetector with_calibration(const std::shared_ptr<const Model>& model, std::
 }  // namespace
 
 Tracker::Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options)
-    : Tracker(model, make_detector_for(fitting_of(model), options.detector), options) {}
+    : Tracker(model, make_detector_for(fitting_of(model), options.detector), options) {
+  if (!options_.confirm_with_cascade || detector_->name() == kHaarCascade) return;
+  if (const DetectorCalibration* c = model_->fitting->calibration_for(kHaarCascade)) {
+    try {
+      confirmer_ = make_detector(*c);
+      confirmer_calibration_ = *c;
+    } catch (const DetectorUnavailable&) {
+      // No cascade here: the detector confirms faces itself.
+    }
+  }
+}
 
 Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
                  const TrackerOptions& options)
@@ -116,9 +126,20 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
   const cv::Rect region = region_around(s, frame.size(), 0.4);
   const double face_width = s.col(0).maxCoeff() - s.col(0).minCoeff();
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<cv::Rect> boxes = detector_->detect_near(frame, layout, region, face_width);
-  result_.detect_ms += ms_since(t0);
+  // The cheap confirmer first, if there is one; the detector where it sees nothing.
+  std::vector<cv::Rect> boxes;
+  const DetectorCalibration* calibration = &calibration_;
+  if (confirmer_) {
+    boxes = confirmer_->detect_near(frame, layout, region, face_width);
+    calibration = &confirmer_calibration_;
+  }
   const cv::Rect* box = box_of_face(boxes, s);
+  if (!box) {
+    boxes = detector_->detect_near(frame, layout, region, face_width);
+    calibration = &calibration_;
+    box = box_of_face(boxes, s);
+  }
+  result_.detect_ms += ms_since(t0);
   if (!box) return false;
   if (result_.quality < threshold_) {
     // Below the threshold the fit may have drifted off a face that is still
@@ -127,7 +148,7 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
     const double kept_quality = result_.quality;
     const Shape kept_landmarks = result_.landmarks;
     const auto t1 = std::chrono::steady_clock::now();
-    result_.state = state_from_box(*model_, calibration_, *box);
+    result_.state = state_from_box(*model_, *calibration, *box);
     const bool refitted = fit(frame, layout, threshold_ - options_.keep_margin);
     result_.fit_ms += ms_since(t1);
     if (!refitted || result_.quality < kept_quality) {

@@ -32,6 +32,11 @@ struct TrackerOptions {
   // A face already tracked is kept down to this much below the threshold if
   // the detector confirms a face there (every such frame).
   double keep_margin = 0.05;
+  // A face in doubt is confirmed first by the Haar cascade, if the model is
+  // calibrated for it and it is not the detector already (its search near
+  // the face costs about 2 ms, the CNN's a full pass of about 7), and by the
+  // detector only where the cascade sees no face (a turned head).
+  bool confirm_with_cascade = true;
   // A fit from a detector box starts from the calibration's prediction and,
   // for more starts, from there shifted sideways by one, two, ... spreads of
   // the prediction's offset, to either side; the fit of the highest quality
@@ -78,6 +83,9 @@ class Tracker {
   FaceDetector& detector() { return *detector_; }
   // The calibration that turns the detector's boxes into starting poses.
   const DetectorCalibration& calibration() const { return calibration_; }
+  // The detector that confirms faces in doubt before the detector does
+  // (TrackerOptions::confirm_with_cascade); null when there is none.
+  const FaceDetector* confirmer() const { return confirmer_.get(); }
   // Forgets the face (after a seek, a flush or a change of frame size).
   void reset();
 
@@ -109,6 +117,8 @@ class Tracker {
   Fitter fitter_;
   std::unique_ptr<FaceDetector> detector_;
   DetectorCalibration calibration_;
+  std::unique_ptr<FaceDetector> confirmer_;  // see TrackerOptions::confirm_with_cascade
+  DetectorCalibration confirmer_calibration_;
   double reference_width_ = 0;  // of the model's reference shape
   WorkingImage working_;
   double threshold_ = 0;

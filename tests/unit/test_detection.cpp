@@ -378,6 +378,7 @@ TEST(DetectorCalibrations, TheTrackerTakesTheBestDetectorThatCanBeMade) {
     Tracker t(model);
     EXPECT_EQ(t.detector().name(), kHaarCascade);
     EXPECT_EQ(t.calibration().scale_ratio, 0.4);
+    EXPECT_EQ(t.confirmer(), nullptr) << "the cascade confirms faces itself";
     try {
       make_detector_for(*model->fitting, kCnnDetector);
       FAIL() << "asked for by name, the CNN does not fall back";
@@ -412,7 +413,13 @@ TEST(DetectorCalibrations, TheTrackerTakesTheBestDetectorThatCanBeMade) {
   const ChosenDetector best = make_detector_for(*model->fitting);
   EXPECT_EQ(best.detector->name(), kCnnDetector) << "with the network, the CNN";
   EXPECT_EQ(best.calibration.tiles, 2);
-  EXPECT_EQ(Tracker(model).calibration().score_threshold, 0.8);
+  Tracker cnn(model);
+  EXPECT_EQ(cnn.calibration().score_threshold, 0.8);
+  ASSERT_NE(cnn.confirmer(), nullptr) << "the CNN's tracker confirms faces with the cascade first";
+  EXPECT_EQ(cnn.confirmer()->name(), kHaarCascade);
+  TrackerOptions alone;
+  alone.confirm_with_cascade = false;
+  EXPECT_EQ(Tracker(model, alone).confirmer(), nullptr);
 }
 
 namespace {
