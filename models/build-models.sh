@@ -9,8 +9,11 @@
 # Debian's libdlib-dev and libdlib-data when the tree is configured
 # (build/models/dlib-label is then built). All three models share the reference frame
 # of the generic model, so any of them can be a source or a target of the
-# others. --no-fitting builds the appearance models only (seconds, not
-# minutes): the test that the shipped models reproduce uses it.
+# others. Each model's fitting data holds a calibration for the Haar cascade
+# and for the CNN face detector fr_detect.onnx, which this script fetches
+# (scripts/fetch-asset.sh) and fails without. --no-fitting builds the
+# appearance models only (seconds, not minutes, and no network file): the test
+# that the shipped models reproduce uses it.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 here=models
@@ -32,6 +35,12 @@ aamtool=${2:-build/src/aamtool}
 [ -x "$aamtool" ] || { echo "no aamtool at $aamtool (build first: meson setup build && meson compile -C build)" >&2; exit 1; }
 labeller=$(dirname "$(dirname "$aamtool")")/models/dlib-label
 [ -x "$labeller" ] || { echo "no $labeller: install libdlib-dev and libdlib-data, then meson setup --reconfigure build && meson compile -C build" >&2; exit 1; }
+if [ ${#extra[@]} -eq 0 ]; then
+  # The detectors every shipped model is calibrated for (the tracker prefers the CNN).
+  bash scripts/fetch-asset.sh fr_detect.onnx > /dev/null ||
+    { echo "cannot fetch fr_detect.onnx, the face detector the shipped models are calibrated for" >&2; exit 1; }
+  extra=(--detector haarcascade_frontalface_alt2.xml --detector fr_detect.onnx)
+fi
 work=$(mktemp -d build/model-training.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 

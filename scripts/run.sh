@@ -37,6 +37,9 @@ say() { printf '\n== %s\n' "$*"; }
 if [ "$setup" = 1 ]; then
   say "Installing Debian packages"
   bash "$root/scripts/install-deps.sh"
+  # The face detector the tracker prefers; without it the models' cascade is used.
+  bash "$root/scripts/fetch-asset.sh" fr_detect.onnx > /dev/null ||
+    echo "(no fr_detect.onnx: faces are detected with the Haar cascade instead)" >&2
 fi
 say "Building"
 [ -f "$build/build.ninja" ] || meson setup "$build" "$root" > /dev/null
