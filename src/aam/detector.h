@@ -31,7 +31,8 @@ struct Detection {
 class FaceDetector {
  public:
   virtual ~FaceDetector() = default;
-  // Boxes of the faces in `frame`, in frame coordinates, largest first.
+  // Boxes of the faces in `frame`, in frame coordinates, largest first. A
+  // box may reach past the frame's edge (a face cut by it).
   virtual std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) = 0;
   // The same with each box's score, largest first. By default, detect()'s
   // boxes with score 1.

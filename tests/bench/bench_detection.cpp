@@ -9,7 +9,8 @@
 //     Talking Face and webcam frame, the IMM pictures): any box that is not
 //     the one face;
 //   - time per 720 × 576 detection on one core (Talking Face frames): wall
-//     time, median and 95th percentile, and the median CPU time of the thread.
+//     time, median and 95th percentile, and the thread's CPU time, median and
+//     least (what a detection costs when other work shares the machine).
 // Prints figures; fails only on missing data or a crash.
 #include <algorithm>
 #include <chrono>
@@ -171,8 +172,8 @@ int main() {
                 recall(helen, Found(helen.size()), 0, lo, hi).total);
   std::printf("\nSingle-person pictures: Talking Face %zu, webcam %zu (every 10th frame), IMM %zu\n\n", talking.size(),
               webcam.size(), imm.size());
-  std::printf("%-36s %7s %6s %6s %6s %6s | %-23s | %-20s | %-14s | %5s %5s %5s\n", "", "HELEN", "0-15", "15-30", "30-45",
-              ">45", "small faces 24/32/48/64", "false/img TF/cam/IMM", "missed TF/cam/IMM", "ms", "p95", "cpu");
+  std::printf("%-36s %7s %6s %6s %6s %6s | %-23s | %-20s | %-14s | %5s %5s | %5s %5s\n", "", "HELEN", "0-15", "15-30", "30-45",
+              ">45", "small faces 24/32/48/64", "false/img TF/cam/IMM", "missed TF/cam/IMM", "ms", "p95", "cpu", "min");
 
   Found cnn_low_helen, cnn_low_tf, cnn_low_cam, cnn_low_imm;
   for (const auto& c : candidates) {
@@ -180,24 +181,26 @@ int main() {
     const Found fh = run(*det, helen), ft = run(*det, talking), fc = run(*det, webcam), fi = run(*det, imm);
     std::vector<Recall> rs;
     for (size_t w = 0; w < small_widths.size(); ++w) rs.push_back(recall(small[w], run(*det, small[w]), -1e9));
-    // Time: each Talking Face frame (720 × 576) once more, after the runs above warmed up.
+    // Time: the Talking Face frames (720 × 576) three times more, after the runs above warmed up.
     std::vector<double> ms, cpu_ms;
-    for (const auto& p : talking) {
-      const auto t0 = std::chrono::steady_clock::now();
-      const double c0 = thread_cpu_ms();
-      det->detect(p.image, PixelLayout::bgr());
-      cpu_ms.push_back(thread_cpu_ms() - c0);
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    for (int pass = 0; pass < 3; ++pass) {
+      for (const auto& p : talking) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const double c0 = thread_cpu_ms();
+        det->detect(p.image, PixelLayout::bgr());
+        cpu_ms.push_back(thread_cpu_ms() - c0);
+        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
     }
     const double any = -1e9;
     const Falses a = falses(talking, ft, any), b = falses(webcam, fc, any), f = falses(imm, fi, any);
     std::printf("%-36s %6.1f%% %5.1f%% %5.1f%% %5.1f%% %5.1f%% | %4.0f%% %4.0f%% %4.0f%% %4.0f%% | %.3f %.3f %.3f "
-                "| %3d %3d %3d    | %5.1f %5.1f %5.1f\n",
+                "| %3d %3d %3d    | %5.1f %5.1f | %5.1f %5.1f\n",
                 c.label.c_str(), recall(helen, fh, any).percent(), recall(helen, fh, any, 0, 15).percent(),
                 recall(helen, fh, any, 15, 30).percent(), recall(helen, fh, any, 30, 45).percent(),
                 recall(helen, fh, any, 45, 1e9).percent(), rs[0].percent(), rs[1].percent(), rs[2].percent(),
                 rs[3].percent(), a.per_image(), b.per_image(), f.per_image(), a.misses, b.misses, f.misses,
-                percentile(ms, 50), percentile(ms, 95), percentile(cpu_ms, 50));
+                percentile(ms, 50), percentile(ms, 95), percentile(cpu_ms, 50), percentile(cpu_ms, 0));
   }
 
   // The CNN's score threshold: one run at a low threshold, judged at several
