@@ -368,7 +368,7 @@ TEST(DetectorCalibrations, TrainingRefusesADetectorAskedForTwiceOrUnknown) {
   EXPECT_EQ(default_training_detectors(), std::vector<std::string>{kHaarCascade}) << "no network: the cascade only";
 }
 
-TEST(DetectorCalibrations, TheTrackerTakesTheBestDetectorThatCanBeMade) {
+TEST(DetectorCalibrations, TheTrackerFallsBackToTheCascadeWithoutTheNetwork) {
   const auto model = std::make_shared<const Model>(calibrated_model());
   {
     NoNetworkHere none;
@@ -407,9 +407,12 @@ TEST(DetectorCalibrations, TheTrackerTakesTheBestDetectorThatCanBeMade) {
   // A given detector is read with the calibration of its name, else the first.
   EXPECT_EQ(Tracker(model, std::make_unique<NamedDetector>(kCnnDetector)).calibration().scale_ratio, 0.35);
   EXPECT_EQ(Tracker(model, std::make_unique<NamedDetector>("")).calibration().detector, kHaarCascade);
+}
 
+TEST(DetectorCalibrations, TheTrackerPrefersTheCnnWhenItsNetworkIsHere) {
   std::string why;
   if (testing_support::detector_network_path(&why).empty()) GTEST_SKIP() << why;
+  const auto model = std::make_shared<const Model>(calibrated_model());
   const ChosenDetector best = make_detector_for(*model->fitting);
   EXPECT_EQ(best.detector->name(), kCnnDetector) << "with the network, the CNN";
   EXPECT_EQ(best.calibration.tiles, 2);
