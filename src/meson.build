@@ -7,6 +7,7 @@ aamcore_sources = files(
   'aam/compositor.cpp',
   'aam/conceal.cpp',
   'aam/dataset.cpp',
+  'aam/cnn_detector.cpp',
   'aam/detection_feed.cpp',
   'aam/detector.cpp',
   'aam/face_tracks.cpp',
@@ -30,6 +31,10 @@ aamcore_sources = files(
 )
 
 aamcore_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
+if dlib_dep.found()
+  aamcore_sources += files('aam/hog_detector.cpp')
+  aamcore_deps += dlib_dep
+endif
 
 aamcore_inc = include_directories('.')
 

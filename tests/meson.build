@@ -9,6 +9,9 @@ test_env.set('AAM_SHARED_DATA', shared_data_dir)
 test_env.set('AAMTOOL', aamtool.full_path())
 test_env.set('AAM_SOURCE_ROOT', meson.project_source_root())
 test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
+# The CNN face detector's network is found as at run time: $AAM_DETECTOR_DIR
+# if set when the tests run, else the asset cache that scripts/fetch-asset.sh
+# fills (scripts/test.sh fetches it). Tests that need it skip without it.
 
 test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
   'support/synthetic_world.cpp', 'support/compositions.cpp',
@@ -34,7 +37,7 @@ test_env.set('IDENTITY_JUDGE', identity_judge.full_path())
 
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
-    'compositor', 'conceal', 'face_swap']
+    'compositor', 'conceal', 'face_swap', 'detection']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)
@@ -50,7 +53,7 @@ if build_plugin
 endif
 
 # Data tests: skip (exit 77) when ../shared/data is absent.
-foreach name : ['training', 'tracking', 'multi_face']
+foreach name : ['training', 'tracking', 'multi_face', 'detection']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)
@@ -67,7 +70,7 @@ if build_plugin
 endif
 
 # Benchmarks: print figures, never fail on speed. Skip without the shared data.
-foreach name : ['tracking', 'transfer', 'multi_face']
+foreach name : ['tracking', 'transfer', 'multi_face', 'detection']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)

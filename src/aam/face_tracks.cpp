@@ -9,11 +9,6 @@
 namespace aam {
 namespace {
 
-std::unique_ptr<FaceDetector> detector_for(const std::shared_ptr<const Model>& model) {
-  if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
-  return std::make_unique<CascadeDetector>(model->fitting->detector);
-}
-
 void lose(TrackedFace& face) {
   face.fit.tracked = false;
   face.vouched = false;
@@ -44,9 +39,13 @@ bool same_face(const cv::Rect& a, const cv::Rect& b) {
 
 MultiFaceTracker::MultiFaceTracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
                                    const MultiFaceTrackerOptions& options)
+    : MultiFaceTracker(model, detector_for(model, std::move(detector), options.tracker.detector), options) {}
+
+MultiFaceTracker::MultiFaceTracker(std::shared_ptr<const Model> model, ChosenDetector chosen,
+                                   const MultiFaceTrackerOptions& options)
     : options_(options),
-      fitting_(model),
-      feed_(detector ? std::move(detector) : detector_for(model), options.background_detection) {
+      fitting_(model, chosen.calibration, options.tracker.box_starts),
+      feed_(std::move(chosen.detector), options.background_detection) {
   set_options(options);
 }
 

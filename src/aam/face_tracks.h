@@ -65,8 +65,11 @@ struct MultiFaceTimings {
 
 class MultiFaceTracker {
  public:
-  // With `detector`, or the model's own (calibrated) one when it is null.
-  // Throws std::invalid_argument if the model has no fitting data.
+  // With `detector` (its boxes read with the model's calibration of its
+  // name()), or, when it is null, the best detector the model is calibrated
+  // for that can be made here (detector_for). Throws std::invalid_argument
+  // if the model has no fitting data, DetectorUnavailable if no detector of
+  // it can be made.
   explicit MultiFaceTracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector = nullptr,
                             const MultiFaceTrackerOptions& options = {});
 
@@ -90,6 +93,7 @@ class MultiFaceTracker {
   int64_t frame_index() const { return frame_index_; }
 
  private:
+  MultiFaceTracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const MultiFaceTrackerOptions& options);
   void follow(const cv::Mat& frame, const PixelLayout& layout, TrackedFace& face);
   void use_detections(const cv::Mat& frame, const PixelLayout& layout);
   void start_faces(const cv::Mat& frame, const PixelLayout& layout);

@@ -6,12 +6,21 @@
 namespace aam {
 namespace {
 
-std::unique_ptr<FaceDetector> cascade_for(const std::shared_ptr<const Model>& model) {
+const FittingData& fitting_of(const std::shared_ptr<const Model>& model) {
   if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
-  return std::make_unique<CascadeDetector>(model->fitting->detector);
+  if (model->fitting->detectors.empty()) throw std::invalid_argument("the model has no face detector calibration");
+  return *model->fitting;
 }
 
 }  // namespace
+
+ChosenDetector detector_for(const std::shared_ptr<const Model>& model, std::unique_ptr<FaceDetector> detector,
+                            const std::string& wanted) {
+  const FittingData& fd = fitting_of(model);
+  if (!detector) return make_detector_for(fd, wanted);
+  const DetectorCalibration* c = fd.calibration_for(detector->name());
+  return {std::move(detector), c ? *c : fd.detectors.front()};
+}
 
 double tracking_threshold(const Model& model, const TrackerOptions& options) {
   if (options.quality_threshold >= 0) return options.quality_threshold;
@@ -19,8 +28,11 @@ double tracking_threshold(const Model& model, const TrackerOptions& options) {
   return model.fitting->quality.threshold;
 }
 
-FaceFitting::FaceFitting(std::shared_ptr<const Model> model) : model_(model), fitter_(model) {
+FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration, int box_starts)
+    : model_(model), calibration_(calibration), box_starts_(std::max(1, box_starts)), fitter_(model) {
   texture_.resize(3 * model_->pixel_count());
+  const Shape& ref = model_->frame.reference_shape;
+  reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
 bool FaceFitting::fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold) {
@@ -37,16 +49,38 @@ bool FaceFitting::fit(const cv::Mat& frame, const PixelLayout& layout, TrackResu
 
 bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
                           double threshold) {
-  r.state = state_from_box(*model_, model_->fitting->detector, box);
-  return fit(frame, layout, r, threshold);
+  const FitState predicted = state_from_box(*model_, calibration_, box);
+  const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
+  bool best_good = false;
+  double best_quality = -1;
+  for (int k = 0; k < box_starts_; ++k) {
+    const int side = (k + 1) / 2 * (k % 2 ? -1 : 1);  // 0, -1, +1, -2, +2, ...
+    r.state = predicted;
+    r.state.pose.translation.x() += side * shift;
+    r.quality = 0;
+    r.landmarks.resize(0, 2);
+    const bool good = fit(frame, layout, r, threshold);
+    if (r.landmarks.rows() > 0 && r.quality > best_quality) {
+      best_good = good;
+      best_quality = r.quality;
+      best_.state = r.state;
+      best_.landmarks = r.landmarks;
+    }
+  }
+  if (best_quality < 0) return false;
+  r.state = best_.state;
+  r.quality = best_quality;
+  r.landmarks = best_.landmarks;
+  return best_good;
 }
 
 void FaceFitting::refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box,
-                                  TrackResult& r, double threshold) {
+                                  TrackResult& r, double threshold, const DetectorCalibration* calibration) {
   kept_.state = r.state;
   kept_.quality = r.quality;
   kept_.landmarks = r.landmarks;
-  if (!fit_box(frame, layout, box, r, threshold) || r.quality < kept_.quality) {
+  r.state = state_from_box(*model_, calibration ? *calibration : calibration_, box);
+  if (!fit(frame, layout, r, threshold) || r.quality < kept_.quality) {
     r.state = kept_.state;
     r.quality = kept_.quality;
     r.landmarks = kept_.landmarks;
@@ -71,11 +105,26 @@ void FaceFitting::finish(const cv::Mat& frame, const PixelLayout& layout, bool w
 }
 
 Tracker::Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options)
-    : Tracker(model, cascade_for(model), options) {}
+    : Tracker(model, detector_for(model, nullptr, options.detector), options) {
+  if (!options_.confirm_with_cascade || detector_->name() == kHaarCascade) return;
+  if (const DetectorCalibration* c = model->fitting->calibration_for(kHaarCascade)) {
+    try {
+      confirmer_ = make_detector(*c);
+      confirmer_calibration_ = *c;
+    } catch (const DetectorUnavailable&) {
+      // No cascade here: the detector confirms faces itself.
+    }
+  }
+}
 
 Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
                  const TrackerOptions& options)
-    : options_(options), fitting_(model), detector_(std::move(detector)) {
+    : Tracker(model, detector_for(model, std::move(detector)), options) {}
+
+Tracker::Tracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const TrackerOptions& options)
+    : options_(options),
+      detector_(std::move(chosen.detector)),
+      fitting_(model, chosen.calibration, options.box_starts) {
   threshold_ = tracking_threshold(*model, options_);
 }
 
@@ -84,6 +133,11 @@ void Tracker::reset() {
   frames_since_detection_ = 0;
   frames_since_verification_ = 0;
   result_ = TrackResult();
+}
+
+void Tracker::finish(const cv::Mat& frame, const PixelLayout& layout) {
+  result_.tracked = tracking_;
+  fitting_.finish(frame, layout, options_.compute_appearance, result_);
 }
 
 bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
@@ -97,13 +151,24 @@ bool Tracker::confirmed(const cv::Mat& frame, const PixelLayout& layout) {
   const cv::Rect region = region_around(s, frame.size(), 0.4);
   const double face_width = s.col(0).maxCoeff() - s.col(0).minCoeff();
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<cv::Rect> boxes = detector_->detect_near(frame, layout, region, face_width);
-  result_.detect_ms += ms_since(t0);
+  // The cheap confirmer first, if there is one; the detector where it sees nothing.
+  std::vector<cv::Rect> boxes;
+  const DetectorCalibration* calibration = &fitting_.calibration();
+  if (confirmer_) {
+    boxes = confirmer_->detect_near(frame, layout, region, face_width);
+    calibration = &confirmer_calibration_;
+  }
   const cv::Rect* box = box_of_face(boxes, s);
+  if (!box) {
+    boxes = detector_->detect_near(frame, layout, region, face_width);
+    calibration = &fitting_.calibration();
+    box = box_of_face(boxes, s);
+  }
+  result_.detect_ms += ms_since(t0);
   if (!box) return false;
   if (result_.quality < threshold_) {
     const auto t1 = std::chrono::steady_clock::now();
-    fitting_.refit_if_better(frame, layout, *box, result_, threshold_ - options_.keep_margin);
+    fitting_.refit_if_better(frame, layout, *box, result_, threshold_ - options_.keep_margin, calibration);
     result_.fit_ms += ms_since(t1);
   }
   return true;
@@ -132,8 +197,7 @@ const TrackResult& Tracker::track(const cv::Mat& frame, const PixelLayout& layou
     }
     ++frames_since_detection_;
   }
-  result_.tracked = tracking_;
-  fitting_.finish(frame, layout, options_.compute_appearance, result_);
+  finish(frame, layout);
   return result_;
 }
 
@@ -150,8 +214,7 @@ const TrackResult& Tracker::fit_box(const cv::Mat& frame, const PixelLayout& lay
   tracking_ = fitting_.fit_box(frame, layout, box, result_, threshold_);
   result_.detected = tracking_;
   result_.fit_ms = ms_since(t0);
-  result_.tracked = tracking_;
-  fitting_.finish(frame, layout, options_.compute_appearance, result_);
+  finish(frame, layout);
   return result_;
 }
 
@@ -170,8 +233,7 @@ const TrackResult& Tracker::detect(const cv::Mat& frame, const PixelLayout& layo
     }
   }
   result_.fit_ms = earlier_fit_ms + ms_since(t1);
-  result_.tracked = tracking_;
-  fitting_.finish(frame, layout, options_.compute_appearance, result_);
+  finish(frame, layout);
   return result_;
 }
 

@@ -32,6 +32,23 @@ struct TrackerOptions {
   // A face already tracked is kept down to this much below the threshold if
   // the detector confirms a face there (every such frame).
   double keep_margin = 0.05;
+  // A face in doubt is confirmed first by the Haar cascade, if the model is
+  // calibrated for it and it is not the detector already (its search near
+  // the face costs about 2 ms, the CNN's a full pass of about 7), and by the
+  // detector only where the cascade sees no face (a turned head).
+  bool confirm_with_cascade = true;
+  // A fit from a detector box starts from the calibration's prediction and,
+  // for more starts, from there shifted sideways by one, two, ... spreads of
+  // the prediction's offset, to either side; the fit of the highest quality
+  // is kept. The CNN's boxes frame the head, so a turned face's landmarks lie
+  // off the box's centre. Measured on HELEN 200-249 with a generic model of
+  // 0-199: mean error from the CNN's boxes 0.079 with 1 start, 0.064 with 3,
+  // 0.069 with 5; from the Haar cascade's 0.066, 0.064, 0.062.
+  int box_starts = 3;
+  // The face detector (a name make_detector() knows) the model must have a
+  // calibration for; empty: the best the model has that can be made here
+  // (make_detector_for).
+  std::string detector;
 };
 
 struct TrackResult {
@@ -47,47 +64,66 @@ struct TrackResult {
 
 // Fitting one face at a time: the model's learnt cascade, its working image
 // and the per-frame buffers, shared by every face a tracker follows (all on
-// one thread).
+// one thread). Boxes are read with one detector's calibration.
 class FaceFitting {
  public:
   // Throws std::invalid_argument if the model has no fitting data.
-  explicit FaceFitting(std::shared_ptr<const Model> model);
+  FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration, int box_starts);
 
   // Fits from r.state and leaves the fit in `r` (state, quality, landmarks);
   // whether it is good enough: quality at least `threshold` and the face's
   // centre inside the frame.
   bool fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold);
-  // The same, started from what the detector calibration predicts for `box`.
+  // Fits from the starts a detector box gives (TrackerOptions::box_starts)
+  // and leaves the best fit in `r`; whether it is good enough.
   bool fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
                double threshold);
   // Below the threshold a fit may have drifted off a face that is still
-  // there: a fresh fit from the detector's box replaces it if it fits better.
+  // there: a fresh fit from the box (read with `calibration`, or this
+  // fitting's own) replaces it if it fits better.
   void refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
-                       double threshold);
+                       double threshold, const DetectorCalibration* calibration = nullptr);
   // Completes `r` for output: landmarks cleared when it is not tracked, and
   // texture and appearance parameters of a tracked face when asked for (a
   // projection of its texture: only what renders a face needs it).
   void finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r);
 
   const Model& model() const { return *model_; }
-  const std::shared_ptr<const Model>& model_ptr() const { return model_; }
+  const DetectorCalibration& calibration() const { return calibration_; }
   Fitter& fitter() { return fitter_; }
 
  private:
   std::shared_ptr<const Model> model_;
+  DetectorCalibration calibration_;
+  int box_starts_ = 1;
+  double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
-  TrackResult kept_;  // the fit refit_if_better may fall back to
+  TrackResult kept_, best_;  // fits kept while others are tried
 };
+
+// The learnt threshold of a model, or the one the options set.
+double tracking_threshold(const Model& model, const TrackerOptions& options);
+
+// The detector for a model (`detector`, read with the model's calibration of
+// its name() or else its first; or, when null, the best the model is
+// calibrated for that can be made here, make_detector_for). Throws
+// std::invalid_argument if the model has no fitting data or calibration,
+// DetectorUnavailable if none of its detectors can be made.
+ChosenDetector detector_for(const std::shared_ptr<const Model>& model, std::unique_ptr<FaceDetector> detector,
+                            const std::string& wanted = "");
 
 class Tracker {
  public:
-  // Uses the model's cascade detector. Throws if the model has no fitting
-  // data or the cascade cannot be loaded.
+  // Uses the best detector the model is calibrated for (options.detector,
+  // make_detector_for). Throws std::invalid_argument if the model has no
+  // fitting data, DetectorUnavailable if none of its detectors can be made.
   explicit Tracker(std::shared_ptr<const Model> model, const TrackerOptions& options = {});
-  // With another detector (tests, or an application's own).
+  // With another detector (tests, or an application's own); its boxes are
+  // read with the model's calibration of the detector's name(), or the
+  // model's first calibration if it has none of that name.
   Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector,
           const TrackerOptions& options = {});
 
@@ -98,6 +134,11 @@ class Tracker {
   // Fits starting from a face box (from any detector); tracked if the fit is good.
   const TrackResult& fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box);
   FaceDetector& detector() { return *detector_; }
+  // The calibration that turns the detector's boxes into starting poses.
+  const DetectorCalibration& calibration() const { return fitting_.calibration(); }
+  // The detector that confirms faces in doubt before the detector does
+  // (TrackerOptions::confirm_with_cascade); null when there is none.
+  const FaceDetector* confirmer() const { return confirmer_.get(); }
   // Forgets the face (after a seek, a flush or a change of frame size).
   void reset();
 
@@ -111,21 +152,22 @@ class Tracker {
   Fitter& fitter() { return fitting_.fitter(); }
 
  private:
+  Tracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const TrackerOptions& options);
   // Whether the detector confirms a face where the fit is (for fits in doubt).
   bool confirmed(const cv::Mat& frame, const PixelLayout& layout);
   const TrackResult& detect(const cv::Mat& frame, const PixelLayout& layout, double earlier_fit_ms);
+  void finish(const cv::Mat& frame, const PixelLayout& layout);
 
   TrackerOptions options_;
-  FaceFitting fitting_;
   std::unique_ptr<FaceDetector> detector_;
+  FaceFitting fitting_;
+  std::unique_ptr<FaceDetector> confirmer_;  // see TrackerOptions::confirm_with_cascade
+  DetectorCalibration confirmer_calibration_;
   double threshold_ = 0;
   bool tracking_ = false;
   int frames_since_detection_ = 0;
   int frames_since_verification_ = 0;
   TrackResult result_;
 };
-
-// The learnt threshold of a model, or the one the options set.
-double tracking_threshold(const Model& model, const TrackerOptions& options);
 
 }  // namespace aam

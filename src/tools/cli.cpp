@@ -132,7 +132,9 @@ std::string CommandLine::help() const {
       out << std::string(28 - left.size(), ' ');
     else
       out << "\n" << std::string(28, ' ');
-    out << o.help << "\n";
+    // Later lines of a long help text line up under its first.
+    for (char c : o.help) out << c << (c == '\n' ? std::string(28, ' ') : "");
+    out << "\n";
   }
   return out.str();
 }

@@ -33,9 +33,9 @@ class CommandLine {
 
   bool has(const std::string& name) const { return values_.count(name) > 0; }
   std::string get(const std::string& name, const std::string& fallback = "") const;
-  std::string require(const std::string& name) const;
   // Every value of a repeatable option, in the order given.
   std::vector<std::string> get_all(const std::string& name) const;
+  std::string require(const std::string& name) const;
   int get_int(const std::string& name, int fallback, int min, int max) const;
   double get_double(const std::string& name, double fallback, double min, double max) const;
   // A comma-separated list of numbers, each in [min, max].

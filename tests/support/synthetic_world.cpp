@@ -11,13 +11,12 @@ FitterTrainingOptions small_fitting_options() {
   FitterTrainingOptions o;
   // A fixed calibration: boxes as wide as the reference shape's scale,
   // centred on the face, with the spread of a typical detector.
-  DetectorCalibration c;
-  c.cascade = o.cascade;
+  DetectorCalibration c = default_detector_settings(kHaarCascade);
   c.scale_ratio = 0.4;
   c.scale_sd = 0.06;
   c.offset_sd = 0.06;
   c.rotation_sd = 0.08;
-  o.calibration = c;
+  o.calibrations = {c};
   o.stage_widths = {24, 32, 40, 40};
   o.samples_per_image = 16;
   o.quality_width = 32;
@@ -107,7 +106,7 @@ std::vector<cv::Rect> KnownFaceDetector::detect(const cv::Mat& frame, const Pixe
 }
 
 cv::Rect box_for(const Model& m, const FitState& face) {
-  const DetectorCalibration& c = m.fitting->detector;
+  const DetectorCalibration& c = m.fitting->detectors.front();
   const double w = face.pose.scale / c.scale_ratio;
   const double cx = face.pose.translation.x() - w * c.offset_x, cy = face.pose.translation.y() - w * c.offset_y;
   return {static_cast<int>(std::lround(cx - 0.5 * w)), static_cast<int>(std::lround(cy - 0.5 * w)),
