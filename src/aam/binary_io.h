@@ -41,6 +41,7 @@ class ByteWriter {
     raw(dense.data(), sizeof(Scalar) * static_cast<size_t>(dense.size()));
   }
   void raw(const void* p, size_t n) {
+    if (n == 0) return;
     const auto* b = static_cast<const uint8_t*>(p);
     bytes_.insert(bytes_.end(), b, b + n);
   }
@@ -91,6 +92,7 @@ class ByteReader {
   }
   void raw(void* out, size_t n) {
     need(n);
+    if (n == 0) return;  // an empty matrix has no storage: memcpy must not see its null pointer
     std::memcpy(out, p_, n);
     p_ += n;
   }

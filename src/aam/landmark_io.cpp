@@ -1,6 +1,7 @@
 #include "aam/landmark_io.h"
 
 #include <charconv>
+#include <filesystem>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -15,10 +16,31 @@ namespace {
   throw LandmarkFileError(path + ": " + what);
 }
 
-std::vector<std::string> read_lines(const std::string& path) {
+// Far more points than any landmark scheme has.
+constexpr double kMaxPoints = 100000;
+
+// Landmark files are a few kilobytes; anything far larger is not one, and is
+// refused before it is read.
+constexpr std::uintmax_t kMaxLandmarkFileBytes = 1 << 20;
+
+std::string read_text(const std::string& path) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) fail(path, std::filesystem::is_directory(path, ec) ? "is a folder, not a landmark file"
+                                                             : "cannot open landmark file");
+  if (size > kMaxLandmarkFileBytes)
+    fail(path, "is " + std::to_string(size) + " bytes, too large for a landmark file (at most " +
+                   std::to_string(kMaxLandmarkFileBytes) + ")");
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open landmark file");
+  std::string text(static_cast<size_t>(size), '\0');
+  if (size > 0 && !in.read(text.data(), static_cast<std::streamsize>(size))) fail(path, "read error");
+  return text;
+}
+
+std::vector<std::string> split_lines(const std::string& text) {
   std::vector<std::string> lines;
+  std::istringstream in(text);
   std::string line;
   while (std::getline(in, line)) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -64,8 +86,10 @@ double mean_point_distance(const Shape& a, const Shape& b) {
   return (a - b).rowwise().norm().mean();
 }
 
-Shape read_pts(const std::string& path, double origin) {
-  const auto lines = read_lines(path);
+Shape read_pts(const std::string& path, double origin) { return parse_pts(read_text(path), path, origin); }
+
+Shape parse_pts(const std::string& text, const std::string& path, double origin) {
+  const auto lines = split_lines(text);
   size_t i = 0;
   auto next_content = [&]() -> std::string {
     while (i < lines.size()) {
@@ -79,10 +103,12 @@ Shape read_pts(const std::string& path, double origin) {
   t = next_content();
   if (t.rfind("n_points:", 0) != 0) fail(path, "missing 'n_points:' header");
   double n_value = 0;
-  if (!parse_double(trim(t.substr(9)), n_value) || n_value < 1 || n_value > 100000 ||
+  if (!parse_double(trim(t.substr(9)), n_value) || n_value < 1 || n_value > kMaxPoints ||
       n_value != std::floor(n_value))
     fail(path, "invalid point count '" + trim(t.substr(9)) + "'");
   const int n = static_cast<int>(n_value);
+  if (static_cast<size_t>(n) > lines.size() - i)
+    fail(path, "declares " + std::to_string(n) + " points in a file of " + std::to_string(lines.size()) + " lines");
   if (next_content() != "{") fail(path, "missing '{' after the header");
   Shape shape(n, 2);
   for (int k = 0; k < n; ++k) {
@@ -97,6 +123,8 @@ Shape read_pts(const std::string& path, double origin) {
       fail(path, "point " + std::to_string(k) + ": cannot parse '" + t + "'");
     shape(k, 0) = x - origin;
     shape(k, 1) = y - origin;
+    if (!std::isfinite(shape(k, 0)) || !std::isfinite(shape(k, 1)))
+      fail(path, "point " + std::to_string(k) + " is out of range: '" + t + "'");
   }
   t = next_content();
   if (t != "}") fail(path, "expected '}' after " + std::to_string(n) + " points");
@@ -115,7 +143,13 @@ void write_pts(const std::string& path, const Shape& shape, double origin) {
 Shape read_asf(const std::string& path, int image_width, int image_height) {
   if (image_width <= 0 || image_height <= 0)
     fail(path, ".asf coordinates are relative: the image size is needed to read them");
-  const auto lines = read_lines(path);
+  return parse_asf(read_text(path), path, image_width, image_height);
+}
+
+Shape parse_asf(const std::string& text, const std::string& path, int image_width, int image_height) {
+  if (image_width <= 0 || image_height <= 0)
+    fail(path, ".asf coordinates are relative: the image size is needed to read them");
+  const auto lines = split_lines(text);
   int declared = -1;
   std::vector<double> xs, ys;
   for (const auto& raw : lines) {
@@ -126,14 +160,19 @@ Shape read_asf(const std::string& path, int image_width, int image_height) {
     for (std::string tok; fields >> tok;) tokens.push_back(tok);
     double v;
     if (tokens.size() == 1 && declared < 0 && parse_double(tokens[0], v)) {
+      // Checked as a double: converting one beyond int's range is undefined.
+      if (!(v >= 1 && v <= kMaxPoints) || v != std::floor(v)) fail(path, "invalid point count '" + tokens[0] + "'");
       declared = static_cast<int>(v);
-      if (declared != v || declared < 1) fail(path, "invalid point count '" + tokens[0] + "'");
     } else if (tokens.size() >= 7 && declared >= 0) {  // later files add user columns
       double x, y, index;
       if (!parse_double(tokens[2], x) || !parse_double(tokens[3], y) || !parse_double(tokens[4], index))
         fail(path, "cannot parse point line '" + t + "'");
       if (index != static_cast<double>(xs.size()))
         fail(path, "points out of order at '" + t + "'");
+      if (xs.size() == static_cast<size_t>(declared))
+        fail(path, "holds more than the " + std::to_string(declared) + " points it declares");
+      if (!std::isfinite(x * image_width) || !std::isfinite(y * image_height))
+        fail(path, "point out of range at '" + t + "'");
       xs.push_back(x * image_width);
       ys.push_back(y * image_height);
     } else if (tokens.size() == 1 && declared >= 0 && xs.size() == static_cast<size_t>(declared)) {

@@ -1,7 +1,9 @@
 #include "aam/model.h"
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 
 #include "aam/warp.h"
 
@@ -31,6 +33,48 @@ uint64_t ReferenceFrame::id() const {
   f.value(texture_width);
   f.value(shape_weight);
   return f.h;
+}
+
+void check_plausible(const ReferenceFrame& frame) {
+  const Shape& ref = frame.reference_shape;
+  auto refuse = [](const std::string& why) { throw std::invalid_argument("implausible reference shape: " + why); };
+  if (ref.rows() < 3 || ref.cols() != 2) refuse("needs at least three 2-D points");
+  if (!ref.allFinite()) refuse("holds NaN or infinite values");
+  const Eigen::RowVector2d centre = ref.colwise().mean();
+  const double rms = std::sqrt((ref.rowwise() - centre).rowwise().squaredNorm().mean());
+  // Training makes both exact to rounding (Procrustes mean).
+  if (!(centre.norm() <= 0.01 && std::abs(rms - 1) <= 0.01))
+    refuse("not centred with unit RMS radius (centre " + std::to_string(centre.x()) + ", " +
+           std::to_string(centre.y()) + ", radius " + std::to_string(rms) + ")");
+  const double width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
+  const double height = ref.col(1).maxCoeff() - ref.col(1).minCoeff();
+  if (!(height <= 3 * width && width <= 3 * height))
+    refuse("its height is " + std::to_string(height / width) + " times its width (a face is 1/3 to 3)");
+  const double box = width * height;
+  double covered = 0;
+  for (size_t t = 0; t < frame.triangles.size(); ++t) {
+    const Triangle& tri = frame.triangles[t];
+    for (int k : tri)
+      if (k < 0 || k >= ref.rows()) refuse("triangle " + std::to_string(t) + " has an index out of range");
+    const Eigen::Vector2d a = ref.row(tri[0]), b = ref.row(tri[1]), c = ref.row(tri[2]);
+    const double area = 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
+    if (!(area > 1e-9 * box)) refuse("triangle " + std::to_string(t) + " is clockwise or has no area");
+    covered += area;
+  }
+  if (!(covered >= 0.25 * box && covered <= box * (1 + 1e-9)))
+    refuse("its triangles cover " + std::to_string(covered / box) +
+           " of its bounding box (a triangulation of a face covers a quarter to all of it)");
+}
+
+double triangulated_area(const ReferenceFrame& frame, double width_px) {
+  const Shape& ref = frame.reference_shape;
+  const double width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
+  double area = 0;
+  for (const Triangle& tri : frame.triangles) {
+    const Eigen::Vector2d a = ref.row(tri[0]), b = ref.row(tri[1]), c = ref.row(tri[2]);
+    area += 0.5 * std::abs((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
+  }
+  return area * (width_px / width) * (width_px / width);
 }
 
 std::string ReferenceFrame::id_string() const {

@@ -35,6 +35,22 @@ struct ReferenceFrame {
   std::string id_string() const;   // the id as 16 hex digits
 };
 
+// Throws std::invalid_argument, saying what is wrong, unless the frame is one
+// that training could have made (docs/model-format.md, "Limits"): a finite
+// reference shape, centred and of unit RMS radius, at most three times as
+// tall as wide or as wide as tall, and counter-clockwise triangles of
+// positive area that together cover between a quarter and all of the
+// shape's bounding box. Checked before the texture frame is derived, so that
+// a crafted file cannot make that frame huge.
+void check_plausible(const ReferenceFrame& frame);
+
+// The area, in pixels, that the frame's triangles cover once the reference
+// shape is scaled to `width_px` pixels wide: about the pixel count of the
+// texture frame at that width, and a lower bound of a feature frame's (whose
+// triangulation covers the face and more). Lets a reader check a frame
+// against the sizes a file declares before building it.
+double triangulated_area(const ReferenceFrame& frame, double width_px);
+
 struct ShapeModel {
   Eigen::VectorXd mean;       // 2n, in the reference frame
   Eigen::MatrixXd basis;      // 2n × k_s, orthonormal

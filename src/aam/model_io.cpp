@@ -22,7 +22,18 @@ constexpr char kFrameMagic[8] = {'A', 'A', 'M', 'F', 'R', 'A', 'M', 'E'};
 constexpr size_t kHeaderSize = 24;
 constexpr size_t kSectionHeaderSize = 16;
 
-using Sections = std::map<std::string, std::vector<uint8_t>>;
+// The largest model or frame file read (docs/model-format.md, "Limits"):
+// loading takes about twice its size in memory.
+constexpr uint64_t kMaxFileBytes = uint64_t(1) << 30;
+
+// A section's payload, inside the bytes of the whole file.
+struct Payload {
+  const uint8_t* bytes;
+  size_t length;
+  const uint8_t* data() const { return bytes; }
+  size_t size() const { return length; }
+};
+using Sections = std::map<std::string, Payload>;
 
 uint32_t crc_of(const uint8_t* data, size_t n) {
   return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), data, static_cast<uInt>(n)));
@@ -45,16 +56,17 @@ std::vector<uint8_t> container(const char magic[8], const std::vector<std::pair<
   return out.bytes();
 }
 
-// Splits a file into its sections, checking magic, version, size and CRCs.
-Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model) {
+// Checks the 24-byte header of a file of `size` bytes: magic, version, the
+// declared size against the real one. Returns the section count.
+uint32_t check_header(const uint8_t* header_bytes, uint64_t size, const std::string& name, bool& is_model) {
   if (size < kHeaderSize) throw ModelFileError(name, "file is too short to be a model (" + std::to_string(size) + " bytes)");
-  if (std::memcmp(data, kModelMagic, 8) == 0)
+  if (std::memcmp(header_bytes, kModelMagic, 8) == 0)
     is_model = true;
-  else if (std::memcmp(data, kFrameMagic, 8) == 0)
+  else if (std::memcmp(header_bytes, kFrameMagic, 8) == 0)
     is_model = false;
   else
     throw ModelFileError(name, "not an aamfaceswap model file (wrong magic)");
-  ByteReader header(data + 8, kHeaderSize - 8);
+  ByteReader header(header_bytes + 8, kHeaderSize - 8);
   const uint32_t version = header.u32();
   const uint32_t count = header.u32();
   const uint64_t total = header.u64();
@@ -65,21 +77,38 @@ Sections read_container(const uint8_t* data, size_t size, const std::string& nam
                                                    std::to_string(total) + " bytes)");
   if (total < size) throw ModelFileError(name, "file has " + std::to_string(size - total) + " bytes of trailing data");
   if (count > 64) throw ModelFileError(name, "corrupt header (" + std::to_string(count) + " sections)");
+  return count;
+}
+
+// One entry of the section table at `at` (16 bytes): checks the tag and that
+// the payload lies inside a file of `size` bytes.
+void check_section_header(const uint8_t* entry, uint64_t at, uint64_t size, const std::string& name,
+                          std::string& tag, uint32_t& crc, uint64_t& length) {
+  tag.assign(reinterpret_cast<const char*>(entry), 4);
+  ByteReader sh(entry + 4, kSectionHeaderSize - 4);
+  crc = sh.u32();
+  length = sh.u64();
+  for (char c : tag)
+    if (!std::isalnum(static_cast<unsigned char>(c))) throw ModelFileError(name, "corrupt section table");
+  if (length > size - at - kSectionHeaderSize) throw ModelFileError(name, "section " + tag + " runs past the end of the file");
+}
+
+// Splits a file into its sections, checking magic, version, size and CRCs.
+Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model) {
+  if (size > kMaxFileBytes) throw ModelFileError(name, "file is too large to be a model (" + std::to_string(size) + " bytes)");
+  const uint32_t count = check_header(data, size, name, is_model);
   Sections sections;
   size_t at = kHeaderSize;
   for (uint32_t k = 0; k < count; ++k) {
     if (size - at < kSectionHeaderSize) throw ModelFileError(name, "file is truncated inside section table");
-    std::string tag(reinterpret_cast<const char*>(data + at), 4);
-    ByteReader sh(data + at + 4, kSectionHeaderSize - 4);
-    const uint32_t crc = sh.u32();
-    const uint64_t length = sh.u64();
+    std::string tag;
+    uint32_t crc;
+    uint64_t length;
+    check_section_header(data + at, at, size, name, tag, crc, length);
     at += kSectionHeaderSize;
-    for (char c : tag)
-      if (!std::isalnum(static_cast<unsigned char>(c))) throw ModelFileError(name, "corrupt section table");
-    if (length > size - at) throw ModelFileError(name, "section " + tag + " runs past the end of the file");
     if (crc_of(data + at, length) != crc)
       throw ModelFileError(name, "section " + tag + " is corrupt (checksum mismatch)");
-    if (!sections.emplace(tag, std::vector<uint8_t>(data + at, data + at + length)).second)
+    if (!sections.emplace(tag, Payload{data + at, static_cast<size_t>(length)}).second)
       throw ModelFileError(name, "section " + tag + " appears twice");
     at += length;
   }
@@ -134,6 +163,11 @@ ReferenceFrame read_frame(ByteReader& r) {
   if (!(f.shape_weight > 0) || !std::isfinite(f.shape_weight)) throw FormatError("shape weight is not positive");
   const uint64_t stored_id = r.u64();
   if (stored_id != f.id()) throw FormatError("reference frame id does not match its contents");
+  try {
+    check_plausible(f);
+  } catch (const std::invalid_argument& e) {
+    throw FormatError(e.what());
+  }
   return f;
 }
 
@@ -171,6 +205,17 @@ void check_range(double v, double lo, double hi, const std::string& what) {
   if (!(v >= lo && v <= hi)) throw FormatError(what + " is out of range");
 }
 
+// A feature frame is built before the matrices that use it are checked
+// against it: refuse first a frame far larger than the features stored for
+// it, so that building costs no more than the file's size warrants.
+void check_feature_count(const ReferenceFrame& frame, double width, Eigen::Index features, const std::string& what) {
+  check_range(width, 8, 512, "feature frame width");
+  const double least = 0.5 * triangulated_area(frame, width);
+  if (static_cast<double>(features) < least)
+    throw FormatError(what + " has " + std::to_string(features) + " features, its frame of width " +
+                      std::to_string(width) + " has about " + std::to_string(static_cast<long>(2 * least)) + " pixels");
+}
+
 FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const LandmarkScheme& scheme, int shape_modes) {
   FittingData fd;
   fd.working_face_width = r.f64();
@@ -201,6 +246,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
     RegressionStage s;
     s.frame_width = r.f64();
     s.weights = r.matrix<float>();
+    check_feature_count(frame, s.frame_width, s.weights.cols() - 1, "fitting stage " + std::to_string(k));
     const int n = pixels(s.frame_width);
     if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
       throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
@@ -213,6 +259,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
   q.frame_width = r.f64();
   q.mean = r.vector<float>();
   q.basis = r.matrix<float>();
+  check_feature_count(frame, q.frame_width, q.mean.size(), "fit-quality model");
   const int nq = pixels(q.frame_width);
   if (q.mean.size() != nq || q.basis.rows() != nq || q.basis.cols() < 1)
     throw FormatError("fit-quality model does not match its frame of " + std::to_string(nq) + " pixels");
@@ -300,6 +347,15 @@ Model parse_sections(const Sections& sections, const std::string& name) {
     ByteReader fr = section("FRAM");
     m.frame = read_frame(fr);
     m.scheme = &scheme_by_name(m.frame.scheme_name);
+    // The texture frame is built before the texture model is checked against
+    // it: refuse first a frame far larger than section TEXT could describe
+    // (its mean alone holds 3 floats a pixel), so that building costs no more
+    // than the file's size warrants.
+    if (sections.count("TEXT") &&
+        0.5 * triangulated_area(m.frame, m.frame.texture_width) * 12 > static_cast<double>(sections.at("TEXT").size()))
+      throw FormatError("texture frame of about " +
+                        std::to_string(static_cast<long>(triangulated_area(m.frame, m.frame.texture_width))) +
+                        " pixels, more than section TEXT holds");
     try {
       m.texture_frame = std::make_shared<TextureFrame>(m.frame.reference_shape, m.frame.triangles, m.frame.texture_width);
     } catch (const std::invalid_argument& e) {
@@ -356,6 +412,8 @@ Model parse_sections(const Sections& sections, const std::string& name) {
   }
 }
 
+// Reads a model or frame file whole, after checking its size, header and
+// section table: a file that cannot be a model is refused before it is read.
 std::vector<uint8_t> read_file(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw ModelFileError(path, "no such file");
@@ -363,12 +421,36 @@ std::vector<uint8_t> read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ModelFileError(path, "cannot open for reading (permission denied?)");
   in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) throw ModelFileError(path, "cannot read");
-  if (size > (std::streamoff(1) << 31)) throw ModelFileError(path, "file is too large to be a model");
+  const std::streamoff end = in.tellg();
+  if (end < 0) throw ModelFileError(path, "cannot read");
+  const uint64_t size = static_cast<uint64_t>(end);
+  if (size > kMaxFileBytes)
+    throw ModelFileError(path, "file is too large to be a model (" + std::to_string(size) + " bytes, at most " +
+                                   std::to_string(kMaxFileBytes) + ")");
+  if (size >= kHeaderSize) {
+    uint8_t header[kHeaderSize];
+    in.seekg(0);
+    if (!in.read(reinterpret_cast<char*>(header), kHeaderSize)) throw ModelFileError(path, "read error");
+    bool is_model = false;
+    const uint32_t count = check_header(header, size, path, is_model);
+    uint64_t at = kHeaderSize;
+    for (uint32_t k = 0; k < count; ++k) {
+      uint8_t entry[kSectionHeaderSize];
+      if (size - at < kSectionHeaderSize) throw ModelFileError(path, "file is truncated inside section table");
+      in.seekg(static_cast<std::streamoff>(at));
+      if (!in.read(reinterpret_cast<char*>(entry), kSectionHeaderSize)) throw ModelFileError(path, "read error");
+      std::string tag;
+      uint32_t crc;
+      uint64_t length;
+      check_section_header(entry, at, size, path, tag, crc, length);
+      at += kSectionHeaderSize + length;
+    }
+    if (at != size) throw ModelFileError(path, "section sizes do not add up to the file size");
+  }
   in.seekg(0);
   std::vector<uint8_t> data(static_cast<size_t>(size));
-  if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), size)) throw ModelFileError(path, "read error");
+  if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(size)))
+    throw ModelFileError(path, "read error");
   return data;
 }
 

@@ -54,16 +54,29 @@ std::vector<Triangle> delaunay_triangulation(const Shape& shape) {
 TextureFrame::TextureFrame(const Shape& reference, std::vector<Triangle> triangles, double width_px, int margin)
     : triangles_(std::move(triangles)) {
   if (reference.rows() < 3) throw std::invalid_argument("texture frame: reference shape has fewer than 3 points");
+  if (!reference.allFinite()) throw std::invalid_argument("texture frame: reference shape holds NaN or infinite values");
   if (!(width_px >= 8 && width_px <= 2048)) throw std::invalid_argument("texture frame: width out of range");
+  if (margin < 0 || margin > 64) throw std::invalid_argument("texture frame: margin out of range");
   const double x0 = reference.col(0).minCoeff(), x1 = reference.col(0).maxCoeff();
   const double y0 = reference.col(1).minCoeff(), y1 = reference.col(1).maxCoeff();
   if (!(x1 > x0) || !(y1 > y0)) throw std::invalid_argument("texture frame: reference shape has no extent");
+  if (!std::isfinite(x1 - x0) || !std::isfinite(y1 - y0))
+    throw std::invalid_argument("texture frame: reference shape is out of range");
   scale_ = width_px / (x1 - x0);
+  // Sized in floating point first: a stretched shape would overflow the
+  // integer height, and the frame is allocated in full below.
+  const double frame_width = std::ceil(width_px) + 2 * margin + 1;
+  const double frame_height = std::ceil((y1 - y0) * scale_) + 2 * margin + 1;
+  if (!std::isfinite(frame_height) || frame_width * frame_height > kMaxFramePixels)
+    throw std::invalid_argument("texture frame: the reference shape is " + std::to_string((y1 - y0) / (x1 - x0)) +
+                                " times as tall as wide, its frame would exceed " +
+                                std::to_string(static_cast<long>(kMaxFramePixels)) + " pixels");
   origin_ = Eigen::Vector2d(margin - x0 * scale_, margin - y0 * scale_);
   vertices_ = reference * scale_;
   vertices_.rowwise() += origin_.transpose();
-  width_ = static_cast<int>(std::ceil(width_px)) + 2 * margin + 1;
-  height_ = static_cast<int>(std::ceil((y1 - y0) * scale_)) + 2 * margin + 1;
+  if (!vertices_.allFinite()) throw std::invalid_argument("texture frame: reference shape is out of range");
+  width_ = static_cast<int>(frame_width);
+  height_ = static_cast<int>(frame_height);
 
   std::vector<int> tri_map(static_cast<size_t>(width_) * height_, -1);
   std::vector<std::array<float, 3>> bary(tri_map.size());

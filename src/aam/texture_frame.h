@@ -14,6 +14,13 @@ namespace aam {
 
 using Triangle = std::array<int, 3>;
 
+// The largest frame (width x height, margins included) a TextureFrame is built
+// for: a square face at the widest texture width (2048), some 250 MB while it
+// is being built. A reference shape so stretched that its frame would be
+// larger is refused before anything is allocated (docs/model-format.md,
+// "Limits").
+constexpr double kMaxFramePixels = 4500000;
+
 // Delaunay triangulation of a shape (OpenCV Subdiv2D), as point indices with
 // counter-clockwise vertex order in image coordinates (y down).
 std::vector<Triangle> delaunay_triangulation(const Shape& shape);
@@ -28,6 +35,8 @@ class TextureFrame {
 
   // `reference` is in reference units; the frame scales it so that its width
   // spans `width_px` pixels, with a margin of `margin` pixels on every side.
+  // Throws std::invalid_argument for non-finite points, a width outside
+  // [8, 2048] or a frame above kMaxFramePixels.
   TextureFrame(const Shape& reference, std::vector<Triangle> triangles, double width_px, int margin = 2);
 
   int width() const { return width_; }

@@ -1,6 +1,7 @@
 #include "test_support.h"
 
 #include <cmath>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -25,6 +26,15 @@ TempDir::~TempDir() {
   std::error_code ec;
   fs::remove_all(path_, ec);
 }
+
+long peak_memory_kb() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::atol(line.c_str() + 6);
+  return -1;
+}
+
+void reset_peak_memory() { std::ofstream("/proc/self/clear_refs") << "5"; }
 
 std::string shared_data_dir() {
   const char* env = std::getenv("AAM_SHARED_DATA");

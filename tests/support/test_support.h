@@ -42,6 +42,12 @@ std::string shared_data_dir();
 // why the tests skip and exits with meson's skip status (77).
 std::string require_shared_data(const std::vector<std::string>& subfolders);
 
+// Peak resident memory of this process in kB (VmHWM) since the last
+// reset_peak_memory(), which asks Linux to restart the peak from the present
+// (/proc/self/clear_refs); for checking that a refused input allocated little.
+long peak_memory_kb();
+void reset_peak_memory();
+
 // A shipped model's path: in AAMFACESWAP_MODEL_DIR (set by meson to the
 // source tree's models/), or ./models.
 std::string shipped_model_path(const std::string& file);

@@ -57,6 +57,38 @@ TEST(Weights, AreCheckedAndNormalised) {
   refused(nan, "not a number");
 }
 
+// Weights up to the largest double are allowed; their sum overflowed once
+// and every weight became 0 (docs/reliability.md).
+TEST(Weights, HugeWeightsNormaliseWithoutOverflow) {
+  const LandmarkScheme& s = scheme_by_name("ibug68");
+  const Eigen::VectorXd ones = checked_weights(s, std::vector<double>(68, 1.0));
+  const Eigen::VectorXd huge = checked_weights(s, std::vector<double>(68, 1e308));
+  const Eigen::VectorXd largest = checked_weights(s, std::vector<double>(68, std::numeric_limits<double>::max()));
+  EXPECT_TRUE(huge.allFinite());
+  EXPECT_NEAR(huge.sum(), 1.0, 1e-12);
+  EXPECT_LT((huge - ones).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LT((largest - ones).cwiseAbs().maxCoeff(), 1e-15);
+  // The same placement as weights of 1.
+  const Model& m = *target_model();
+  const Shape face = shape_from_flat(m.shape.mean);
+  Shape head = similarity(80, 0.2, 200, 150).apply(face);
+  for (int i = 48; i < 68; ++i) head(i, 1) += 9;  // so that the weights matter
+  const Similarity2 a = place_face(face, head, ones), b = place_face(face, head, huge);
+  EXPECT_NEAR(a.scale, b.scale, 1e-9);
+  EXPECT_LT((a.rotation - b.rotation).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((a.translation - b.translation).norm(), 1e-9);
+  // Mixed magnitudes keep their ratios.
+  std::vector<double> mixed(68, 1e300);
+  mixed[0] = 1e308;
+  const Eigen::VectorXd w = checked_weights(s, mixed);
+  EXPECT_NEAR(w[0] / w[1], 1e8, 1e-4);
+  // A weight so small beside the largest that it vanishes does not count.
+  std::vector<double> vanishing(68, 0.0);
+  vanishing[0] = 1e308;
+  vanishing[1] = 1e-300;
+  EXPECT_THROW(checked_weights(s, vanishing), std::invalid_argument);
+}
+
 TEST(Placement, PutsTheFaceWhereTheHeadIsFromItsRigidPoints) {
   const Model& m = *target_model();
   const Shape face = shape_from_flat(m.shape.mean);

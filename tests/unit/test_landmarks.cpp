@@ -1,6 +1,7 @@
 // Landmark files (.pts, .asf) and landmark schemes.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <set>
@@ -124,6 +125,72 @@ TEST(Asf, RejectsMissingSizeAndWrongCounts) {
   EXPECT_THROW(read_asf(tmp.file("a.asf"), 640, 480), LandmarkFileError);
   write_text(tmp.file("b.asf"), "2\n0 4 0.5 0.5 1 0 1\n0 4 0.5 0.5 0 0 1\n");
   EXPECT_THROW(read_asf(tmp.file("b.asf"), 640, 480), LandmarkFileError);
+}
+
+// Each of these reached undefined behaviour or an unbounded allocation once
+// (docs/reliability.md): the point count is checked as a number before it is
+// converted or used to size anything.
+TEST(Asf, HostileCountsAndCoordinatesAreRefusedWithTheFileName) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"1e300\n0 4 0.5 0.5 0 0 1\n", "invalid point count '1e300'"},
+      {"-2147483649\n", "invalid point count"},
+      {"2.5\n", "invalid point count '2.5'"},
+      {"100001\n", "invalid point count '100001'"},
+      {"0\n", "invalid point count '0'"},
+      {"1\n0 4 0.5 0.5 0 0 1\n0 4 0.5 0.5 1 0 1\n", "more than the 1 points it declares"},
+      {"2\n0 4 1e308 0.5 0 0 1\n0 4 0.5 0.5 1 0 1\n", "point out of range"},
+  };
+  for (const auto& [text, words] : bad) {
+    try {
+      parse_asf(text, "hostile.asf", 640, 480);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const LandmarkFileError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("hostile.asf: ", 0), 0u) << e.what();
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
+  const Shape ok = parse_asf("2\n0 4 0.5 0.5 0 0 1\n0 4 0.25 1 1 0 1\nhost.jpg\n", "ok.asf", 640, 480);
+  EXPECT_EQ(ok(1, 0), 160);
+}
+
+TEST(Pts, HostileCountsAreRefusedBeforeAnythingIsAllocated) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"version: 1\nn_points: 1e300\n{\n}\n", "invalid point count '1e300'"},
+      {"version: 1\nn_points: 100001\n{\n}\n", "invalid point count"},
+      {"version: 1\nn_points: 99999\n{\n1 2\n}\n", "declares 99999 points in a file of 5 lines"},
+      {"version: 1\nn_points: -1\n{\n}\n", "invalid point count '-1'"},
+  };
+  for (const auto& [text, words] : bad) {
+    try {
+      parse_pts(text, "hostile.pts", 0);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const LandmarkFileError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("hostile.pts: ", 0), 0u) << e.what();
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Landmarks, FilesTooLargeToBeLandmarksAreRefusedUnread) {
+  TempDir tmp;
+  // Sparse: nothing is written, and nothing must be read.
+  for (const char* name : {"big.pts", "big.asf"}) {
+    std::ofstream(tmp.file(name)) << "version: 1\n";
+    std::filesystem::resize_file(tmp.file(name), std::uintmax_t(2) << 30);
+  }
+  try {
+    read_pts(tmp.file("big.pts"), 0);
+    ADD_FAILURE() << "accepted a 2 GiB .pts file";
+  } catch (const LandmarkFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("too large for a landmark file"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_asf(tmp.file("big.asf"), 640, 480), LandmarkFileError);
+  try {
+    read_pts(tmp.path().string(), 0);
+    ADD_FAILURE() << "accepted a folder";
+  } catch (const LandmarkFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("is a folder"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Landmarks, SchemeConventionDecidesTheOrigin) {

@@ -3,9 +3,11 @@
 #include <zlib.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 
+#include "aam/binary_io.h"
 #include "aam/model_builder.h"
 #include "aam/model_io.h"
 #include "test_support.h"
@@ -261,4 +263,166 @@ TEST(ModelFile, SavingIntoAMissingFolderFailsClearly) {
   } catch (const ModelFileError& e) {
     EXPECT_NE(std::string(e.what()).find("cannot write"), std::string::npos);
   }
+}
+
+namespace {
+
+// The shape centred and scaled to unit RMS radius, as training leaves a
+// reference shape (so that only the property under test is implausible).
+Shape normalised(Shape s) {
+  s.rowwise() -= s.colwise().mean();
+  return s / std::sqrt(s.rowwise().squaredNorm().mean());
+}
+
+// Expects loading `bytes` to fail naming `words`, in bounded memory.
+void expect_rejected_in_bounded_memory(const std::vector<uint8_t>& bytes, const std::string& words) {
+  testing_support::reset_peak_memory();
+  const long before = testing_support::peak_memory_kb();
+  const auto t0 = std::chrono::steady_clock::now();
+  expect_rejected(bytes, words);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const long grown = testing_support::peak_memory_kb() - before;
+  std::cout << "[ figure ] refused (" << words << ") in " << ms << " ms, peak memory +" << grown << " kB\n";
+  EXPECT_LT(grown, 32 * 1024) << "kB allocated for a refused model";
+}
+
+}  // namespace
+
+// The crafted model of docs/reliability.md: valid checksums and frame id, a
+// reference shape a million times taller than wide (renormalised, as an
+// attacker would). Its texture frame's height once overflowed and loading
+// allocated without bound.
+TEST(ModelFile, AStretchedReferenceShapeIsRefusedBeforeItsFrameIsBuilt) {
+  for (double stretch : {4.0, 1e6, 1e100}) {
+    Model m = small_model();
+    Shape tall = m.frame.reference_shape;
+    tall.col(1) *= stretch;
+    m.frame.reference_shape = normalised(tall);
+    const auto bytes = serialise_model(m);  // checksums and frame id of the stretched frame
+    expect_rejected_in_bounded_memory(bytes, "section FRAM: implausible reference shape: its height is");
+  }
+  // Not renormalised: refused as not of unit radius.
+  Model m = small_model();
+  m.frame.reference_shape.col(1) *= 1e6;
+  expect_rejected_in_bounded_memory(serialise_model(m), "not centred with unit RMS radius");
+  // Frame files are checked the same way.
+  TempDir tmp;
+  save_frame(m.frame, tmp.file("f.aamframe"));
+  try {
+    load_frame(tmp.file("f.aamframe"));
+    ADD_FAILURE() << "accepted a stretched frame file";
+  } catch (const ModelFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("implausible reference shape"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ModelFile, ImplausibleTriangulationsAreRefused) {
+  {
+    Model m = small_model();
+    std::swap(m.frame.triangles[5][1], m.frame.triangles[5][2]);
+    expect_rejected_in_bounded_memory(serialise_model(m), "triangle 5 is clockwise or has no area");
+  }
+  {
+    Model m = small_model();
+    m.frame.triangles[7] = {1, 1, 2};
+    expect_rejected_in_bounded_memory(serialise_model(m), "triangle 7 is clockwise or has no area");
+  }
+  {
+    // Every triangle twice: they overlap and cover the face twice.
+    Model m = small_model();
+    const auto once = m.frame.triangles;
+    m.frame.triangles.insert(m.frame.triangles.end(), once.begin(), once.end());
+    expect_rejected_in_bounded_memory(serialise_model(m), "of its bounding box");
+  }
+  {
+    Model m = small_model();
+    m.frame.triangles.resize(3);
+    expect_rejected_in_bounded_memory(serialise_model(m), "of its bounding box");
+  }
+  {
+    Model m = small_model();
+    m.frame.reference_shape.col(0).array() += 0.5;
+    expect_rejected_in_bounded_memory(serialise_model(m), "not centred");
+  }
+}
+
+// An empty matrix has no storage: reading one must not hand memcpy its null
+// pointer (found by UBSan).
+TEST(ModelFile, EmptyMatricesRoundTrip) {
+  ByteWriter w;
+  w.matrix(Eigen::MatrixXd(0, 5));
+  w.matrix(Eigen::MatrixXf(3, 0));
+  w.matrix(Eigen::VectorXd());
+  ByteReader r(w.bytes().data(), w.bytes().size());
+  EXPECT_EQ(r.matrix<double>().cols(), 5);
+  EXPECT_EQ(r.matrix<float>().rows(), 3);
+  EXPECT_EQ(r.vector<double>().size(), 0);
+  EXPECT_EQ(r.remaining(), 0u);
+  Model m = small_model();
+  m.texture.variances.resize(0);
+  m.texture.basis.resize(m.texture.basis.rows(), 0);
+  expect_rejected(serialise_model(m), "texture model has no modes");
+}
+
+// The file's size, header and section table are checked before it is read
+// whole: sparse files (nothing on disk) of up to 2 GiB are refused at once.
+TEST(ModelFile, LargeFilesAreRefusedBeforeTheyAreRead) {
+  TempDir tmp;
+  auto sparse = [&](const std::string& name, const std::vector<uint8_t>& head, std::uintmax_t size) {
+    const std::string path = tmp.file(name);
+    write_bytes(path, head);
+    std::filesystem::resize_file(path, size);  // as truncate -s
+    return path;
+  };
+  auto refused = [&](const std::string& path, const std::string& words) {
+    testing_support::reset_peak_memory();
+    const long before = testing_support::peak_memory_kb();
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      load_model(path);
+      ADD_FAILURE() << "accepted " << path;
+    } catch (const ModelFileError& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const long grown = testing_support::peak_memory_kb() - before;
+    std::cout << "[ figure ] " << std::filesystem::file_size(path) << "-byte sparse file refused (" << words << ") in "
+              << ms << " ms, peak memory +" << grown << " kB\n";
+    EXPECT_LT(grown, 16 * 1024) << "kB allocated for a refused file";
+  };
+  const std::uintmax_t gib = std::uintmax_t(1) << 30;
+  refused(sparse("2g.aam", {}, 2 * gib), "file is too large to be a model (2147483648 bytes, at most 1073741824)");
+  refused(sparse("2g1.aam", {}, 2 * gib + 1), "file is too large");
+  refused(sparse("zeros.aam", {}, gib), "wrong magic");
+  // A valid header declaring the true size, then nothing.
+  std::vector<uint8_t> header = serialise_model(small_model());
+  header.resize(24);
+  uint64_t total = gib;
+  std::memcpy(header.data() + 16, &total, 8);
+  refused(sparse("header.aam", header, gib), "corrupt section table");
+  // A section table whose first section claims the whole file but one byte.
+  std::vector<uint8_t> table = serialise_model(small_model());
+  table.resize(40);
+  const uint64_t length = gib - 40 + 1;
+  std::memcpy(table.data() + 24 + 8, &length, 8);
+  std::memcpy(table.data() + 16, &total, 8);
+  refused(sparse("table.aam", table, gib), "section FRAM runs past the end of the file");
+  total = gib + 7;
+  std::memcpy(header.data() + 16, &total, 8);
+  refused(sparse("short.aam", header, gib), "file is truncated");
+}
+
+// Frames are built before the matrices that use them are checked: a frame far
+// larger than its file's sections could describe is refused before it is
+// built, so that a small file cannot cost a large one's memory.
+TEST(ModelFile, FramesLargerThanTheirSectionsAreRefusedBeforeTheyAreBuilt) {
+  Model m = small_model();
+  m.frame.texture_width = 2048;  // a 2048-pixel-wide frame, a 40-pixel-wide texture model
+  expect_rejected_in_bounded_memory(serialise_model(m), "more than section TEXT holds");
+  Model fitted = *testing_support::shipped_model("generic-ibug68.aam");
+  fitted.fitting->stages[2].frame_width = 512;
+  expect_rejected_in_bounded_memory(serialise_model(fitted), "section FITD: fitting stage 2 has 1864 features");
+  fitted = *testing_support::shipped_model("generic-ibug68.aam");
+  fitted.fitting->quality.frame_width = 500;
+  expect_rejected_in_bounded_memory(serialise_model(fitted), "section FITD: fit-quality model has");
 }

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
+#include <chrono>
+#include <iostream>
 #include <random>
 
 #include "aam/texture_frame.h"
@@ -80,6 +82,49 @@ TEST(TextureFrame, PixelsHaveValidBarycentricWeights) {
     const auto& b = tf.pixels()[k];
     ASSERT_TRUE(a.y < b.y || (a.y == b.y && a.x < b.x));
   }
+}
+
+// A crafted reference shape, far taller than wide, once made the frame's
+// integer height overflow and the constructor allocate without bound.
+TEST(TextureFrame, AStretchedShapeIsRefusedBeforeTheFrameIsAllocated) {
+  const Shape face = testing_support::synthetic_ibug68_shape() / 50.0;
+  const std::vector<Triangle> triangles = delaunay_triangulation(face);
+  auto refused = [&](const Shape& shape, double width, const std::string& words) {
+    testing_support::reset_peak_memory();
+    const long before = testing_support::peak_memory_kb();
+    try {
+      TextureFrame tf(shape, triangles, width);
+      ADD_FAILURE() << "built a " << tf.width() << "x" << tf.height() << " frame";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+    EXPECT_LT(testing_support::peak_memory_kb() - before, 16 * 1024) << "kB allocated for a refused frame";
+  };
+  for (double stretch : {1e3, 1e9, 1e300}) {
+    Shape tall = face;
+    tall.col(1) *= stretch;
+    refused(tall, 90, "frame would exceed 4500000 pixels");
+  }
+  Shape thin = face;
+  thin.col(0) *= 1e-300;
+  refused(thin, 90, "frame would exceed");
+  // A plausible shape at the widest texture width is still too large once
+  // it is three times as tall as wide.
+  Shape tall = face;
+  tall.col(1) *= 3;
+  refused(tall, 2048, "frame would exceed");
+  Shape nan = face;
+  nan(3, 1) = std::nan("");
+  refused(nan, 90, "NaN");
+  Shape huge = face;
+  huge(3, 0) = 1e308;
+  huge(4, 0) = -1e308;
+  refused(huge, 90, "out of range");
+  // The largest frame allowed is built.
+  const auto t0 = std::chrono::steady_clock::now();
+  const TextureFrame largest(face, triangles, 2048);
+  std::cout << "[ figure ] the largest texture frame, " << largest.width() << "x" << largest.height() << ", takes "
+            << std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() << " ms\n";
 }
 
 TEST(Warp, SamplingAtTheFramesOwnShapeIsTheIdentity) {
