@@ -25,6 +25,11 @@ make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthe
   dependencies : [test_support_dep, gtest_nomain_dep])
 test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 
+# Crafted model files with valid checksums (docs/reliability.md).
+write_hostile_model = executable('write_hostile_model', 'tools/write_hostile_model.cpp',
+  dependencies : [test_support_dep, gtest_nomain_dep])
+test_env.set('WRITE_HOSTILE_MODEL', write_hostile_model.full_path())
+
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'transfer', 'compositor', 'face_swap']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
@@ -34,7 +39,7 @@ endforeach
 
 bash = find_program('bash')
 test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',
-  depends : [aamtool, make_synthetic_dataset, render_face], timeout : 120)
+  depends : [aamtool, make_synthetic_dataset, render_face, write_hostile_model], timeout : 120)
 
 if build_plugin
   test('run_script', bash, args : [files('cli/test_run_script.sh')], env : test_env, suite : 'cli',

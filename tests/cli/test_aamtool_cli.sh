@@ -66,6 +66,21 @@ head -c 1000 "$T/m.aam" > "$T/short.aam"
 run 1 "truncated" -- "$AAMTOOL" inspect "$T/short.aam"
 run 1 "wrong magic" -- "$AAMTOOL" inspect "$T/faces/face_000.pts"
 
+# Hostile files (docs/reliability.md): refused at once, in bounded memory.
+# `timeout` turns a hang into a failure; ulimit -v caps the memory.
+"$WRITE_HOSTILE_MODEL" stretched "$T/stretched.aam" || fail "write_hostile_model stretched"
+run 1 "stretched.aam: section FRAM: implausible reference shape: its height is" -- \
+  bash -c 'ulimit -v 2000000; exec timeout 20 "$@"' - "$AAMTOOL" inspect "$T/stretched.aam"
+"$WRITE_HOSTILE_MODEL" wide-frame "$T/wide.aam" || fail "write_hostile_model wide-frame"
+run 1 "wide.aam: section FRAM: texture frame of about [0-9]+ pixels, more than section TEXT holds" -- \
+  bash -c 'ulimit -v 2000000; exec timeout 20 "$@"' - "$AAMTOOL" inspect "$T/wide.aam"
+truncate -s 2G "$T/sparse.aam"
+run 1 "sparse.aam: file is too large to be a model \(2147483648 bytes" -- \
+  bash -c 'ulimit -v 2000000; exec timeout 20 "$@"' - "$AAMTOOL" inspect "$T/sparse.aam"
+truncate -s 1G "$T/sparse1g.aam"
+run 1 "sparse1g.aam: not an aamfaceswap model file \(wrong magic\)" -- \
+  bash -c 'ulimit -v 2000000; exec timeout 20 "$@"' - "$AAMTOOL" inspect "$T/sparse1g.aam"
+
 # track and eval: help, refusals, and a run that writes landmark files.
 run 0 "--output-dir DIR" -- "$AAMTOOL" track --help
 run 0 "--annotations DIR" -- "$AAMTOOL" eval --help
@@ -103,6 +118,13 @@ run 0 "^frames 5, with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-i
 for i in $(seq 68); do echo 1; done > "$T/w68.txt"
 run 0 "with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" \
   --input "$T/clip" --output "$T/weighted" --weights "$T/w68.txt"
+# Weights near the largest double place the face as weights of 1 do.
+for i in $(seq 68); do echo 1e308; done > "$T/w1e308.txt"
+run 0 "with a face 3" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" \
+  --input "$T/clip" --output "$T/weighted1e308" --weights "$T/w1e308.txt"
+for i in 0 1 2; do
+  cmp -s "$T/weighted/f$i.png" "$T/weighted1e308/f$i.png" || fail "weights of 1e308 placed f$i.png differently from weights of 1"
+done
 head -n 60 "$T/w68.txt" > "$T/w60.txt"
 run 1 "60 values given, scheme ibug68 has 68" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x" --weights "$T/w60.txt"
