@@ -10,6 +10,15 @@ project('aamfaceswap', 'cpp',
   ])
 
 cpp = meson.get_compiler('cpp')
+if get_option('fuzzing')
+  # Coverage for libFuzzer in every source; only tests/fuzz links its main.
+  if cpp.get_id() != 'clang'
+    error('-Dfuzzing=true needs clang and libFuzzer: CXX=clang++ meson setup ... (Debian: clang, libclang-rt-dev)')
+  endif
+  add_project_arguments('-fsanitize=fuzzer-no-link',
+    '-fsanitize-coverage-ignorelist=' + meson.project_source_root() / 'tests' / 'fuzz' / 'coverage-ignore.txt',
+    language : 'cpp')
+endif
 # GCC 12 reports false positives inside Eigen's fixed-size SVD.
 add_project_arguments(cpp.get_supported_arguments('-Wno-maybe-uninitialized'), language : 'cpp')
 

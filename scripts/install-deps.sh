@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages aamfaceswap needs to build, test and run.
+# Installs the Debian 12 packages aamfaceswap needs to build, test and run
+# (clang and its libFuzzer runtime for the fuzz targets, docs/reliability.md).
 # Runs apt-get through sudo when not root.
 set -euo pipefail
 PACKAGES=(
@@ -10,6 +11,7 @@ PACKAGES=(
   libopencv-dev libeigen3-dev zlib1g-dev opencv-data libgtest-dev
   python3 python3-gi python3-gst-1.0
   curl ca-certificates
+  clang libclang-rt-dev
   libdlib-dev libdlib-data
 )
 SUDO=""

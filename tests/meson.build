@@ -69,3 +69,8 @@ foreach name : ['tracking', 'transfer']
   # Run alone, so that the times they print are not those of a shared machine.
   test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200, is_parallel : false)
 endforeach
+
+# libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
+if get_option('fuzzing')
+  subdir('fuzz')
+endif

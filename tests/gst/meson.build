@@ -79,3 +79,12 @@ bench_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_elemen
 benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap_plugin, timeout : 1200)
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1200, is_parallel : false)
+
+# Resident memory over 100,000 frames without a face and 20,000 with a
+# tracked one (prints figures, never fails on them; docs/reliability.md).
+bench_soak = executable('bench_soak', 'bench_soak.cpp', dependencies : gst_test_support_dep)
+soak_env = environment(gst_test_vars)
+soak_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_soak.bin')
+benchmark('bench_soak', bench_soak, env : soak_env, depends : aamfaceswap_plugin, timeout : 1800)
+test('bench_soak', bench_soak, env : soak_env, suite : 'bench', depends : aamfaceswap_plugin,
+  timeout : 1800, is_parallel : false)

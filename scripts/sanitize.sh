@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The sanitizer pass (docs/reliability.md): builds aamfaceswap into its own
+# folder with AddressSanitizer and UndefinedBehaviorSanitizer
+# (-Db_sanitize=address,undefined) and runs, under both, the unit tests and
+# the element tests (tests/gst: the GoogleTest programs driving the element,
+# the embedding example in C, and the pipeline over the shared data, which
+# skips without it). Any report fails its test: UBSan halts on error, ASan's
+# LeakSanitizer reports leaks at exit. System plugins are loaded in the test
+# process (GST_REGISTRY_FORK=no, a fresh registry per test), and their
+# start-up allocations are suppressed by scripts/lsan.supp: every
+# suppression names glib, GStreamer or OpenCV, never this project.
+#
+#   scripts/sanitize.sh [meson test options]
+# Build folder: $AAM_SANITIZE_BUILD (default build-sanitize). The test log is
+# <folder>/meson-logs/sanitize.json (one JSON object a line).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+dir=${AAM_SANITIZE_BUILD:-build-sanitize}
+if [ ! -f "$dir/build.ninja" ]; then
+  meson setup "$dir" -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debugoptimized || exit 1
+fi
+meson compile -C "$dir" || exit 1
+export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:detect_stack_use_after_return=0:strict_string_checks=0
+export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+export LSAN_OPTIONS=suppressions=$PWD/scripts/lsan.supp:print_suppressions=0
+export GST_REGISTRY_FORK=no
+# The unit suite and the element tests that run our own (instrumented)
+# programs; the gst-launch and Python tests run uninstrumented interpreters.
+unit_tests=$(meson test -C "$dir" --list --suite unit 2>/dev/null | sed 's/.* \/ //')
+meson test -C "$dir" --no-rebuild --print-errorlogs --logbase sanitize --timeout-multiplier 4 \
+  --num-processes "${AAM_TEST_JOBS:-2}" $unit_tests element_formats element_properties element_stream \
+  element_start embed_c gst_pipeline_data "$@"
