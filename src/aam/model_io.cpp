@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -95,7 +96,9 @@ void check_section_header(const uint8_t* entry, uint64_t at, uint64_t size, cons
 
 // Splits a file into its sections, checking magic, version, size and CRCs.
 Sections read_container(const uint8_t* data, size_t size, const std::string& name, bool& is_model) {
-  if (size > kMaxFileBytes) throw ModelFileError(name, "file is too large to be a model (" + std::to_string(size) + " bytes)");
+  if (size > kMaxFileBytes)
+    throw ModelFileError(name, "file is too large to be a model (" + std::to_string(size) + " bytes, at most " +
+                                   std::to_string(kMaxFileBytes) + ")");
   const uint32_t count = check_header(data, size, name, is_model);
   Sections sections;
   size_t at = kHeaderSize;
@@ -246,7 +249,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
     RegressionStage s;
     s.frame_width = r.f64();
     s.weights = r.matrix<float>();
-    check_feature_count(frame, s.frame_width, s.weights.cols() - 1, "fitting stage " + std::to_string(k));
+    check_feature_count(frame, s.frame_width, std::max<Eigen::Index>(0, s.weights.cols() - 1), "fitting stage " + std::to_string(k));
     const int n = pixels(s.frame_width);
     if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
       throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
