@@ -19,7 +19,10 @@ dir=${AAM_SANITIZE_BUILD:-build-sanitize}
 if [ ! -f "$dir/build.ninja" ]; then
   meson setup "$dir" -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debugoptimized || exit 1
 fi
-export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:detect_stack_use_after_return=0
+# Full stacks for leaks (fast unwinding stops at GLib, which has no frame
+# pointers), so that the suppressions can match and every report shows where
+# it comes from.
+export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:fast_unwind_on_malloc=0
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export LSAN_OPTIONS=suppressions=$PWD/scripts/lsan.supp:print_suppressions=0
 export GST_REGISTRY_FORK=no

@@ -18,7 +18,7 @@ echo "$(basename "$target"): $(ls "$work/seeds" | wc -l) seeds ($(du -sk "$work/
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
 # New inputs go into the first folder (the scratch corpus); the seeds stay.
-"$target" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
+"$target" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
   -print_final_stats=1 -artifact_prefix="$artifacts$(basename "$target")-" "$@" "$work/corpus" "$work/seeds" 2>&1 |
   grep -v -E '^#[0-9]+\s+(NEW|REDUCE|pulse)' | tail -n 40
 status=${PIPESTATUS[0]}

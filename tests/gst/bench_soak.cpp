@@ -69,6 +69,7 @@ Soak run(Harness& h, const TestFrame& frame, int frames, const char* what) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress as it comes, also into a log file
   gst_init(&argc, &argv);
   const int no_face_frames = argc > 1 ? std::atoi(argv[1]) : 100000;
   const int face_frames = argc > 2 ? std::atoi(argv[2]) : 20000;
