@@ -34,6 +34,10 @@ test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
 # the project's code, so that it sees what a user of the output sees.
 identity_judge = executable('identity_judge', 'tools/identity_judge.cpp', dependencies : [opencv_dep])
 test_env.set('IDENTITY_JUDGE', identity_judge.full_path())
+# Crafted model files with valid checksums (docs/reliability.md).
+write_hostile_model = executable('write_hostile_model', 'tools/write_hostile_model.cpp',
+  dependencies : [test_support_dep, gtest_nomain_dep])
+test_env.set('WRITE_HOSTILE_MODEL', write_hostile_model.full_path())
 
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
@@ -45,7 +49,7 @@ endforeach
 
 bash = find_program('bash')
 test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',
-  depends : [aamtool, make_synthetic_dataset, render_face], timeout : 120)
+  depends : [aamtool, make_synthetic_dataset, render_face, write_hostile_model], timeout : 120)
 
 if build_plugin
   test('run_script', bash, args : [files('cli/test_run_script.sh')], env : test_env, suite : 'cli',
@@ -82,3 +86,8 @@ benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env
   depends : [aamtool, identity_judge], timeout : 3600)
 test('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env, suite : 'bench',
   depends : [aamtool, identity_judge], timeout : 3600, is_parallel : false)
+
+# libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
+if get_option('fuzzing')
+  subdir('fuzz')
+endif

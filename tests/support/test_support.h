@@ -48,6 +48,11 @@ std::string detector_network_path(std::string* why = nullptr);
 // For a test binary that needs it: the path, or prints why the tests skip
 // (and how to fetch it) and exits with meson's skip status (77).
 std::string require_detector_network();
+// Peak resident memory of this process in kB (VmHWM) since the last
+// reset_peak_memory(), which asks Linux to restart the peak from the present
+// (/proc/self/clear_refs); for checking that a refused input allocated little.
+long peak_memory_kb();
+void reset_peak_memory();
 
 // A shipped model's path: in AAMFACESWAP_MODEL_DIR (set by meson to the
 // source tree's models/), or ./models.
