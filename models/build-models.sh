@@ -44,7 +44,7 @@ fi
 work=$(mktemp -d build/model-training.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 
-# Generic: the 250 HELEN people, the 32 IMM people (6 pictures each: neutral,
+# Generic: 200 of the 250 HELEN people, the 32 IMM people (6 pictures each: neutral,
 # happy, turned, side-lit, free expression; labelled with iBUG points by dlib),
 # and every 6th Talking Face frame (with its dlib-made iBUG landmarks) for the
 # expressions and mouth openings of speech; and their mirror images.
@@ -60,7 +60,11 @@ for p in "$work"/imm/*.pts; do
   n=$(basename "$p" .pts)
   link_annotated "$data/imm_face_db/$n.jpg" "$p" "$work/generic" "imm_$n"
 done
-for f in "$data"/ibug_300w_helen_testset/*.jpg; do
+# HELEN photos 200-249 (in byte order of their names, as the tests list them)
+# are held back: the tests report alignment and identity removal on them as
+# faces the shipped models never saw.
+mapfile -t helen < <(LC_ALL=C ls "$data"/ibug_300w_helen_testset/*.jpg | LC_ALL=C sort)
+for f in "${helen[@]:0:200}"; do
   link_annotated "$f" "${f%.jpg}.pts" "$work/generic"
 done
 for i in $(seq 0 6 599); do
