@@ -57,7 +57,7 @@ if build_plugin
 endif
 
 # Data tests: skip (exit 77) when ../shared/data is absent.
-foreach name : ['training', 'tracking', 'multi_face', 'detection']
+foreach name : ['training', 'tracking', 'multi_face', 'detection', 'paste_gate']
   exe = executable('data_' + name, 'data/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   test('data_' + name, exe, env : test_env, suite : 'data', timeout : 600)

@@ -44,7 +44,7 @@ MultiFaceTracker::MultiFaceTracker(std::shared_ptr<const Model> model, std::uniq
 MultiFaceTracker::MultiFaceTracker(std::shared_ptr<const Model> model, ChosenDetector chosen,
                                    const MultiFaceTrackerOptions& options)
     : options_(options),
-      fitting_(model, chosen.calibration, options.tracker.box_starts),
+      fitting_(model, chosen.calibration, options.tracker),
       feed_(std::move(chosen.detector), options.background_detection) {
   set_options(options);
 }
@@ -107,6 +107,7 @@ void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, T
     if (face.check_requested < 0) face.check_requested = n;
     if (face.confirmed_frame < face.below_since && n - face.below_since >= options_.max_unconfirmed_frames) lose(face);
   }
+  if (face.start_in_doubt && face.fit.tracked && face.check_requested < 0) face.check_requested = n;
 }
 
 void MultiFaceTracker::use_detections(const cv::Mat& frame, const PixelLayout& layout) {
@@ -120,7 +121,20 @@ void MultiFaceTracker::use_detections(const cv::Mat& frame, const PixelLayout& l
     }
     face.confirmed_frame = detections_.frame;
     face.check_requested = -1;
-    if (face.fit.quality < threshold_) {
+    if (face.start_in_doubt) {
+      // Started where the starts disagreed: the box is tried afresh, and a
+      // fit on which they agree takes over.
+      const auto t0 = std::chrono::steady_clock::now();
+      const bool good = fitting_.fit_box(frame, layout, *box, trial_, threshold_);
+      timings_.fit_ms += ms_since(t0);
+      if (good && trial_.starts_agree) {
+        face.fit.state = trial_.state;
+        face.fit.quality = trial_.quality;
+        face.fit.landmarks = trial_.landmarks;
+        face.start_in_doubt = false;
+        face.region = face_region(face.fit.landmarks);
+      }
+    } else if (face.fit.quality < threshold_) {
       const auto t0 = std::chrono::steady_clock::now();
       fitting_.refit_if_better(frame, layout, *box, face.fit, threshold_ - options_.tracker.keep_margin);
       timings_.fit_ms += ms_since(t0);
@@ -144,8 +158,16 @@ void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layo
       untracked_.push_back(box);
       continue;
     }
+    // A face found where one was lost a moment ago is the same face seen
+    // again: it is taken up down to the margin a tracked face is kept at
+    // while detections confirm it (a face the model fits only just well
+    // enough is otherwise lost for good at its first weak frame).
+    const bool lost_here = std::any_of(faces_.begin(), faces_.end(), [&](const TrackedFace& f) {
+      return f.frames_lost > 0 && same_face(f.region, box);
+    });
+    const double start_threshold = lost_here ? threshold_ - options_.tracker.keep_margin : threshold_;
     const auto t0 = std::chrono::steady_clock::now();
-    const bool good = fitting_.fit_box(frame, layout, box, trial_, threshold_);
+    const bool good = fitting_.fit_box(frame, layout, box, trial_, start_threshold);
     timings_.fit_ms += ms_since(t0);
     if (!good) {
       untracked_.push_back(box);
@@ -172,6 +194,11 @@ void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layo
     face.check_requested = face.below_since = -1;
     face.confirmed_frame = detections_.frame;
     face.frames_since_verification = 0;
+    face.start_in_doubt = !trial_.starts_agree;
+    // Taken up under the threshold: confirmed by this detection.
+    if (face.fit.quality < threshold_) face.below_since = frame_index_;
+    // Looked at again by the next detection.
+    if (face.start_in_doubt) face.check_requested = frame_index_;
   }
 }
 
@@ -267,8 +294,8 @@ const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, co
   const auto t_finish = std::chrono::steady_clock::now();
   for (TrackedFace& face : faces_) {
     if (face.fit.tracked)
-      face.vouched = face.fit.quality >= threshold_ ||
-                     (face.below_since >= 0 && face.confirmed_frame >= face.below_since);
+      face.vouched = !face.start_in_doubt && (face.fit.quality >= threshold_ ||
+                                              (face.below_since >= 0 && face.confirmed_frame >= face.below_since));
     if (face.frames_lost <= 1) fitting_.finish(frame, layout, compute_appearance_, face.fit);
   }
   timings_.fit_ms += ms_since(t_finish);

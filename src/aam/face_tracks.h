@@ -40,9 +40,13 @@ struct TrackedFace {
   int id = 0;               // 1, 2, ... in order of first detection; stable while tracked
   TrackResult fit;          // landmarks, quality, pose and (if asked) appearance; fit.tracked
   // The fit can be vouched for: its quality reaches the threshold, or a
-  // detection made while it was in doubt confirms a face there. Only such
-  // fits are rendered on.
+  // detection made while it was in doubt confirms a face there, and the
+  // starts of its track agreed. Only such fits are rendered on.
   bool vouched = false;
+  // The starts from the detector's box that began (or resumed) the track
+  // ended apart (TrackerOptions::start_agreement): not vouched for until a
+  // later detection's starts agree on it.
+  bool start_in_doubt = false;
   bool started = false;     // the track started (or resumed) in this frame
   int age = 0;              // frames since the track started
   int frames_lost = 0;      // > 0: lingering, not tracked for this many frames

@@ -28,8 +28,15 @@ double tracking_threshold(const Model& model, const TrackerOptions& options) {
   return model.fitting->quality.threshold;
 }
 
-FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration, int box_starts)
-    : model_(model), calibration_(calibration), box_starts_(std::max(1, box_starts)), fitter_(model) {
+FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration,
+                         const TrackerOptions& options)
+    : model_(model),
+      calibration_(calibration),
+      box_starts_(std::max(1, options.box_starts)),
+      start_agreement_(options.start_agreement),
+      confident_quality_(options.confident_quality),
+      confident_agreement_(options.confident_agreement),
+      fitter_(model) {
   texture_.resize(3 * model_->pixel_count());
   const Shape& ref = model_->frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
@@ -53,16 +60,24 @@ bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
   bool best_good = false;
   double best_quality = -1;
+  int best_start = -1;
+  start_landmarks_.resize(box_starts_);
   for (int k = 0; k < box_starts_; ++k) {
-    const int side = (k + 1) / 2 * (k % 2 ? -1 : 1);  // 0, -1, +1, -2, +2, ...
+    // Centre, left, right, up, down; then the same two spreads out, ...
+    const int ring = (k + 3) / 4, dir = (k - 1) % 4;
     r.state = predicted;
-    r.state.pose.translation.x() += side * shift;
+    if (k > 0) {
+      const double step = ring * shift * (dir % 2 ? 1 : -1);
+      (dir < 2 ? r.state.pose.translation.x() : r.state.pose.translation.y()) += step;
+    }
     r.quality = 0;
     r.landmarks.resize(0, 2);
     const bool good = fit(frame, layout, r, threshold);
+    start_landmarks_[k] = r.landmarks;
     if (r.landmarks.rows() > 0 && r.quality > best_quality) {
       best_good = good;
       best_quality = r.quality;
+      best_start = k;
       best_.state = r.state;
       best_.landmarks = r.landmarks;
     }
@@ -71,6 +86,16 @@ bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const
   r.state = best_.state;
   r.quality = best_quality;
   r.landmarks = best_.landmarks;
+  r.starts_agree = box_starts_ == 1;
+  const double size = std::max(r.landmarks.col(0).maxCoeff() - r.landmarks.col(0).minCoeff(),
+                               r.landmarks.col(1).maxCoeff() - r.landmarks.col(1).minCoeff());
+  const double tolerance = r.quality >= confident_quality_ ? std::max(start_agreement_, confident_agreement_)
+                                                           : start_agreement_;
+  for (int k = 0; k < box_starts_ && !r.starts_agree; ++k) {
+    if (k == best_start || start_landmarks_[k].rows() != r.landmarks.rows()) continue;
+    const double apart = (start_landmarks_[k] - r.landmarks).rowwise().norm().mean();
+    r.starts_agree = apart <= tolerance * size;
+  }
   return best_good;
 }
 
@@ -124,7 +149,7 @@ Tracker::Tracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetecto
 Tracker::Tracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const TrackerOptions& options)
     : options_(options),
       detector_(std::move(chosen.detector)),
-      fitting_(model, chosen.calibration, options.box_starts) {
+      fitting_(model, chosen.calibration, options) {
   threshold_ = tracking_threshold(*model, options_);
 }
 

@@ -38,13 +38,26 @@ struct TrackerOptions {
   // detector only where the cascade sees no face (a turned head).
   bool confirm_with_cascade = true;
   // A fit from a detector box starts from the calibration's prediction and,
-  // for more starts, from there shifted sideways by one, two, ... spreads of
-  // the prediction's offset, to either side; the fit of the highest quality
-  // is kept. The CNN's boxes frame the head, so a turned face's landmarks lie
-  // off the box's centre. Measured on HELEN 200-249 with a generic model of
-  // 0-199: mean error from the CNN's boxes 0.079 with 1 start, 0.064 with 3,
-  // 0.069 with 5; from the Haar cascade's 0.066, 0.064, 0.062.
-  int box_starts = 3;
+  // for more starts, from there shifted by one spread of the prediction's
+  // offset: left, right, up, down (a 6th start and later: two spreads, and
+  // so on); the fit of the highest quality is kept. The CNN's boxes frame
+  // the head, so a turned face's landmarks lie off the box's centre.
+  // Measured on HELEN 200-249 with a generic model of 0-199: mean error from
+  // the CNN's boxes 0.079 with 1 start, 0.064 with 3 (sideways only). With
+  // the shipped generic model (HELEN 200-249 held back), fits with quality
+  // over the threshold: 0.043 mean error on HELEN 0-199 with 5 starts (16
+  // over 0.1), 0.057 on 200-249 (6 over 0.1).
+  int box_starts = 5;
+  // A fit from a box is vouched for only if another start ended on the same
+  // face: the mean distance of their landmarks at most this fraction of the
+  // face's size (ignored with one start). Where the starts disagree, the
+  // fit sits in one of several minima and the quality measure alone cannot
+  // tell a wrong one: chosen on HELEN 0-199 (no vouched fit there over 0.1
+  // error, 156 of 189 vouched), docs/results.md "Only good fits are pasted".
+  double start_agreement = 0.03;
+  // ... or, for a fit of at least this quality, this fraction (same choice).
+  double confident_quality = 0.85;
+  double confident_agreement = 0.05;
   // The face detector (a name make_detector() knows) the model must have a
   // calibration for; empty: the best the model has that can be made here
   // (make_detector_for).
@@ -57,6 +70,9 @@ struct TrackResult {
   Shape landmarks;           // image coordinates (0-based); empty when not tracked
   FitState state;            // pose and shape parameters
   double quality = 0;        // fit quality in [0, 1]
+  // For a fit from a detector box: another start ended on the same face
+  // (TrackerOptions::start_agreement).
+  bool starts_agree = true;
   Eigen::VectorXd texture_params, appearance;  // when compute_appearance is set
   double fit_ms = 0;         // fitting, pre-processing included
   double detect_ms = 0;      // detection (0 when it did not run)
@@ -68,14 +84,16 @@ struct TrackResult {
 class FaceFitting {
  public:
   // Throws std::invalid_argument if the model has no fitting data.
-  FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration, int box_starts);
+  FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration,
+              const TrackerOptions& options);
 
   // Fits from r.state and leaves the fit in `r` (state, quality, landmarks);
   // whether it is good enough: quality at least `threshold` and the face's
   // centre inside the frame.
   bool fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold);
   // Fits from the starts a detector box gives (TrackerOptions::box_starts)
-  // and leaves the best fit in `r`; whether it is good enough.
+  // and leaves the best fit in `r`, with r.starts_agree; whether it is good
+  // enough (its quality: agreement is for the caller to weigh).
   bool fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
                double threshold);
   // Below the threshold a fit may have drifted off a face that is still
@@ -96,12 +114,14 @@ class FaceFitting {
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
   int box_starts_ = 1;
+  double start_agreement_ = 0.03, confident_quality_ = 0.85, confident_agreement_ = 0.05;
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
   TrackResult kept_, best_;  // fits kept while others are tried
+  std::vector<Shape> start_landmarks_;  // each start's fit, for their agreement
 };
 
 // The learnt threshold of a model, or the one the options set.

@@ -1,0 +1,131 @@
+// Only good fits are pasted: every face the shipped generic model swaps on
+// the annotated HELEN stills is checked against the ground truth. A face
+// pasted from a fit that missed the face (NME over 0.15) is the garbled
+// frame a privacy user sees, so none may be; faces not pasted are counted
+// (they pass unchanged, or are concealed with conceal on).
+//
+// Prints the figures of docs/results.md ("Only good fits are pasted"),
+// separately for the photos 0-199 the model learnt from and 200-249 held
+// back. With AAM_DUMP_DIR set, writes the worst pasted faces for looking at.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+
+#include "aam/face_swap.h"
+#include "aam/dataset.h"
+#include "aam/fitter_training.h"
+#include "data_sets.h"
+#include "test_support.h"
+
+using namespace aam;
+using namespace testing_support;
+
+namespace {
+
+std::string g_data;
+
+struct PastedFit {
+  std::string image;
+  double nme = 0;
+  double quality = 0;
+};
+
+struct GateRun {
+  int photos = 0, pasted = 0, not_pasted = 0;
+  std::vector<PastedFit> fits;  // one per pasted annotated face
+  double worst() const {
+    double w = 0;
+    for (const auto& f : fits) w = std::max(w, f.nme);
+    return w;
+  }
+  int over(double limit) const {
+    return static_cast<int>(std::count_if(fits.begin(), fits.end(), [&](const PastedFit& f) { return f.nme > limit; }));
+  }
+};
+
+cv::Rect box_of(const Shape& s) {
+  const double x0 = s.col(0).minCoeff(), x1 = s.col(0).maxCoeff(), y0 = s.col(1).minCoeff(), y1 = s.col(1).maxCoeff();
+  return cv::Rect(cv::Point(static_cast<int>(x0), static_cast<int>(y0)), cv::Point(static_cast<int>(x1), static_cast<int>(y1)));
+}
+
+GateRun run(FaceSwapper& swapper, const std::vector<TrainingImage>& stills) {
+  GateRun r;
+  const LandmarkScheme& scheme = scheme_by_name("ibug68");
+  for (const TrainingImage& im : stills) {
+    cv::Mat img = cv::imread(im.image_path);
+    if (img.empty()) continue;
+    ++r.photos;
+    swapper.reset();  // an unrelated photo: searched afresh
+    const cv::Mat original = img.clone();
+    const auto& reports = swapper.process(img, PixelLayout::bgr());
+    const cv::Rect truth_box = box_of(im.shape);
+    bool pasted_on_it = false;
+    for (const FaceReport& f : reports) {
+      if (f.outcome != FaceOutcome::Swapped || f.landmarks.rows() == 0) continue;
+      // Other people in the photo are not annotated: only a paste that
+      // overlaps the annotated face can be judged.
+      if (!same_face(f.region, truth_box)) continue;
+      pasted_on_it = true;
+      const double nme = normalised_error(scheme, f.landmarks, im.shape);
+      r.fits.push_back({im.image_path, nme, f.quality});
+      if (const char* dump = std::getenv("AAM_DUMP_DIR"); dump && nme > 0.1) {
+        cv::Mat both;
+        cv::hconcat(original, img, both);
+        cv::imwrite(std::string(dump) + "/gate-" + std::to_string(static_cast<int>(1000 * nme)) + "-" +
+                        file_stem(im.image_path) + ".jpg",
+                    both);
+      }
+    }
+    pasted_on_it ? ++r.pasted : ++r.not_pasted;
+  }
+  return r;
+}
+
+void print(const char* label, const GateRun& r) {
+  std::vector<double> e;
+  for (const auto& f : r.fits) e.push_back(f.nme);
+  std::sort(e.begin(), e.end());
+  const auto at = [&](double q) { return e.empty() ? 0.0 : e[std::min(e.size() - 1, static_cast<size_t>(q * e.size()))]; };
+  std::printf("[ figure ] %s: %d photos, annotated face pasted on %d, not pasted on %d; pasted fits NME median %.3f, "
+              "p90 %.3f, worst %.3f, over 0.1: %d, over 0.15: %d\n",
+              label, r.photos, r.pasted, r.not_pasted, at(0.5), at(0.9), r.worst(), r.over(0.1), r.over(0.15));
+  std::vector<PastedFit> worst = r.fits;
+  std::sort(worst.begin(), worst.end(), [](const PastedFit& a, const PastedFit& b) { return a.nme > b.nme; });
+  if (std::getenv("AAM_PRINT_FITS"))
+    for (const auto& f : r.fits) std::printf("    fit %s nme %.4f quality %.4f\n", file_stem(f.image).c_str(), f.nme, f.quality);
+  for (size_t k = 0; k < worst.size() && k < 3; ++k)
+    std::printf("    worst pasted: %s NME %.3f quality %.3f\n", file_stem(worst[k].image).c_str(), worst[k].nme,
+                worst[k].quality);
+}
+
+}  // namespace
+
+TEST(PasteGate, NoPastedFitMissesTheFace) {
+  const auto helen = load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
+  ASSERT_EQ(helen.size(), 250u);
+  SwapOptions o;
+  o.background_detection = false;
+  FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), o);
+  const GateRun learnt = run(swapper, std::vector<TrainingImage>(helen.begin(), helen.begin() + 200));
+  const GateRun held = run(swapper, std::vector<TrainingImage>(helen.begin() + 200, helen.end()));
+  print("HELEN 0-199 (learnt by the shipped generic model)", learnt);
+  print("HELEN 200-249 (held back)", held);
+  // The faces the model never saw: none pasted wrong.
+  EXPECT_EQ(held.over(0.15), 0) << "a pasted fit missed the face (worst NME " << held.worst() << ")";
+  // On the photos it learnt from, at most one in a hundred pasted (today
+  // one: 3048153244_1, a greyscale face turned up, where two starts agree on
+  // a fit shifted up the forehead).
+  EXPECT_LE(learnt.over(0.15), learnt.pasted / 100) << "pasted fits that missed the face (worst NME " << learnt.worst() << ")";
+  // The gate must not buy that by pasting nothing: 37 of the 50 held-back
+  // faces are pasted today (46 reach the quality threshold).
+  EXPECT_GE(held.pasted, 35) << "of 50 held-back faces";
+}
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  g_data = require_shared_data({"ibug_300w_helen_testset"});
+  return RUN_ALL_TESTS();
+}
