@@ -256,20 +256,16 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& 
 }
 
 const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layout) {
+  track(frame, layout);
+  return writes() ? composite(frame, layout) : reports_;
+}
+
+const std::vector<FaceReport>& FaceSwapper::track(const cv::Mat& frame, const PixelLayout& layout) {
   timings_ = SwapTimings();
   const auto t_start = std::chrono::steady_clock::now();
   const std::vector<TrackedFace>& faces = tracker_.track(frame, layout);
   timings_.track_ms = tracker_.timings().fit_ms;
   timings_.detect_ms = tracker_.timings().detect_ms;
-  const SwapMode mode = options_.mode;
-  if (mode == SwapMode::ExpressionTransfer) {
-    if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
-    fit_scene_to(frame.size());
-    // The scene's colour bytes into the frame's order; alpha and padding
-    // bytes of the frame stay as they were.
-    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
-    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
-  }
 
   // States of tracks that ended go (a face found again later is someone new).
   states_.erase(std::remove_if(states_.begin(), states_.end(),
@@ -281,12 +277,6 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
   const std::vector<cv::Rect>& untracked = tracker_.untracked();
   reports_.resize(faces.size() + untracked.size());
   size_t k = 0;
-  // In expression transfer the frame shows the scene, not these faces: the
-  // oldest vouched-for track drives it, and nothing is concealed.
-  const bool hide = options_.conceal != ConcealMode::None && mode != SwapMode::ExpressionTransfer;
-  bool scene_driven = false;
-  // First what is hidden, then what is drawn, so that a face drawn over a
-  // concealed region is not blurred.
   for (const TrackedFace& face : faces) {
     FaceReport& report = reports_[k++];
     report.id = face.id;
@@ -302,13 +292,58 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
     else
       report.landmarks.resize(0, 2);
     report.target = face.fit.tracked ? state_of(face.id).target : -1;
-    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
-    if (hide && !swappable) conceal(face.region, frame, layout, report);
   }
   for (const cv::Rect& box : untracked) {
     FaceReport& report = reports_[k++];
     report = FaceReport();
     report.region = box;
+  }
+  timings_.total_ms = ms_since(t_start);
+  return reports_;
+}
+
+bool FaceSwapper::writes() const {
+  const SwapMode mode = options_.mode;
+  // The scene covers every frame.
+  if (mode == SwapMode::ExpressionTransfer) return true;
+  const bool hide = options_.conceal != ConcealMode::None;
+  if (hide && !tracker_.untracked().empty()) return true;
+  for (const TrackedFace& face : tracker_.faces()) {
+    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
+    if (hide && !swappable) return true;                        // concealed
+    if (face.fit.tracked && (mode == SwapMode::Track || face.vouched)) return true;  // drawn or swapped
+  }
+  return false;
+}
+
+const std::vector<FaceReport>& FaceSwapper::composite(cv::Mat& frame, const PixelLayout& layout) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::vector<TrackedFace>& faces = tracker_.faces();
+  const SwapMode mode = options_.mode;
+  if (mode == SwapMode::ExpressionTransfer) {
+    if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
+    fit_scene_to(frame.size());
+    // The scene's colour bytes into the frame's order; alpha and padding
+    // bytes of the frame stay as they were.
+    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
+    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
+  }
+
+  const std::vector<cv::Rect>& untracked = tracker_.untracked();
+  size_t k = 0;
+  // In expression transfer the frame shows the scene, not these faces: the
+  // oldest vouched-for track drives it, and nothing is concealed.
+  const bool hide = options_.conceal != ConcealMode::None && mode != SwapMode::ExpressionTransfer;
+  bool scene_driven = false;
+  // First what is hidden, then what is drawn, so that a face drawn over a
+  // concealed region is not blurred.
+  for (const TrackedFace& face : faces) {
+    FaceReport& report = reports_[k++];
+    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
+    if (hide && !swappable) conceal(face.region, frame, layout, report);
+  }
+  for (const cv::Rect& box : untracked) {
+    FaceReport& report = reports_[k++];
     if (hide) conceal(box, frame, layout, report);
   }
   for (size_t i = 0; i < faces.size(); ++i) {
@@ -327,7 +362,7 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
     }
     swap_face(face, state_of(face.id), frame, layout, report);
   }
-  timings_.total_ms = ms_since(t_start);
+  timings_.total_ms += ms_since(t_start);
   return reports_;
 }
 

@@ -136,7 +136,18 @@ class FaceSwapper {
   // no face are left untouched (in ExpressionTransfer they show the scene's
   // own face). Returns a report per face: tracked ones first (oldest track
   // first), then lingering ones, then detected faces without a track.
+  // The same as track() then, if it writes(), composite().
   const std::vector<FaceReport>& process(cv::Mat& frame, const PixelLayout& layout);
+  // The two halves of process(), for a caller that can read a frame before
+  // it may write it (the element, which copies a shared buffer only when it
+  // is written): track() finds the faces without writing the frame, and
+  // reports them untouched; writes() says whether composite() would write
+  // anything into it; composite() then draws into the same frame (its bytes
+  // unchanged since track(), possibly at another address) and completes the
+  // reports' outcomes.
+  const std::vector<FaceReport>& track(const cv::Mat& frame, const PixelLayout& layout);
+  bool writes() const;
+  const std::vector<FaceReport>& composite(cv::Mat& frame, const PixelLayout& layout);
   const std::vector<FaceReport>& faces() const { return reports_; }
 
   const SwapTimings& timings() const { return timings_; }
