@@ -225,6 +225,54 @@ resource_error_of (const aam::SwapSetupError & e)
   }
 }
 
+/* Why tracking restarts (bits, several may add up before a frame). */
+enum ResetCause : unsigned
+{
+  RESET_FLUSH = 1 << 0,
+  RESET_SEGMENT = 1 << 1,
+  RESET_DISCONT = 1 << 2,
+  RESET_QOS_DROP = 1 << 3,
+  RESET_CAPS = 1 << 4,
+};
+
+/* The causes in `causes`, for the debug log. */
+std::string
+reset_causes_text (unsigned causes)
+{
+  static const struct
+  {
+    unsigned bit;
+    const char *text;
+  } names[] = {
+    {RESET_FLUSH, "flush"},
+    {RESET_SEGMENT, "new segment (a seek, or the stream's start)"},
+    {RESET_DISCONT, "discont buffer"},
+    {RESET_QOS_DROP, "a frame was dropped (QoS)"},
+    {RESET_CAPS, "new caps with another frame size"},
+  };
+  std::string text;
+  for (const auto & n : names)
+    if (causes & n.bit)
+      text += (text.empty ()? "" : ", ") + std::string (n.text);
+  return text;
+}
+
+/* What the debug log remembers of a face from one frame to the next. */
+struct SeenFace
+{
+  int id;
+  bool tracked, vouched;
+  aam::FaceOutcome outcome;
+};
+
+/* A refused property value, and where it was refused. */
+struct Refusal
+{
+  std::string text;
+  const gchar *file, *function;
+  gint line;
+};
+
 }  /* namespace */
 
 /* The C++ side of the element, created in _init and deleted in finalize. */
@@ -252,12 +300,23 @@ struct AamFaceSwapState
   bool awaiting_frame = false;
   int live = -1;                /* whether upstream is live; -1: not asked yet */
 
-  /* Set by events and caps, honoured at the next frame. */
+  /* Between prepare_output_buffer, which tracks a frame read-only, and
+   * transform_ip, which writes into it only if `frame_writes`. */
+  bool frame_tracked = false;
+  bool frame_writes = false;
+  const std::vector<aam::FaceReport> *faces = nullptr;
+  /* The faces of the last frame, for the debug log of what became of each
+   * (kept from frame to frame: no allocation). */
+  std::vector<SeenFace> seen, seen_now;
+
+  /* Set by events and caps, honoured at the next frame; the causes
+   * (ResetCause bits) are for the debug log. */
   std::atomic<bool> reset_pending {false};
+  std::atomic<unsigned> reset_causes {0};
 
   /* Under the object lock: refusals of property values made while the
    * element had no bus (on a gst-launch line), posted once it has one. */
-  std::vector<std::string> unposted_refusals;
+  std::vector<Refusal> unposted_refusals;
 };
 
 struct _GstAamFaceSwap
@@ -407,34 +466,49 @@ shipped_model_path (const char *file)
 
 static std::string default_source_model, default_target_model;
 
-/* Builds a FaceSwapper for `key` with the settings `s`, reusing the loaded
- * `models`. What cannot be used is posted as a message of `type` (with
- * `debug`), scene warnings as warnings; null on failure. */
+/* Why a build failed, or what it warns of. The caller posts it, so that the
+ * message's debug location is where the failure was met (start, the build
+ * worker), not this file's shared helper. */
+struct BuildProblem
+{
+  GstResourceError code = GST_RESOURCE_ERROR_FAILED;
+  std::string text;
+};
+
+/* Posts every warning of a build, with the caller's debug location. */
+#define POST_BUILD_WARNINGS(self, warnings) \
+  G_STMT_START { \
+    for (const BuildProblem & w_ : (warnings)) \
+      POST_RESOURCE_PROBLEM (self, GST_MESSAGE_WARNING, w_.code, w_.text, \
+          NULL); \
+  } G_STMT_END
+
+/* Builds a FaceSwapper with the settings `s`, reusing the loaded `models`.
+ * Null on failure, with why in `failure`; what can be used but is wrong
+ * (the scene) goes to `warnings`. */
 static std::unique_ptr<aam::FaceSwapper>
 try_build (GstAamFaceSwap * self, const Settings & s, aam::ModelCache & models,
-    GstMessageType type, const gchar * debug)
+    BuildProblem & failure, std::vector<BuildProblem> & warnings)
 {
   const aam::SwapFiles files = s.files ();
   GST_INFO_OBJECT (self, "loading source-model %s, %zu target model(s) "
       "(first %s)", files.source_model.c_str (), files.target_models.size (),
       files.target_models.front ().c_str ());
-  std::vector<aam::SwapSetupError> warnings;
+  std::vector<aam::SwapSetupError> setup_warnings;
   std::unique_ptr<aam::FaceSwapper> swapper;
   try {
-    swapper = aam::build_face_swapper (files, s.options, models, &warnings);
+    swapper = aam::build_face_swapper (files, s.options, models,
+        &setup_warnings);
   } catch (const aam::SwapSetupError & e) {
-    POST_RESOURCE_PROBLEM (self, type, resource_error_of (e),
-        std::string (e.what ()), debug);
+    failure = {resource_error_of (e), e.what ()};
   } catch (const std::exception & e) {
-    POST_RESOURCE_PROBLEM (self, type, GST_RESOURCE_ERROR_FAILED,
-        std::string (e.what ()), debug);
+    failure = {GST_RESOURCE_ERROR_FAILED, e.what ()};
   }
   if (!swapper)
     return nullptr;
   models.keep_only (files);
-  for (const aam::SwapSetupError & w : warnings)
-    POST_RESOURCE_PROBLEM (self, GST_MESSAGE_WARNING, resource_error_of (w),
-        std::string (w.what ()), NULL);
+  for (const aam::SwapSetupError & w : setup_warnings)
+    warnings.push_back ({resource_error_of (w), w.what ()});
   return swapper;
 }
 
@@ -485,8 +559,14 @@ build_worker (GstAamFaceSwap * self)
       models = st->models;
       run = st->run;
     }
+    BuildProblem failure;
+    std::vector<BuildProblem> warnings;
     std::unique_ptr<aam::FaceSwapper> swapper = try_build (self, settings,
-        models, GST_MESSAGE_WARNING, "keeping the models and settings in use");
+        models, failure, warnings);
+    POST_BUILD_WARNINGS (self, warnings);
+    if (!swapper)
+      POST_RESOURCE_PROBLEM (self, GST_MESSAGE_WARNING, failure.code,
+          failure.text, "keeping the models and settings in use");
     std::unique_ptr<aam::FaceSwapper> replaced;        /* freed outside the mutex */
     if (swapper) {
       std::lock_guard<std::mutex> lock (st->mutex);
@@ -536,13 +616,15 @@ start_worker_locked (GstAamFaceSwap * self)
   return "";
 }
 
-static void
-warn_worker_problem (GstAamFaceSwap * self, const std::string & problem)
-{
-  if (!problem.empty ())
-    GST_ELEMENT_WARNING (self, RESOURCE, FAILED,
-        ("Cannot start loading the new models: %s", problem.c_str ()), (NULL));
-}
+/* Warns that the build worker could not be started, with the caller's
+ * debug location. */
+#define WARN_WORKER_PROBLEM(self, problem) \
+  G_STMT_START { \
+    if (!(problem).empty ()) \
+      GST_ELEMENT_WARNING (self, RESOURCE, FAILED, \
+          ("Cannot start loading the new models: %s", (problem).c_str ()), \
+          (NULL)); \
+  } G_STMT_END
 
 /* After a change of a build setting: builds a new FaceSwapper in the
  * background if the element is running (start() builds the first one). A
@@ -558,7 +640,7 @@ request_build (GstAamFaceSwap * self)
       return;
     problem = start_worker_locked (self);
   }
-  warn_worker_problem (self, problem);
+  WARN_WORKER_PROBLEM (self, problem);
 }
 
 /* Marks the element stopped: a build in progress is abandoned. Waits for it
@@ -587,6 +669,10 @@ static void gst_aam_face_swap_before_transform (GstBaseTransform * trans,
 static gboolean gst_aam_face_swap_set_info (GstVideoFilter * filter,
     GstCaps * incaps, GstVideoInfo * in_info, GstCaps * outcaps,
     GstVideoInfo * out_info);
+static GstFlowReturn gst_aam_face_swap_prepare_output_buffer (GstBaseTransform
+    * trans, GstBuffer * inbuf, GstBuffer ** outbuf);
+static GstFlowReturn gst_aam_face_swap_transform_ip (GstBaseTransform * trans,
+    GstBuffer * buf);
 static GstFlowReturn gst_aam_face_swap_transform_frame_ip (GstVideoFilter *
     filter, GstVideoFrame * frame);
 
@@ -723,6 +809,9 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
   trans_class->sink_event = GST_DEBUG_FUNCPTR (gst_aam_face_swap_sink_event);
   trans_class->before_transform =
       GST_DEBUG_FUNCPTR (gst_aam_face_swap_before_transform);
+  trans_class->prepare_output_buffer =
+      GST_DEBUG_FUNCPTR (gst_aam_face_swap_prepare_output_buffer);
+  trans_class->transform_ip = GST_DEBUG_FUNCPTR (gst_aam_face_swap_transform_ip);
   vfilter_class->set_info = GST_DEBUG_FUNCPTR (gst_aam_face_swap_set_info);
   vfilter_class->transform_frame_ip =
       GST_DEBUG_FUNCPTR (gst_aam_face_swap_transform_frame_ip);
@@ -770,33 +859,41 @@ path_or_default (const GValue * value, const std::string & fallback)
 /* Tells the user that a property value was refused: at once on stderr and
  * in the debug log, and as a warning message on the bus, now or, when the
  * element has no bus yet (properties set on a gst-launch line), when it
- * starts. */
+ * starts; either way with the debug location of the REFUSE. */
+#define REFUSE(self, text) \
+  refuse_at (self, text, __FILE__, GST_FUNCTION, __LINE__)
+
 static void
-refuse (GstAamFaceSwap * self, const std::string & text)
+refuse_at (GstAamFaceSwap * self, const std::string & text, const gchar * file,
+    const gchar * function, gint line)
 {
   g_warning ("%s: %s", GST_OBJECT_NAME (self), text.c_str ());
   GST_WARNING_OBJECT (self, "%s", text.c_str ());
   GST_OBJECT_LOCK (self);
   const bool has_bus = GST_ELEMENT_BUS (self) != NULL;
   if (!has_bus)
-    self->state->unposted_refusals.push_back (text);
+    self->state->unposted_refusals.push_back ({text, file, function, line});
   GST_OBJECT_UNLOCK (self);
   if (has_bus)
-    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", text.c_str ()),
-        (NULL));
+    gst_element_message_full (GST_ELEMENT (self), GST_MESSAGE_WARNING,
+        GST_RESOURCE_ERROR, GST_RESOURCE_ERROR_SETTINGS,
+        g_strdup (text.c_str ()), NULL, file, function, line);
 }
 
 /* Posts the refusals made before the element had a bus. */
 static void
 post_unposted_refusals (GstAamFaceSwap * self)
 {
-  std::vector<std::string> refusals;
+  std::vector<Refusal> refusals;
   GST_OBJECT_LOCK (self);
   refusals.swap (self->state->unposted_refusals);
   GST_OBJECT_UNLOCK (self);
-  for (const std::string & text:refusals)
-    GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", text.c_str ()),
-        ("refused when the property was set, before the element had a bus"));
+  for (const Refusal & r:refusals)
+    gst_element_message_full (GST_ELEMENT (self), GST_MESSAGE_WARNING,
+        GST_RESOURCE_ERROR, GST_RESOURCE_ERROR_SETTINGS,
+        g_strdup (r.text.c_str ()), g_strdup ("refused when the property "
+            "was set, before the element had a bus"), r.file, r.function,
+        r.line);
 }
 
 /* Sets landmark-weights, or refuses them with a warning naming the problem
@@ -819,7 +916,7 @@ set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
   const std::string problem = scheme ? aam::weights_problem (*scheme, weights)
       : aam::weights_problem (weights);
   if (!problem.empty ()) {
-    refuse (self, "Refusing landmark-weights: " + problem + " (keeping the "
+    REFUSE (self, "Refusing landmark-weights: " + problem + " (keeping the "
         "previous weights)");
     return;
   }
@@ -1022,10 +1119,16 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
   GST_OBJECT_UNLOCK (self);
 
   aam::ModelCache models;
+  BuildProblem failure;
+  std::vector<BuildProblem> warnings;
   std::unique_ptr<aam::FaceSwapper> swapper = try_build (self, settings,
-      models, GST_MESSAGE_ERROR, NULL);
-  if (!swapper)
+      models, failure, warnings);
+  POST_BUILD_WARNINGS (self, warnings);
+  if (!swapper) {
+    POST_RESOURCE_PROBLEM (self, GST_MESSAGE_ERROR, failure.code,
+        failure.text, NULL);
     return FALSE;
+  }
 
   std::string problem;
   {
@@ -1039,6 +1142,7 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
     ++st->run;
     st->awaiting_frame = false;
     st->reset_pending = false;
+    st->reset_causes = 0;
     st->live = -1;
     /* A build setting changed while this build ran: build again. */
     GST_OBJECT_LOCK (self);
@@ -1047,7 +1151,7 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
     if (changed && !st->worker_running)
       problem = start_worker_locked (self);
   }
-  warn_worker_problem (self, problem);
+  WARN_WORKER_PROBLEM (self, problem);
   return TRUE;
 }
 
@@ -1069,6 +1173,14 @@ gst_aam_face_swap_stop (GstBaseTransform * trans)
     st->width = st->height = 0;
   }
   return TRUE;
+}
+
+/* Restarts tracking at the next frame, for `cause` (a ResetCause). */
+static void
+request_reset (AamFaceSwapState * st, ResetCause cause)
+{
+  st->reset_causes |= cause;
+  st->reset_pending = true;
 }
 
 /* Picks the byte layout per caps, never per frame. */
@@ -1114,7 +1226,7 @@ gst_aam_face_swap_set_info (GstVideoFilter * filter, GstCaps *,
       GST_VIDEO_INFO_HEIGHT (in_info) != st->height) {
     st->width = GST_VIDEO_INFO_WIDTH (in_info);
     st->height = GST_VIDEO_INFO_HEIGHT (in_info);
-    st->reset_pending = true;
+    request_reset (st, RESET_CAPS);
   }
   GST_DEBUG_OBJECT (self, "%s %dx%d", gst_video_format_to_string
       (GST_VIDEO_INFO_FORMAT (in_info)), st->width, st->height);
@@ -1129,8 +1241,10 @@ gst_aam_face_swap_sink_event (GstBaseTransform * trans, GstEvent * event)
   /* After a flush or a seek the next frame is unrelated to the last one. */
   switch (GST_EVENT_TYPE (event)) {
     case GST_EVENT_FLUSH_STOP:
+      request_reset (self->state, RESET_FLUSH);
+      break;
     case GST_EVENT_SEGMENT:
-      self->state->reset_pending = true;
+      request_reset (self->state, RESET_SEGMENT);
       break;
     default:
       break;
@@ -1169,8 +1283,10 @@ gst_aam_face_swap_before_transform (GstBaseTransform * trans, GstBuffer * buf)
   /* Every buffer passes here, but a buffer dropped by QoS never reaches
    * transform_frame_ip: a frame missed since the last one, or a discont
    * from upstream, restarts tracking. */
-  if (st->awaiting_frame || GST_BUFFER_IS_DISCONT (buf))
-    st->reset_pending = true;
+  if (st->awaiting_frame)
+    request_reset (st, RESET_QOS_DROP);
+  else if (GST_BUFFER_IS_DISCONT (buf))
+    request_reset (st, RESET_DISCONT);
   st->awaiting_frame = true;
 }
 
@@ -1188,17 +1304,37 @@ upstream_is_live (GstAamFaceSwap * self)
   return live ? 1 : 0;
 }
 
+/* The region of a face's meta, empty if it gets none. */
+static cv::Rect
+meta_region (const aam::FaceReport & f, int width, int height)
+{
+  /* A lost face's last region is no face in this frame, unless it was
+   * concealed there. */
+  const bool lingering = f.id > 0 && !f.tracked;
+  if (lingering && f.outcome != aam::FaceOutcome::Concealed)
+    return cv::Rect ();
+  return f.region & cv::Rect (0, 0, width, height);
+}
+
+/* Whether a meta would be added for any face (which needs a writable
+ * buffer), before the frame is written: a lingering face that will be
+ * concealed gets one, but then the frame is written anyway. */
+static bool
+wants_face_metas (const std::vector<aam::FaceReport> & faces, int width,
+    int height)
+{
+  for (const aam::FaceReport & f:faces)
+    if (!meta_region (f, width, height).empty ())
+      return true;
+  return false;
+}
+
 static void
 add_face_metas (GstBuffer * buf, const std::vector<aam::FaceReport> & faces,
     int width, int height)
 {
   for (const aam::FaceReport & f:faces) {
-    /* A lost face's last region is no face in this frame, unless it was
-     * concealed there. */
-    const bool lingering = f.id > 0 && !f.tracked;
-    if (lingering && f.outcome != aam::FaceOutcome::Concealed)
-      continue;
-    const cv::Rect r = f.region & cv::Rect (0, 0, width, height);
+    const cv::Rect r = meta_region (f, width, height);
     if (r.empty ())
       continue;
     GstVideoRegionOfInterestMeta *meta =
@@ -1291,13 +1427,73 @@ post_frame_message (GstAamFaceSwap * self, GstBuffer * buf,
       gst_message_new_element (GST_OBJECT (self), s));
 }
 
-static GstFlowReturn
-gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
-    GstVideoFrame * frame)
+/* The frame's first plane as it is, padded rows included: the core writes
+ * only the colour bytes of the faces' regions. */
+static cv::Mat
+frame_image (AamFaceSwapState * st, GstVideoFrame * frame)
 {
-  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (filter);
+  return cv::Mat (GST_VIDEO_FRAME_HEIGHT (frame), GST_VIDEO_FRAME_WIDTH (frame),
+      st->layout.channels == 3 ? CV_8UC3 : CV_8UC4,
+      GST_VIDEO_FRAME_PLANE_DATA (frame, 0),
+      (size_t) GST_VIDEO_FRAME_PLANE_STRIDE (frame, 0));
+}
+
+/* Says in the debug log what became of each face since the last frame:
+ * found, re-detected (a lingering track taken up again), lost, gone (its
+ * lingering ended), vouched for or in doubt, and a change of outcome. */
+static void
+log_face_events (GstAamFaceSwap * self,
+    const std::vector<aam::FaceReport> & faces)
+{
+  AamFaceSwapState *st = self->state;
+  st->seen_now.clear ();
+  for (const aam::FaceReport & f:faces) {
+    if (f.id <= 0)
+      continue;
+    const SeenFace *before = nullptr;
+    for (const SeenFace & s:st->seen)
+      if (s.id == f.id)
+        before = &s;
+    const cv::Rect & r = f.region;
+    if (f.tracked && f.started && !before)
+      GST_INFO_OBJECT (self, "face %d found at %dx%d+%d+%d, quality %.3f, "
+          "target %d", f.id, r.width, r.height, r.x, r.y, f.quality, f.target);
+    else if (f.tracked && f.started)
+      GST_INFO_OBJECT (self, "face %d re-detected at %dx%d+%d+%d (its track "
+          "resumes), quality %.3f", f.id, r.width, r.height, r.x, r.y,
+          f.quality);
+    else if (!f.tracked && before && before->tracked)
+      GST_INFO_OBJECT (self, "face %d lost at %dx%d+%d+%d (it lingers there "
+          "up to %d frames)", f.id, r.width, r.height, r.x, r.y,
+          st->wanted.options.linger_frames);
+    if (f.tracked && (!before || !before->tracked || before->vouched !=
+            f.vouched))
+      GST_DEBUG_OBJECT (self, "face %d %s, quality %.3f", f.id, f.vouched ?
+          "vouched for" : "in doubt: not drawn on", f.quality);
+    if (before && before->outcome != f.outcome)
+      GST_DEBUG_OBJECT (self, "face %d now %s (was %s)", f.id,
+          aam::outcome_name (f.outcome), aam::outcome_name (before->outcome));
+    st->seen_now.push_back ({f.id, f.tracked, f.vouched, f.outcome});
+  }
+  for (const SeenFace & s:st->seen) {
+    bool still = false;
+    for (const SeenFace & n:st->seen_now)
+      still = still || n.id == s.id;
+    if (!still)
+      GST_INFO_OBJECT (self, "face %d gone: its track ended", s.id);
+  }
+  st->seen.swap (st->seen_now);
+}
+
+/* The first half of a frame's work: takes the settings and any new models,
+ * then tracks the faces without writing the frame (mapped read-only), and
+ * decides whether the frame will be written. */
+static GstFlowReturn
+track_frame (GstAamFaceSwap * self, GstVideoFrame * frame)
+{
   AamFaceSwapState *st = self->state;
   st->awaiting_frame = false;
+  st->frame_tracked = false;
 
   /* Copied into a buffer kept from frame to frame: no allocation. */
   GST_OBJECT_LOCK (self);
@@ -1314,9 +1510,11 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
   {
     std::lock_guard<std::mutex> lock (st->mutex);
     if (st->pending) {
-      GST_INFO_OBJECT (self, "new models and settings take over");
+      GST_INFO_OBJECT (self, "new models and settings take over (%zu target "
+          "model(s)): tracking restarts", st->pending->target_count ());
       retired = std::move (st->swapper);
       st->swapper = std::move (st->pending);
+      st->seen.clear ();
     }
   }
   if (!st->swapper) {
@@ -1325,39 +1523,123 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
   }
   aam::FaceSwapper & swapper = *st->swapper;
   if (st->reset_pending.exchange (false)) {
-    GST_DEBUG_OBJECT (self, "tracking restarts");
+    const unsigned causes = st->reset_causes.exchange (0);
+    GST_INFO_OBJECT (self, "tracking restarts: %s (%zu face(s) forgotten)",
+        reset_causes_text (causes).c_str (), st->seen.size ());
     swapper.reset ();
+    st->seen.clear ();
   }
   for (const std::string & refused:swapper.update (want.options))
     GST_ELEMENT_WARNING (self, RESOURCE, SETTINGS, ("%s", refused.c_str ()),
         ("keeping the previous value"));
 
-  const int width = GST_VIDEO_FRAME_WIDTH (frame);
-  const int height = GST_VIDEO_FRAME_HEIGHT (frame);
-  /* The plane as it is, padded rows included: the core writes only the
-   * colour bytes of the faces' regions. */
-  cv::Mat image (height, width, st->layout.channels == 3 ? CV_8UC3 : CV_8UC4,
-      GST_VIDEO_FRAME_PLANE_DATA (frame, 0),
-      (size_t) GST_VIDEO_FRAME_PLANE_STRIDE (frame, 0));
-  const std::vector<aam::FaceReport> *faces;
   try {
-    faces = &swapper.process (image, st->layout);
+    st->faces = &swapper.track (frame_image (st, frame), st->layout);
   } catch (const std::exception & e) {
+    GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Face tracking failed: %s",
+            e.what ()), (NULL));
+    return GST_FLOW_ERROR;
+  }
+  st->frame_writes = swapper.writes ();
+  st->frame_tracked = true;
+  return GST_FLOW_OK;
+}
+
+/* The end of a frame's work, once written or not: the log, the metas and
+ * the message. */
+static void
+finish_frame (GstAamFaceSwap * self, GstBuffer * buf)
+{
+  AamFaceSwapState *st = self->state;
+  const aam::FaceSwapper & swapper = *st->swapper;
+  const std::vector<aam::FaceReport> & faces = *st->faces;
+  st->frame_tracked = false;
+
+  const aam::SwapTimings & t = swapper.timings ();
+  GST_LOG_OBJECT (self, "%zu face(s), %d swapped, frame %s: track %.2f ms, "
+      "detect %.2f ms, transfer %.2f ms, composite %.2f ms, conceal %.2f ms, "
+      "total %.2f ms", faces.size (), t.swapped, st->frame_writes ? "written" :
+      "untouched", t.track_ms, t.detect_ms, t.transfer_ms,
+      t.composite.total (), t.conceal_ms, t.total_ms);
+  log_face_events (self, faces);
+
+  add_face_metas (buf, faces, st->width, st->height);
+  if (st->wanted.post_messages)
+    post_frame_message (self, buf, faces, swapper.options ().alpha,
+        st->width, st->height);
+}
+
+/* Tracks the frame before GstBaseTransform would make the buffer writable,
+ * which copies a buffer that is shared (behind a tee, or with an extra ref
+ * held upstream): the buffer goes on as it is when nothing is drawn into it
+ * and no meta is added (no face), and is made writable only when it is
+ * (drawn into: pixels copied if shared; metas only: a new GstBuffer
+ * sharing the memory). */
+static GstFlowReturn
+gst_aam_face_swap_prepare_output_buffer (GstBaseTransform * trans,
+    GstBuffer * inbuf, GstBuffer ** outbuf)
+{
+  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (trans);
+  AamFaceSwapState *st = self->state;
+  GstVideoFrame frame;
+  if (!gst_video_frame_map (&frame, &GST_VIDEO_FILTER (trans)->in_info, inbuf,
+          (GstMapFlags) (GST_MAP_READ | GST_VIDEO_FRAME_MAP_FLAG_NO_REF))) {
+    GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Invalid video buffer"),
+        ("cannot map a buffer of %" G_GSIZE_FORMAT " bytes as the negotiated "
+            "%dx%d video", gst_buffer_get_size (inbuf), st->width, st->height));
+    return GST_FLOW_ERROR;
+  }
+  const GstFlowReturn ret = track_frame (self, &frame);
+  gst_video_frame_unmap (&frame);
+  if (ret != GST_FLOW_OK)
+    return ret;
+
+  if (st->frame_writes || wants_face_metas (*st->faces, st->width,
+          st->height))
+    return GST_BASE_TRANSFORM_CLASS (parent_class)->prepare_output_buffer
+        (trans, inbuf, outbuf);
+  GST_LOG_OBJECT (self, "nothing to write: the buffer goes on as it is");
+  *outbuf = inbuf;
+  return GST_FLOW_OK;
+}
+
+/* A frame that is written is mapped writable by GstVideoFilter, which calls
+ * transform_frame_ip; one that is not is never mapped again. */
+static GstFlowReturn
+gst_aam_face_swap_transform_ip (GstBaseTransform * trans, GstBuffer * buf)
+{
+  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (trans);
+  AamFaceSwapState *st = self->state;
+  if (!st->frame_tracked) {
+    GST_ELEMENT_ERROR (self, CORE, FAILED, ("Internal error"),
+        ("a buffer reached transform_ip without being tracked"));
+    return GST_FLOW_ERROR;
+  }
+  if (st->frame_writes)
+    return GST_BASE_TRANSFORM_CLASS (parent_class)->transform_ip (trans, buf);
+  finish_frame (self, buf);
+  return GST_FLOW_OK;
+}
+
+/* The second half of a frame's work, on the frame mapped writable: draws
+ * what track_frame found. */
+static GstFlowReturn
+gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
+    GstVideoFrame * frame)
+{
+  GstAamFaceSwap *self = GST_AAM_FACE_SWAP (filter);
+  AamFaceSwapState *st = self->state;
+
+  cv::Mat image = frame_image (st, frame);
+  try {
+    st->swapper->composite (image, st->layout);
+  } catch (const std::exception & e) {
+    st->frame_tracked = false;
     GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Face swap failed: %s",
             e.what ()), (NULL));
     return GST_FLOW_ERROR;
   }
-
-  const aam::SwapTimings & t = swapper.timings ();
-  GST_LOG_OBJECT (self, "%zu face(s), %d swapped: track %.2f ms, detect "
-      "%.2f ms, transfer %.2f ms, composite %.2f ms, conceal %.2f ms, total "
-      "%.2f ms", faces->size (), t.swapped, t.track_ms, t.detect_ms,
-      t.transfer_ms, t.composite.total (), t.conceal_ms, t.total_ms);
-
-  add_face_metas (frame->buffer, *faces, width, height);
-  if (want.post_messages)
-    post_frame_message (self, frame->buffer, *faces, swapper.options ().alpha,
-        width, height);
+  finish_frame (self, frame->buffer);
   return GST_FLOW_OK;
 }
 

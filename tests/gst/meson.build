@@ -21,7 +21,7 @@ gst_test_support = static_library('gst_test_support', 'gst_test_support.cpp',
 gst_test_support_dep = declare_dependency(link_with : gst_test_support, dependencies : gst_test_deps)
 
 # GoogleTest programs driving the element through GstHarness.
-foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability', 'stress']
+foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability', 'stress', 'citizen']
   exe = executable('test_element_' + name, 'test_element_' + name + '.cpp', 'gst_test_main.cpp',
     dependencies : gst_test_support_dep)
   env = environment(gst_test_vars)
@@ -79,3 +79,4 @@ bench_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_elemen
 benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap_plugin, timeout : 1200)
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1200, is_parallel : false)
+

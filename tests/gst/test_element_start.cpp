@@ -182,3 +182,30 @@ TEST_F(ElementTest, StartsAfterAFailureOnceFixed) {
   gst_object_unref(bus);
   gst_object_unref(e);
 }
+
+// Every error and warning says, in its debug string, the function that met
+// the failure (issue 11): the start, the build worker of a change made while
+// playing, the setter that refused a value; never a helper they share.
+TEST_F(ElementTest, ProblemsNameTheFunctionThatMetThem) {
+  const StartResult failed = start({{"source-model", "/nonexistent.aam"}});
+  ASSERT_EQ(failed.errors.size(), 1u);
+  EXPECT_TRUE(contains(failed.errors[0].debug, "gstaamfaceswap.cpp")) << failed.errors[0].debug;
+  EXPECT_TRUE(contains(failed.errors[0].debug, "gst_aam_face_swap_start ()")) << failed.errors[0].debug;
+
+  const StartResult refused = start({{"landmark-weights", "<1.0, 1.0, 1.0>"}});
+  ASSERT_FALSE(refused.warnings.empty());
+  EXPECT_TRUE(contains(refused.warnings[0].debug, "set_landmark_weights ()")) << refused.warnings[0].debug;
+
+  Harness h;
+  const TestFrame frame = make_frame(GST_VIDEO_FORMAT_BGRx, 160, 120, 0);
+  h.set_caps(frame.info);
+  gst_buffer_unref(h.process(frame));
+  h.set("source-model", "/nonexistent.aam");
+  GstMessage* warning = wait_message(h.bus, GST_MESSAGE_WARNING, 20 * GST_SECOND);
+  ASSERT_NE(warning, nullptr) << "no warning for a model that cannot be loaded while playing";
+  const Problem p = problem_of(warning);
+  gst_message_unref(warning);
+  EXPECT_TRUE(contains(p.text, "/nonexistent.aam")) << p.text;
+  EXPECT_TRUE(contains(p.debug, "build_worker ()")) << p.debug;
+  EXPECT_TRUE(contains(p.debug, "keeping the models and settings in use")) << p.debug;
+}
