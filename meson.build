@@ -9,6 +9,10 @@ project('aamfaceswap', 'cpp',
     'b_ndebug=if-release',
   ])
 
+# The date of the release that `version` names (ISO 8601): what the plugin
+# reports as its release date. Changed together with the version.
+release_date = '2026-12-15'
+
 cpp = meson.get_compiler('cpp')
 # GCC 12 reports false positives inside Eigen's fixed-size SVD.
 add_project_arguments(cpp.get_supported_arguments('-Wno-maybe-uninitialized'), language : 'cpp')

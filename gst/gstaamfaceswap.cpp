@@ -450,18 +450,46 @@ conceal_of_mode (aam::ConcealMode mode)
   }
 }
 
+/* Where the shipped models were found relative to the loaded plugin file
+ * (set by plugin_init, before the element's class is made); empty when the
+ * plugin is not a file (static) or that folder does not exist. */
+static std::string models_beside_plugin;
+
 /* The shipped models: from AAMFACESWAP_MODEL_DIR when set (an uninstalled
- * build), else from where meson installs them. */
+ * build), else beside the loaded plugin (an installed tree, even moved
+ * elsewhere), else from where meson installs them. */
 static std::string
 shipped_model_path (const char *file)
 {
   const gchar *dir = g_getenv ("AAMFACESWAP_MODEL_DIR");
   if (dir == NULL || *dir == '\0')
-    dir = AAMFACESWAP_MODELS_DIR;
+    dir = models_beside_plugin.empty ()? AAMFACESWAP_MODELS_DIR :
+        models_beside_plugin.c_str ();
   gchar *path = g_build_filename (dir, file, NULL);
   std::string result (path);
   g_free (path);
   return result;
+}
+
+/* The installed models folder relative to `plugin`'s file, if it exists. */
+static std::string
+find_models_beside (GstPlugin * plugin)
+{
+  const gchar *plugin_file = gst_plugin_get_filename (plugin);
+  const gchar *relative = AAMFACESWAP_MODELS_FROM_PLUGIN_DIR;
+  if (plugin_file == NULL || *relative == '\0')
+    return "";
+  gchar *plugin_dir = g_path_get_dirname (plugin_file);
+  gchar *joined = g_build_filename (plugin_dir, relative, NULL);
+  /* Resolved, so that the defaults read as plain paths. */
+  gchar *canonical = g_canonicalize_filename (joined, NULL);
+  std::string dir;
+  if (g_file_test (canonical, G_FILE_TEST_IS_DIR))
+    dir = canonical;
+  g_free (canonical);
+  g_free (joined);
+  g_free (plugin_dir);
+  return dir;
 }
 
 static std::string default_source_model, default_target_model;
@@ -1646,6 +1674,7 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
 static gboolean
 plugin_init (GstPlugin * plugin)
 {
+  models_beside_plugin = find_models_beside (plugin);
   return GST_ELEMENT_REGISTER (aamfaceswap, plugin);
 }
 

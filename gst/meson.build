@@ -5,14 +5,37 @@ plugin_conf = configuration_data()
 plugin_conf.set_quoted('PACKAGE', meson.project_name())
 plugin_conf.set_quoted('VERSION', meson.project_version())
 plugin_conf.set_quoted('GST_LICENSE', 'LGPL')
-plugin_conf.set_quoted('GST_PACKAGE_NAME', 'aamfaceswap')
-plugin_conf.set_quoted('GST_PACKAGE_ORIGIN', 'aamfaceswap source tree')
+# What gst-inspect-1.0 shows as the plugin's package, origin and release
+# date, as in gst-plugins-*: a distribution sets package-name and
+# package-origin to its own.
+package_origin = get_option('package-origin')
+if not (package_origin.startswith('https://') or package_origin.startswith('http://'))
+  error('package-origin must be a URL (http:// or https://), not \'@0@\''.format(package_origin))
+endif
+plugin_conf.set_quoted('GST_PACKAGE_NAME', get_option('package-name'))
+plugin_conf.set_quoted('GST_PACKAGE_ORIGIN', package_origin)
+plugin_conf.set_quoted('GST_PACKAGE_RELEASE_DATETIME', release_date)
+
+plugins_install_dir = get_option('libdir') / 'gstreamer-1.0'
+
 # Where the shipped models are installed: the defaults of source-model and
 # target-model (AAMFACESWAP_MODEL_DIR overrides it for uninstalled builds).
 plugin_conf.set_quoted('AAMFACESWAP_MODELS_DIR', models_full_dir)
+# The same folder relative to the installed plugin's, so that a prefix moved
+# elsewhere (an unpacked --destdir tree, a bundle) still finds its models.
+# Empty when libdir or datadir is outside the prefix: then only the
+# absolute path is tried.
+models_from_plugin_dir = ''
+if not plugins_install_dir.startswith('/') and not models_install_dir.startswith('/')
+  foreach part : plugins_install_dir.split('/')
+    if part != '' and part != '.'
+      models_from_plugin_dir += '../'
+    endif
+  endforeach
+  models_from_plugin_dir += models_install_dir
+endif
+plugin_conf.set_quoted('AAMFACESWAP_MODELS_FROM_PLUGIN_DIR', models_from_plugin_dir)
 plugin_config_h = configure_file(output : 'config.h', configuration : plugin_conf)
-
-plugins_install_dir = get_option('libdir') / 'gstreamer-1.0'
 
 # Keep the statically linked core's symbols private to the plugin, so that
 # an application linking its own copy of the core cannot clash with it.

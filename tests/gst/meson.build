@@ -80,3 +80,13 @@ benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1200, is_parallel : false)
 
+# An installed tree, moved after installing, still finds its models; the
+# plugin's package, origin and release date (issue 11).
+meson_exe = find_program('meson')
+install_env = environment(gst_test_vars)
+install_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-install.bin')
+test('install_moved', bash,
+  args : [files('test_install.sh'), meson_exe.full_path(), meson.project_build_root(), get_option('prefix'),
+    plugins_install_dir, models_install_dir, get_option('package-name'), get_option('package-origin'),
+    release_date],
+  env : install_env, suite : 'gst', depends : aamfaceswap_plugin, timeout : 300, is_parallel : false)
