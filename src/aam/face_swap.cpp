@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -180,9 +181,23 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
     bgr = scene.clone();
   const auto& target = targets_.front().transfer.target_model();
   if (!target->fitting) throw std::runtime_error("the target model has no fitting data to find its face in the scene");
-  Tracker finder(target);
+  // The scene is fitted once, from a face the detector found in it: it can
+  // afford more starts than a video frame, and, like a tracked face the
+  // detector confirms, its fit is kept down to keep_margin below the learnt
+  // threshold. (The generic model fits lenna.png at 0.70, under its
+  // threshold of 0.715.)
+  TrackerOptions options;
+  options.box_starts = 7;
+  const double threshold = std::max(0.0, tracking_threshold(*target, options) - options.keep_margin);
+  options.quality_threshold = threshold;
+  Tracker finder(target, options);
   const TrackResult& r = finder.detect_and_fit(bgr, PixelLayout::bgr());
-  if (!r.tracked) throw std::runtime_error("no face of the target model was found in the scene");
+  if (!r.tracked) {
+    char quality[32];
+    std::snprintf(quality, sizeof quality, "%.3f", threshold);
+    throw std::runtime_error("no face of the target model was found in the scene (no fit of quality " +
+                             std::string(quality) + " or more)");
+  }
   scene_ = bgr;
   scene_shape_ = r.landmarks;
   scaled_size_ = cv::Size();
