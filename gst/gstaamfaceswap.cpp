@@ -25,9 +25,10 @@
  * vouch for are drawn on. With
  * #GstAamFaceSwap:conceal, every face that is not swapped (not yet tracked,
  * not vouched for, beyond max-faces, or just lost) is blurred or pixelated
- * instead of being shown bare. Frames without a face pass through unchanged.
- * Only the colour bytes of the faces' regions are written: alpha and padding
- * bytes never are.
+ * instead of being shown bare. Frames without a face pass through unchanged,
+ * and without being made writable: a buffer shared with another branch (a
+ * tee) is copied only when something is drawn into it. Only the colour bytes
+ * of the faces' regions are written: alpha and padding bytes never are.
  *
  * The models are loaded when the element starts (READY to PAUSED); a model or
  * scene that cannot be used makes that state change fail with an error that
