@@ -117,6 +117,7 @@ GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define DEFAULT_PROP_DETECTION_INTERVAL (aam::SwapOptions ().detect_interval)
 #define DEFAULT_PROP_DETECTION GST_AAM_FACE_SWAP_DETECTION_AUTO
 #define DEFAULT_PROP_POST_MESSAGES TRUE
+#define DEFAULT_PROP_DRAW_LANDMARKS (aam::SwapOptions ().draw_landmarks)
 
 enum
 {
@@ -139,6 +140,7 @@ enum
   PROP_LINGER_FRAMES,
   PROP_DETECTION_INTERVAL,
   PROP_DETECTION,
+  PROP_DRAW_LANDMARKS,
 };
 
 #define VIDEO_CAPS \
@@ -818,6 +820,12 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
       g_param_spec_enum ("detection", "Detection",
           "Where the face detector runs", GST_TYPE_AAM_FACE_SWAP_DETECTION,
           DEFAULT_PROP_DETECTION, flags));
+  g_object_class_install_property (gobject_class, PROP_DRAW_LANDMARKS,
+      g_param_spec_boolean ("draw-landmarks", "Draw landmarks",
+          "In mode track, draw the tracked landmarks; off, no frame is "
+          "written (nor copied) and the faces are only reported, in the "
+          "messages and region-of-interest metas",
+          DEFAULT_PROP_DRAW_LANDMARKS, flags));
   g_object_class_install_property (gobject_class, PROP_POST_MESSAGES,
       g_param_spec_boolean ("post-messages", "Post messages",
           "Post an element message \"aamfaceswap\" for every frame",
@@ -1036,6 +1044,9 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
     case PROP_POST_MESSAGES:
       s.post_messages = g_value_get_boolean (value);
       break;
+    case PROP_DRAW_LANDMARKS:
+      o.draw_landmarks = g_value_get_boolean (value);
+      break;
     default:
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
       break;
@@ -1126,6 +1137,9 @@ gst_aam_face_swap_get_property (GObject * object, guint prop_id,
       break;
     case PROP_POST_MESSAGES:
       g_value_set_boolean (value, s.post_messages);
+      break;
+    case PROP_DRAW_LANDMARKS:
+      g_value_set_boolean (value, o.draw_landmarks);
       break;
     default:
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);

@@ -148,6 +148,7 @@ std::vector<std::string> FaceSwapper::update(const SwapOptions& want) {
       a.colour_samples != b.colour_samples)
     attempt("the compositing settings", [&] { set_compositor_options(want.compositor); });
   if (want.mode != had.mode) attempt("the mode", [&] { set_mode(want.mode); });
+  options_.draw_landmarks = want.draw_landmarks;
   if (want.conceal != had.conceal || want.max_faces != had.max_faces || want.linger_frames != had.linger_frames ||
       want.detect_interval != had.detect_interval || want.background_detection != had.background_detection)
     attempt("the tracking settings", [&] {
@@ -326,7 +327,8 @@ bool FaceSwapper::writes() const {
   for (const TrackedFace& face : tracker_.faces()) {
     const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
     if (hide && !swappable) return true;                        // concealed
-    if (face.fit.tracked && (mode == SwapMode::Track || face.vouched)) return true;  // drawn or swapped
+    if (face.fit.tracked && (mode == SwapMode::Track ? options_.draw_landmarks : face.vouched))
+      return true;  // drawn or swapped
   }
   return false;
 }
@@ -366,6 +368,7 @@ const std::vector<FaceReport>& FaceSwapper::composite(cv::Mat& frame, const Pixe
     FaceReport& report = reports_[i];
     if (!face.fit.tracked) continue;
     if (mode == SwapMode::Track) {
+      if (!options_.draw_landmarks) continue;
       draw_track(frame, layout, face.fit.landmarks, true);
       if (report.outcome != FaceOutcome::Concealed) report.outcome = FaceOutcome::Drawn;
       continue;

@@ -48,6 +48,9 @@ struct SwapOptions {
   bool background_detection = true;
   // While faces are tracked, look for new ones every this many frames.
   int detect_interval = 2;
+  // In Track mode, draw the tracked landmarks; off, frames are never written
+  // and the faces are only reported.
+  bool draw_landmarks = true;
 };
 
 // What happened to one face in a frame.

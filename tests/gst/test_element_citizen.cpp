@@ -224,3 +224,37 @@ TEST_F(ElementTest, TheDebugLogSaysWhatBecameOfEachFace) {
   }
   EXPECT_TRUE(swapped_models) << "no log of the new models taking over";
 }
+
+// mode=track with draw-landmarks=false writes nothing: a shared frame with a
+// face goes on as a new GstBuffer (for its meta) over the same memory.
+TEST_F(ElementTest, TrackingWithoutDrawingNeverCopiesTheFrame) {
+  const TestFrame face = make_frame(GST_VIDEO_FORMAT_BGRx, 640, 480, 90);
+  Harness h(Properties{{"mode", "track"}, {"draw-landmarks", "false"}});
+  h.set_caps(face.info);
+  for (int i = 0; i < 3; ++i) {
+    SCOPED_TRACE("frame " + std::to_string(i));
+    GstBuffer* in = face.buffer(i * 40 * GST_MSECOND);
+    GstMemory* memory = gst_buffer_peek_memory(in, 0);
+    const guint8* data = data_of(in);
+    GstBuffer* out = push_shared(h, in);
+    ASSERT_EQ(gst_buffer_n_memory(out), 1u);
+    EXPECT_EQ(gst_buffer_peek_memory(out, 0), memory) << "the same memory";
+    EXPECT_EQ(data_of(out), data) << "not copied";
+    EXPECT_EQ(buffer_bytes(out), face.bytes);
+    EXPECT_NE(gst_buffer_get_video_region_of_interest_meta_id(out, 1), nullptr) << "the face's meta";
+    EXPECT_EQ(gst_buffer_get_video_region_of_interest_meta_id(in, 1), nullptr) << "not on the shared original";
+    gst_buffer_unref(out);
+    gst_buffer_unref(in);
+  }
+  const std::vector<FrameMessage> messages = h.collect();
+  ASSERT_EQ(messages.size(), 3u);
+  for (const FrameMessage& m : messages) {
+    EXPECT_TRUE(m.tracked);
+    ASSERT_EQ(m.faces.size(), 1u);
+    EXPECT_FALSE(m.faces[0].swapped);
+  }
+  // Drawing on again draws at the next frame.
+  h.set("draw-landmarks", "true");
+  std::vector<guint8> drawn = h.process_bytes(face);
+  EXPECT_GT(compare_bytes(face, drawn, face.face_box(0.2)).colour_inside, 68);
+}

@@ -162,6 +162,15 @@ TEST(FaceSwap, TrackModeDrawsOnlyTheLandmarks) {
   const int changed = cv::countNonZero(diff);
   EXPECT_GT(changed, 68);
   EXPECT_LT(changed, 68 * 30) << "only small dots at the landmarks";
+  // Without drawing, track() finds the face and nothing is to be written.
+  o.draw_landmarks = false;
+  EXPECT_TRUE(swapper.update(o).empty());
+  cv::Mat untouched = input.clone();
+  ASSERT_TRUE(any_tracked(swapper.track(untouched, PixelLayout::bgr())));
+  EXPECT_FALSE(swapper.writes());
+  swapper.process(untouched, PixelLayout::bgr());
+  EXPECT_EQ(cv::norm(untouched, input, cv::NORM_INF), 0.0);
+  EXPECT_EQ(swapper.faces()[0].outcome, FaceOutcome::Untouched);
 }
 
 TEST(FaceSwap, AlphaWeightsAndModeAreCheckedWhenSet) {
