@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -147,6 +148,7 @@ std::vector<std::string> FaceSwapper::update(const SwapOptions& want) {
       a.colour_samples != b.colour_samples)
     attempt("the compositing settings", [&] { set_compositor_options(want.compositor); });
   if (want.mode != had.mode) attempt("the mode", [&] { set_mode(want.mode); });
+  options_.draw_landmarks = want.draw_landmarks;
   if (want.conceal != had.conceal || want.max_faces != had.max_faces || want.linger_frames != had.linger_frames ||
       want.detect_interval != had.detect_interval || want.background_detection != had.background_detection)
     attempt("the tracking settings", [&] {
@@ -180,9 +182,23 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
     bgr = scene.clone();
   const auto& target = targets_.front().transfer.target_model();
   if (!target->fitting) throw std::runtime_error("the target model has no fitting data to find its face in the scene");
-  Tracker finder(target);
+  // The scene is fitted once, from a face the detector found in it: it can
+  // afford more starts than a video frame, and, like a tracked face the
+  // detector confirms, its fit is kept down to keep_margin below the learnt
+  // threshold. (The generic model fits lenna.png at 0.70, under its
+  // threshold of 0.715.)
+  TrackerOptions options;
+  options.box_starts = 7;
+  const double threshold = std::max(0.0, tracking_threshold(*target, options) - options.keep_margin);
+  options.quality_threshold = threshold;
+  Tracker finder(target, options);
   const TrackResult& r = finder.detect_and_fit(bgr, PixelLayout::bgr());
-  if (!r.tracked) throw std::runtime_error("no face of the target model was found in the scene");
+  if (!r.tracked) {
+    char quality[32];
+    std::snprintf(quality, sizeof quality, "%.3f", threshold);
+    throw std::runtime_error("no face of the target model was found in the scene (no fit of quality " +
+                             std::string(quality) + " or more)");
+  }
   scene_ = bgr;
   scene_shape_ = r.landmarks;
   scaled_size_ = cv::Size();
@@ -256,20 +272,16 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& 
 }
 
 const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layout) {
+  track(frame, layout);
+  return writes() ? composite(frame, layout) : reports_;
+}
+
+const std::vector<FaceReport>& FaceSwapper::track(const cv::Mat& frame, const PixelLayout& layout) {
   timings_ = SwapTimings();
   const auto t_start = std::chrono::steady_clock::now();
   const std::vector<TrackedFace>& faces = tracker_.track(frame, layout);
   timings_.track_ms = tracker_.timings().fit_ms;
   timings_.detect_ms = tracker_.timings().detect_ms;
-  const SwapMode mode = options_.mode;
-  if (mode == SwapMode::ExpressionTransfer) {
-    if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
-    fit_scene_to(frame.size());
-    // The scene's colour bytes into the frame's order; alpha and padding
-    // bytes of the frame stay as they were.
-    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
-    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
-  }
 
   // States of tracks that ended go (a face found again later is someone new).
   states_.erase(std::remove_if(states_.begin(), states_.end(),
@@ -281,12 +293,6 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
   const std::vector<cv::Rect>& untracked = tracker_.untracked();
   reports_.resize(faces.size() + untracked.size());
   size_t k = 0;
-  // In expression transfer the frame shows the scene, not these faces: the
-  // oldest vouched-for track drives it, and nothing is concealed.
-  const bool hide = options_.conceal != ConcealMode::None && mode != SwapMode::ExpressionTransfer;
-  bool scene_driven = false;
-  // First what is hidden, then what is drawn, so that a face drawn over a
-  // concealed region is not blurred.
   for (const TrackedFace& face : faces) {
     FaceReport& report = reports_[k++];
     report.id = face.id;
@@ -302,13 +308,59 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
     else
       report.landmarks.resize(0, 2);
     report.target = face.fit.tracked ? state_of(face.id).target : -1;
-    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
-    if (hide && !swappable) conceal(face.region, frame, layout, report);
   }
   for (const cv::Rect& box : untracked) {
     FaceReport& report = reports_[k++];
     report = FaceReport();
     report.region = box;
+  }
+  timings_.total_ms = ms_since(t_start);
+  return reports_;
+}
+
+bool FaceSwapper::writes() const {
+  const SwapMode mode = options_.mode;
+  // The scene covers every frame.
+  if (mode == SwapMode::ExpressionTransfer) return true;
+  const bool hide = options_.conceal != ConcealMode::None;
+  if (hide && !tracker_.untracked().empty()) return true;
+  for (const TrackedFace& face : tracker_.faces()) {
+    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
+    if (hide && !swappable) return true;                        // concealed
+    if (face.fit.tracked && (mode == SwapMode::Track ? options_.draw_landmarks : face.vouched))
+      return true;  // drawn or swapped
+  }
+  return false;
+}
+
+const std::vector<FaceReport>& FaceSwapper::composite(cv::Mat& frame, const PixelLayout& layout) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::vector<TrackedFace>& faces = tracker_.faces();
+  const SwapMode mode = options_.mode;
+  if (mode == SwapMode::ExpressionTransfer) {
+    if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
+    fit_scene_to(frame.size());
+    // The scene's colour bytes into the frame's order; alpha and padding
+    // bytes of the frame stay as they were.
+    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
+    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
+  }
+
+  const std::vector<cv::Rect>& untracked = tracker_.untracked();
+  size_t k = 0;
+  // In expression transfer the frame shows the scene, not these faces: the
+  // oldest vouched-for track drives it, and nothing is concealed.
+  const bool hide = options_.conceal != ConcealMode::None && mode != SwapMode::ExpressionTransfer;
+  bool scene_driven = false;
+  // First what is hidden, then what is drawn, so that a face drawn over a
+  // concealed region is not blurred.
+  for (const TrackedFace& face : faces) {
+    FaceReport& report = reports_[k++];
+    const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
+    if (hide && !swappable) conceal(face.region, frame, layout, report);
+  }
+  for (const cv::Rect& box : untracked) {
+    FaceReport& report = reports_[k++];
     if (hide) conceal(box, frame, layout, report);
   }
   for (size_t i = 0; i < faces.size(); ++i) {
@@ -316,6 +368,7 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
     FaceReport& report = reports_[i];
     if (!face.fit.tracked) continue;
     if (mode == SwapMode::Track) {
+      if (!options_.draw_landmarks) continue;
       draw_track(frame, layout, face.fit.landmarks, true);
       if (report.outcome != FaceOutcome::Concealed) report.outcome = FaceOutcome::Drawn;
       continue;
@@ -327,7 +380,7 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
     }
     swap_face(face, state_of(face.id), frame, layout, report);
   }
-  timings_.total_ms = ms_since(t_start);
+  timings_.total_ms += ms_since(t_start);
   return reports_;
 }
 

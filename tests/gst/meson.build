@@ -21,7 +21,7 @@ gst_test_support = static_library('gst_test_support', 'gst_test_support.cpp',
 gst_test_support_dep = declare_dependency(link_with : gst_test_support, dependencies : gst_test_deps)
 
 # GoogleTest programs driving the element through GstHarness.
-foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability', 'stress']
+foreach name : ['formats', 'properties', 'stream', 'start', 'faces', 'reliability', 'stress', 'citizen']
   exe = executable('test_element_' + name, 'test_element_' + name + '.cpp', 'gst_test_main.cpp',
     dependencies : gst_test_support_dep)
   env = environment(gst_test_vars)
@@ -88,3 +88,13 @@ soak_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_soak.bi
 benchmark('bench_soak', bench_soak, env : soak_env, depends : aamfaceswap_plugin, timeout : 1800)
 test('bench_soak', bench_soak, env : soak_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1800, is_parallel : false)
+# An installed tree, moved after installing, still finds its models; the
+# plugin's package, origin and release date (issue 11).
+meson_exe = find_program('meson')
+install_env = environment(gst_test_vars)
+install_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-install.bin')
+test('install_moved', bash,
+  args : [files('test_install.sh'), meson_exe.full_path(), meson.project_build_root(), get_option('prefix'),
+    plugins_install_dir, models_install_dir, get_option('package-name'), get_option('package-origin'),
+    release_date],
+  env : install_env, suite : 'gst', depends : aamfaceswap_plugin, timeout : 300, is_parallel : false)
