@@ -140,8 +140,12 @@ enum
   PROP_DETECTION,
 };
 
+/* What cameras, decoders and encoders use (Y'CbCr planar, semi-planar and
+ * packed, 4:2:0, 4:2:2 and 4:4:4) and packed RGB: no videoconvert is needed
+ * around the element. */
 #define VIDEO_CAPS \
-    GST_VIDEO_CAPS_MAKE ("{ RGB, BGR, RGBx, BGRx, xRGB, xBGR, RGBA, BGRA, ARGB, ABGR }")
+    GST_VIDEO_CAPS_MAKE ("{ I420, YV12, NV12, NV21, YUY2, UYVY, Y42B, Y444, " \
+        "RGB, BGR, RGBx, BGRx, xRGB, xBGR, RGBA, BGRA, ARGB, ABGR }")
 
 static GstStaticPadTemplate gst_aam_face_swap_src_template =
 GST_STATIC_PAD_TEMPLATE ("src",
@@ -227,6 +231,13 @@ resource_error_of (const aam::SwapSetupError & e)
 
 }  /* namespace */
 
+struct AamFaceSwapState;
+
+/* Wraps a mapped frame as the core's view of it: chosen per caps in
+ * set_info, as videobalance picks its process function. */
+typedef aam::ImageView (*FrameViewFunc) (GstVideoFrame * frame,
+    const AamFaceSwapState & state);
+
 /* The C++ side of the element, created in _init and deleted in finalize. */
 struct AamFaceSwapState
 {
@@ -247,7 +258,9 @@ struct AamFaceSwapState
   /* Streaming thread only. */
   std::unique_ptr<aam::FaceSwapper> swapper;
   Settings wanted;              /* the properties' values for this frame */
-  aam::PixelLayout layout;
+  FrameViewFunc frame_view = nullptr;  /* per caps */
+  aam::PixelLayout layout;      /* packed RGB: offsets of r, g, b in a pixel */
+  aam::YuvCoefficients yuv;     /* Y'CbCr: the caps' matrix and range */
   int width = 0, height = 0;
   bool awaiting_frame = false;
   int live = -1;                /* whether upstream is live; -1: not asked yet */
@@ -1071,44 +1084,80 @@ gst_aam_face_swap_stop (GstBaseTransform * trans)
   return TRUE;
 }
 
-/* Picks the byte layout per caps, never per frame. */
+static aam::ImageView
+packed_rgb_view (GstVideoFrame * frame, const AamFaceSwapState & st)
+{
+  /* The plane as it is, padded rows included: the core writes only the
+   * colour bytes of the faces' regions. */
+  return aam::ImageView::packed ((uint8_t *) GST_VIDEO_FRAME_PLANE_DATA (frame,
+          0), GST_VIDEO_FRAME_WIDTH (frame), GST_VIDEO_FRAME_HEIGHT (frame),
+      GST_VIDEO_FRAME_PLANE_STRIDE (frame, 0), st.layout);
+}
+
+static aam::ComponentView
+component_view (GstVideoFrame * frame, int c)
+{
+  aam::ComponentView v;
+  v.data = (uint8_t *) GST_VIDEO_FRAME_COMP_DATA (frame, c);
+  v.pixel_stride = GST_VIDEO_FRAME_COMP_PSTRIDE (frame, c);
+  v.row_stride = GST_VIDEO_FRAME_COMP_STRIDE (frame, c);
+  v.x_shift = GST_VIDEO_FORMAT_INFO_W_SUB (frame->info.finfo, c);
+  v.y_shift = GST_VIDEO_FORMAT_INFO_H_SUB (frame->info.finfo, c);
+  return v;
+}
+
+/* Planar (I420, YV12, Y42B, Y444), semi-planar (NV12, NV21) and packed
+ * (YUY2, UYVY) alike: where each component is comes from the frame. */
+static aam::ImageView
+ycbcr_view (GstVideoFrame * frame, const AamFaceSwapState & st)
+{
+  return aam::ImageView::ycbcr (GST_VIDEO_FRAME_WIDTH (frame),
+      GST_VIDEO_FRAME_HEIGHT (frame), component_view (frame, GST_VIDEO_COMP_Y),
+      component_view (frame, GST_VIDEO_COMP_U), component_view (frame,
+          GST_VIDEO_COMP_V), st.yuv);
+}
+
+/* The caps' Y'CbCr matrix and range; BT.601 when the caps say none. */
+static aam::YuvMatrix
+yuv_matrix_of (const GstVideoInfo * info)
+{
+  aam::YuvMatrix m;
+  gdouble kr, kb;
+  if (gst_video_color_matrix_get_Kr_Kb (info->colorimetry.matrix, &kr, &kb)) {
+    m.kr = kr;
+    m.kb = kb;
+  }
+  m.full_range = info->colorimetry.range == GST_VIDEO_COLOR_RANGE_0_255;
+  return m;
+}
+
+/* Picks how frames are read per caps, never per frame: the component
+ * offsets, strides and subsampling come from the video info. */
 static gboolean
 gst_aam_face_swap_set_info (GstVideoFilter * filter, GstCaps *,
     GstVideoInfo * in_info, GstCaps *, GstVideoInfo *)
 {
   GstAamFaceSwap *self = GST_AAM_FACE_SWAP (filter);
   AamFaceSwapState *st = self->state;
-  aam::PixelLayout layout;
+  const GstVideoFormatInfo *finfo = in_info->finfo;
 
-  switch (GST_VIDEO_INFO_FORMAT (in_info)) {
-    case GST_VIDEO_FORMAT_RGB:
-      layout = {3, 0, 1, 2};
-      break;
-    case GST_VIDEO_FORMAT_BGR:
-      layout = {3, 2, 1, 0};
-      break;
-    case GST_VIDEO_FORMAT_RGBx:
-    case GST_VIDEO_FORMAT_RGBA:
-      layout = {4, 0, 1, 2};
-      break;
-    case GST_VIDEO_FORMAT_BGRx:
-    case GST_VIDEO_FORMAT_BGRA:
-      layout = {4, 2, 1, 0};
-      break;
-    case GST_VIDEO_FORMAT_xRGB:
-    case GST_VIDEO_FORMAT_ARGB:
-      layout = {4, 1, 2, 3};
-      break;
-    case GST_VIDEO_FORMAT_xBGR:
-    case GST_VIDEO_FORMAT_ABGR:
-      layout = {4, 3, 2, 1};
-      break;
-    default:
-      GST_ERROR_OBJECT (self, "unsupported format %s",
-          gst_video_format_to_string (GST_VIDEO_INFO_FORMAT (in_info)));
-      return FALSE;
+  if (GST_VIDEO_FORMAT_INFO_IS_RGB (finfo) && GST_VIDEO_INFO_N_PLANES (in_info)
+      == 1 && GST_VIDEO_FORMAT_INFO_BITS (finfo) == 8) {
+    st->layout.channels = GST_VIDEO_FORMAT_INFO_PSTRIDE (finfo, 0);
+    st->layout.r = GST_VIDEO_FORMAT_INFO_POFFSET (finfo, GST_VIDEO_COMP_R);
+    st->layout.g = GST_VIDEO_FORMAT_INFO_POFFSET (finfo, GST_VIDEO_COMP_G);
+    st->layout.b = GST_VIDEO_FORMAT_INFO_POFFSET (finfo, GST_VIDEO_COMP_B);
+    st->frame_view = packed_rgb_view;
+  } else if (GST_VIDEO_FORMAT_INFO_IS_YUV (finfo)
+      && GST_VIDEO_FORMAT_INFO_BITS (finfo) == 8
+      && GST_VIDEO_FORMAT_INFO_N_COMPONENTS (finfo) == 3) {
+    st->yuv = aam::YuvCoefficients (yuv_matrix_of (in_info));
+    st->frame_view = ycbcr_view;
+  } else {
+    GST_ERROR_OBJECT (self, "unsupported format %s",
+        gst_video_format_to_string (GST_VIDEO_INFO_FORMAT (in_info)));
+    return FALSE;
   }
-  st->layout = layout;
   /* A face tracked at another size says nothing about this one. */
   if (GST_VIDEO_INFO_WIDTH (in_info) != st->width ||
       GST_VIDEO_INFO_HEIGHT (in_info) != st->height) {
@@ -1116,8 +1165,10 @@ gst_aam_face_swap_set_info (GstVideoFilter * filter, GstCaps *,
     st->height = GST_VIDEO_INFO_HEIGHT (in_info);
     st->reset_pending = true;
   }
-  GST_DEBUG_OBJECT (self, "%s %dx%d", gst_video_format_to_string
-      (GST_VIDEO_INFO_FORMAT (in_info)), st->width, st->height);
+  GST_DEBUG_OBJECT (self, "%s %dx%d%s", gst_video_format_to_string
+      (GST_VIDEO_INFO_FORMAT (in_info)), st->width, st->height,
+      st->frame_view == ycbcr_view ? (st->yuv.matrix.kr == 0.2126 ?
+          ", BT.709 matrix" : ", BT.601 matrix") : "");
   return TRUE;
 }
 
@@ -1334,14 +1385,10 @@ gst_aam_face_swap_transform_frame_ip (GstVideoFilter * filter,
 
   const int width = GST_VIDEO_FRAME_WIDTH (frame);
   const int height = GST_VIDEO_FRAME_HEIGHT (frame);
-  /* The plane as it is, padded rows included: the core writes only the
-   * colour bytes of the faces' regions. */
-  cv::Mat image (height, width, st->layout.channels == 3 ? CV_8UC3 : CV_8UC4,
-      GST_VIDEO_FRAME_PLANE_DATA (frame, 0),
-      (size_t) GST_VIDEO_FRAME_PLANE_STRIDE (frame, 0));
   const std::vector<aam::FaceReport> *faces;
   try {
-    faces = &swapper.process (image, st->layout);
+    aam::ImageView image = st->frame_view (frame, *st);
+    faces = &swapper.process (image);
   } catch (const std::exception & e) {
     GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Face swap failed: %s",
             e.what ()), (NULL));

@@ -14,6 +14,7 @@ aamcore_sources = files(
   'aam/face_swap.cpp',
   'aam/fitter.cpp',
   'aam/fitter_training.cpp',
+  'aam/image_view.cpp',
   'aam/landmark_io.cpp',
   'aam/model.cpp',
   'aam/model_builder.cpp',

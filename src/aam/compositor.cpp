@@ -105,10 +105,8 @@ ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vecto
 
 void Compositor::reset() { own_state_.reset(); }
 
-ColourTransform Compositor::estimate_colour(const cv::Mat& frame, const PixelLayout& layout,
-                                            const Similarity2& placement) {
+ColourTransform Compositor::estimate_colour(const ImageView& frame, const Similarity2& placement) {
   const TextureFrame& tf = *target_->texture_frame;
-  const int ch = layout.channels;
   // Colours are paired at a coarse scale (about 1/25 of the face): two
   // different faces agree on where skin, brows and lips are, not on their
   // fine detail.
@@ -122,11 +120,11 @@ ColourTransform Compositor::estimate_colour(const cv::Mat& frame, const PixelLay
     int n = 0;
     // A 5 × 5 grid over the box stands for the box's mean.
     const int step = std::max(1, r / 2);
-    for (int yy = std::max(0, yc - r); yy <= std::min(frame.rows - 1, yc + r); yy += step) {
-      const uint8_t* row = frame.ptr<uint8_t>(yy);
-      for (int xx = std::max(0, xc - r); xx <= std::min(frame.cols - 1, xc + r); xx += step) {
-        const uint8_t* px = row + static_cast<size_t>(xx) * ch;
-        sum[0] += px[layout.r], sum[1] += px[layout.g], sum[2] += px[layout.b];
+    for (int yy = std::max(0, yc - r); yy <= std::min(frame.height - 1, yc + r); yy += step) {
+      for (int xx = std::max(0, xc - r); xx <= std::min(frame.width - 1, xc + r); xx += step) {
+        float rgb[3];
+        rgb_at(frame, xx, yy, rgb);
+        sum[0] += rgb[0], sum[1] += rgb[1], sum[2] += rgb[2];
         ++n;
       }
     }
@@ -151,8 +149,8 @@ ColourTransform Compositor::estimate_colour(const cv::Mat& frame, const PixelLay
 }
 
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
-                          const Eigen::VectorXd& weights, cv::Mat& frame, const PixelLayout& layout,
-                          CompositeState& state, bool match_colour) {
+                          const Eigen::VectorXd& weights, ImageView& frame, CompositeState& state,
+                          bool match_colour) {
   const auto t0 = std::chrono::steady_clock::now();
   timings_ = CompositeTimings();
   last_ = &state;
@@ -181,7 +179,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
   if (options_.colour_transfer) {
     if (match_colour) {
-      const ColourTransform measured = estimate_colour(frame, layout, state.placement);
+      const ColourTransform measured = estimate_colour(frame, state.placement);
       if (!smooth || options_.colour_smoothing <= 0) {
         state.colour = measured;
       } else {
@@ -199,7 +197,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   }
   state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();
-  const cv::Rect touched = render_frame_image(tf, frame_image_, placed_, frame, layout);
+  const cv::Rect touched = render_frame_image(tf, frame_image_, placed_, frame);
   const auto t3 = std::chrono::steady_clock::now();
   timings_ = {ms_between(t0, t1), ms_between(t1, t2), ms_between(t2, t3)};
   return touched;

@@ -7,6 +7,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "aam/image_view.h"
 #include "aam/model.h"
 #include "aam/similarity.h"
 #include "aam/warp.h"
@@ -94,8 +95,16 @@ class Compositor {
   // is the face's smoothing state (the compositor's own one when omitted).
   // Returns the touched rectangle; an empty one (and the frame untouched) if
   // placement is impossible.
+  // The frame may be of any format (ImageView): on Y'CbCr the colours under
+  // the face are read through its matrix and the face is written as luma and
+  // chroma, each chroma sample blended by the mask averaged over its pixels.
   cv::Rect draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head, const Eigen::VectorXd& weights,
-                cv::Mat& frame, const PixelLayout& layout, CompositeState& state, bool match_colour = true);
+                ImageView& frame, CompositeState& state, bool match_colour = true);
+  cv::Rect draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head, const Eigen::VectorXd& weights,
+                cv::Mat& frame, const PixelLayout& layout, CompositeState& state, bool match_colour = true) {
+    ImageView view = ImageView::packed(frame, layout);
+    return draw(shape, texture, head, weights, view, state, match_colour);
+  }
   cv::Rect draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head, const Eigen::VectorXd& weights,
                 cv::Mat& frame, const PixelLayout& layout) {
     return draw(shape, texture, head, weights, frame, layout, own_state_);
@@ -108,7 +117,7 @@ class Compositor {
   const CompositeTimings& timings() const { return timings_; }
 
  private:
-  ColourTransform estimate_colour(const cv::Mat& frame, const PixelLayout& layout, const Similarity2& placement);
+  ColourTransform estimate_colour(const ImageView& frame, const Similarity2& placement);
 
   std::shared_ptr<const Model> target_;
   CompositorOptions options_;

@@ -41,6 +41,34 @@ cv::Rect conceal_area(const cv::Rect& face, cv::Size frame_size) {
   return grown & cv::Rect(0, 0, frame_size.width, frame_size.height);
 }
 
+cv::Rect Concealer::conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode) {
+  if (!frame.is_yuv()) {
+    cv::Mat image = frame.packed_mat();
+    return conceal(image, frame.layout, face, mode);
+  }
+  if (mode == ConcealMode::None) return {};
+  const cv::Rect area = conceal_area(face, frame.size());
+  if (area.width < 2 || area.height < 2) return {};
+  read_rgb(frame, area, colour_);
+  hide(face, area.size(), mode);
+  write_rgb(frame, area.tl(), big_);
+  return area;
+}
+
+void Concealer::hide(const cv::Rect& face, cv::Size area, ConcealMode mode) {
+  const double block = std::max(2.0, std::max(face.width, face.height) / kBlocksAcrossFace);
+  const cv::Size cells(std::max(1, static_cast<int>(std::lround(area.width / block))),
+                       std::max(1, static_cast<int>(std::lround(area.height / block))));
+  cv::resize(colour_, small_, cells, 0, 0, cv::INTER_AREA);
+  if (mode == ConcealMode::Pixelate) {
+    cv::resize(small_, big_, area, 0, 0, cv::INTER_NEAREST);
+  } else {
+    // Smooth, not blocky: the cells are blurred and interpolated back.
+    cv::GaussianBlur(small_, small_, cv::Size(0, 0), 0.8, 0.8, cv::BORDER_REPLICATE);
+    cv::resize(small_, big_, area, 0, 0, cv::INTER_CUBIC);
+  }
+}
+
 cv::Rect Concealer::conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode) {
   if (mode == ConcealMode::None) return {};
   const cv::Rect area = conceal_area(face, frame.size());
@@ -56,17 +84,7 @@ cv::Rect Concealer::conceal(cv::Mat& frame, const PixelLayout& layout, const cv:
     const int from_frame[] = {layout.r, 0, layout.g, 1, layout.b, 2};
     cv::mixChannels(&roi, 1, &colour_, 1, from_frame, 3);
   }
-  const double block = std::max(2.0, std::max(face.width, face.height) / kBlocksAcrossFace);
-  const cv::Size cells(std::max(1, static_cast<int>(std::lround(area.width / block))),
-                       std::max(1, static_cast<int>(std::lround(area.height / block))));
-  cv::resize(colour_, small_, cells, 0, 0, cv::INTER_AREA);
-  if (mode == ConcealMode::Pixelate) {
-    cv::resize(small_, big_, area.size(), 0, 0, cv::INTER_NEAREST);
-  } else {
-    // Smooth, not blocky: the cells are blurred and interpolated back.
-    cv::GaussianBlur(small_, small_, cv::Size(0, 0), 0.8, 0.8, cv::BORDER_REPLICATE);
-    cv::resize(small_, big_, area.size(), 0, 0, cv::INTER_CUBIC);
-  }
+  hide(face, area.size(), mode);
   if (layout.channels == 1) {
     cv::cvtColor(big_, roi, cv::COLOR_RGB2GRAY);
   } else {

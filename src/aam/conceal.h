@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "aam/image_view.h"
 #include "aam/warp.h"
 
 namespace aam {
@@ -26,9 +27,13 @@ class Concealer {
   // Hides the face at `face` (a landmark or detector box in frame
   // coordinates). Only colour bytes inside the returned rectangle are
   // written; alpha and padding bytes never are. Per-frame buffers are kept.
+  // On Y'CbCr the region is read and written through the frame's matrix.
+  cv::Rect conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode);
   cv::Rect conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode);
 
  private:
+  // colour_ (the area in r g b) hidden into big_.
+  void hide(const cv::Rect& face, cv::Size area, ConcealMode mode);
   cv::Mat colour_, small_, big_;
 };
 

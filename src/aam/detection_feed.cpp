@@ -71,13 +71,16 @@ bool DetectionFeed::idle() const {
   return !busy_;
 }
 
-void DetectionFeed::submit(const cv::Mat& frame, const PixelLayout& layout, int64_t index) {
+void DetectionFeed::submit(const ImageView& frame, int64_t index) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (busy_) return;
   }
-  input_factor_ = std::max(1, frame.cols / kDetectionInputWidth);
-  shrink_to_bgr(frame, layout, input_factor_, input_, scratch_);
+  input_factor_ = std::max(1, frame.width / kDetectionInputWidth);
+  if (frame.is_yuv())
+    shrink_to_bgr(frame, frame.bounds(), input_factor_, input_);
+  else
+    shrink_to_bgr(frame.packed_mat(), frame.layout, input_factor_, input_, scratch_);
   input_index_ = index;
   if (!background_) {
     detect_now(false);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "aam/detector.h"
+#include "aam/image_view.h"
 
 namespace aam {
 
@@ -41,7 +42,10 @@ class DetectionFeed {
   // Starts a detection of `frame` (index `index`): a copy, shrunk to about
   // the detector's working size, is made here, and the detector runs on it
   // now (caller's thread) or in the background. Ignored when not idle.
-  void submit(const cv::Mat& frame, const PixelLayout& layout, int64_t index);
+  void submit(const ImageView& frame, int64_t index);
+  void submit(const cv::Mat& frame, const PixelLayout& layout, int64_t index) {
+    submit(ImageView::packed(frame, layout), index);
+  }
   // Takes the newest finished detection, if one finished since the last
   // call: true and `out` filled. Never waits.
   bool take(Detections& out);

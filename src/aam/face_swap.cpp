@@ -10,13 +10,6 @@
 namespace aam {
 namespace {
 
-// Writes only the colour bytes of a pixel: alpha and padding stay as they were.
-inline void put_rgb(cv::Mat& frame, const PixelLayout& layout, int x, int y, const cv::Vec3b& rgb) {
-  uint8_t* px = frame.ptr<uint8_t>(y) + static_cast<size_t>(x) * layout.channels;
-  px[layout.r] = rgb[0];
-  px[layout.g] = rgb[1];
-  px[layout.b] = rgb[2];
-}
 
 std::vector<std::shared_ptr<const Model>> one(std::shared_ptr<const Model> target) {
   return {std::move(target)};
@@ -33,16 +26,29 @@ const char* outcome_name(FaceOutcome outcome) {
   }
 }
 
-void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmarks, bool tracked) {
+void draw_track(ImageView& frame, const Shape& landmarks, bool tracked) {
   if (!tracked) return;
-  const int radius = std::max(1, std::min(frame.cols, frame.rows) / 240);
-  const cv::Vec3b colour(40, 255, 40);
+  const int radius = std::max(1, std::min(frame.width, frame.height) / 240);
+  // Each dot is an opaque green disc (a patch, so that on Y'CbCr the chroma
+  // at its edge is blended like a face's).
+  thread_local cv::Mat dot;
+  const int side = 2 * radius + 1;
+  dot.create(side, side, CV_32FC4);
+  for (int y = 0; y < side; ++y)
+    for (int x = 0; x < side; ++x) {
+      float* p = dot.ptr<float>(y) + 4 * x;
+      const bool inside = (x - radius) * (x - radius) + (y - radius) * (y - radius) <= radius * radius;
+      p[0] = inside ? 40.0f : 0.0f, p[1] = inside ? 255.0f : 0.0f, p[2] = p[0], p[3] = inside ? 1.0f : 0.0f;
+    }
   for (int i = 0; i < landmarks.rows(); ++i) {
     const int cx = static_cast<int>(std::lround(landmarks(i, 0))), cy = static_cast<int>(std::lround(landmarks(i, 1)));
-    for (int y = std::max(0, cy - radius); y <= std::min(frame.rows - 1, cy + radius); ++y)
-      for (int x = std::max(0, cx - radius); x <= std::min(frame.cols - 1, cx + radius); ++x)
-        if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= radius * radius) put_rgb(frame, layout, x, y, colour);
+    blend_patch(frame, cv::Point(cx - radius, cy - radius), dot);
   }
+}
+
+void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmarks, bool tracked) {
+  ImageView view = ImageView::packed(frame, layout);
+  draw_track(view, landmarks, tracked);
 }
 
 MultiFaceTrackerOptions FaceSwapper::tracker_options(const SwapOptions& o) {
@@ -189,8 +195,8 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
   scene_composite_.reset();
 }
 
-void FaceSwapper::fit_scene_to(cv::Size size) {
-  if (size == scaled_size_) return;
+bool FaceSwapper::fit_scene_to(cv::Size size) {
+  if (size == scaled_size_) return false;
   // Scaled to cover the frame without distortion, centred.
   const double s = std::max(static_cast<double>(size.width) / scene_.cols, static_cast<double>(size.height) / scene_.rows);
   const cv::Size covered(std::max(size.width, static_cast<int>(std::ceil(scene_.cols * s))),
@@ -204,6 +210,7 @@ void FaceSwapper::fit_scene_to(cv::Size size) {
   scaled_shape_.col(0) = (scene_shape_.col(0).array() + 0.5) * sx - 0.5 - ox;
   scaled_shape_.col(1) = (scene_shape_.col(1).array() + 0.5) * sy - 0.5 - oy;
   scaled_size_ = size;
+  return true;
 }
 
 FaceSwapper::FaceState& FaceSwapper::state_of(int id) {
@@ -216,15 +223,14 @@ FaceSwapper::FaceState& FaceSwapper::state_of(int id) {
   return states_.back();
 }
 
-void FaceSwapper::conceal(const cv::Rect& region, cv::Mat& frame, const PixelLayout& layout, FaceReport& report) {
+void FaceSwapper::conceal(const cv::Rect& region, ImageView& frame, FaceReport& report) {
   if (options_.conceal == ConcealMode::None) return;
   const auto t0 = std::chrono::steady_clock::now();
-  if (!concealer_.conceal(frame, layout, region, options_.conceal).empty()) report.outcome = FaceOutcome::Concealed;
+  if (!concealer_.conceal(frame, region, options_.conceal).empty()) report.outcome = FaceOutcome::Concealed;
   timings_.conceal_ms += ms_since(t0);
 }
 
-void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& frame, const PixelLayout& layout,
-                            FaceReport& report) {
+void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView& frame, FaceReport& report) {
   const auto t0 = std::chrono::steady_clock::now();
   const TrackResult& r = face.fit;
   if (options_.identity_frames > 0) {
@@ -247,7 +253,7 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& 
   // not be its face.
   const bool in_doubt = r.quality < tracker_.threshold() + options_.tracker.verify_margin;
   const cv::Rect drawn =
-      target.compositor.draw(synth_shape_, synth_texture_, head, weights_, frame, layout, composite, !in_doubt);
+      target.compositor.draw(synth_shape_, synth_texture_, head, weights_, frame, composite, !in_doubt);
   timings_.composite += target.compositor.timings();
   if (!drawn.empty()) {
     report.outcome = FaceOutcome::Swapped;
@@ -255,20 +261,20 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, cv::Mat& 
   }
 }
 
-const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelLayout& layout) {
+const std::vector<FaceReport>& FaceSwapper::process(ImageView& frame) {
   timings_ = SwapTimings();
   const auto t_start = std::chrono::steady_clock::now();
-  const std::vector<TrackedFace>& faces = tracker_.track(frame, layout);
+  const std::vector<TrackedFace>& faces = tracker_.track(frame);
   timings_.track_ms = tracker_.timings().fit_ms;
   timings_.detect_ms = tracker_.timings().detect_ms;
   const SwapMode mode = options_.mode;
   if (mode == SwapMode::ExpressionTransfer) {
     if (scene_.empty()) throw std::logic_error("expression transfer without a scene");
-    fit_scene_to(frame.size());
-    // The scene's colour bytes into the frame's order; alpha and padding
-    // bytes of the frame stay as they were.
-    const int bgr_to_frame[] = {0, layout.b, 1, layout.g, 2, layout.r};
-    cv::mixChannels(&scaled_scene_, 1, &frame, 1, bgr_to_frame, 3);
+    const bool rescaled = fit_scene_to(frame.size());
+    // The scene in the frame's format once per size and format, copied into
+    // each frame: colour bytes and samples only, never alpha or padding.
+    if (rescaled || !formatted_scene_.matches(frame)) format_like(scaled_scene_, frame, formatted_scene_);
+    copy_into(formatted_scene_, frame);
   }
 
   // States of tracks that ended go (a face found again later is someone new).
@@ -303,20 +309,20 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
       report.landmarks.resize(0, 2);
     report.target = face.fit.tracked ? state_of(face.id).target : -1;
     const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
-    if (hide && !swappable) conceal(face.region, frame, layout, report);
+    if (hide && !swappable) conceal(face.region, frame, report);
   }
   for (const cv::Rect& box : untracked) {
     FaceReport& report = reports_[k++];
     report = FaceReport();
     report.region = box;
-    if (hide) conceal(box, frame, layout, report);
+    if (hide) conceal(box, frame, report);
   }
   for (size_t i = 0; i < faces.size(); ++i) {
     const TrackedFace& face = faces[i];
     FaceReport& report = reports_[i];
     if (!face.fit.tracked) continue;
     if (mode == SwapMode::Track) {
-      draw_track(frame, layout, face.fit.landmarks, true);
+      draw_track(frame, face.fit.landmarks, true);
       if (report.outcome != FaceOutcome::Concealed) report.outcome = FaceOutcome::Drawn;
       continue;
     }
@@ -325,7 +331,7 @@ const std::vector<FaceReport>& FaceSwapper::process(cv::Mat& frame, const PixelL
       if (scene_driven) continue;
       scene_driven = true;
     }
-    swap_face(face, state_of(face.id), frame, layout, report);
+    swap_face(face, state_of(face.id), frame, report);
   }
   timings_.total_ms = ms_since(t_start);
   return reports_;

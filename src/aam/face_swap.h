@@ -132,11 +132,19 @@ class FaceSwapper {
   // Forget every face (seek, flush, new frame size).
   void reset();
 
-  // Processes one frame in place (CV_8UC3/CV_8UC4 in `layout`). Frames with
-  // no face are left untouched (in ExpressionTransfer they show the scene's
-  // own face). Returns a report per face: tracked ones first (oldest track
-  // first), then lingering ones, then detected faces without a track.
-  const std::vector<FaceReport>& process(cv::Mat& frame, const PixelLayout& layout);
+  // Processes one frame in place, of any format (ImageView: packed RGB, or
+  // Y'CbCr planar, semi-planar or packed, subsampled or not): the tracker
+  // reads its grey (on Y'CbCr the luma plane), and only the faces' regions
+  // are written. Frames with no face are left untouched (in
+  // ExpressionTransfer they show the scene's own face). Returns a report per
+  // face: tracked ones first (oldest track first), then lingering ones, then
+  // detected faces without a track.
+  const std::vector<FaceReport>& process(ImageView& frame);
+  // The same on a packed frame (CV_8UC3/CV_8UC4 in `layout`).
+  const std::vector<FaceReport>& process(cv::Mat& frame, const PixelLayout& layout) {
+    ImageView view = ImageView::packed(frame, layout);
+    return process(view);
+  }
   const std::vector<FaceReport>& faces() const { return reports_; }
 
   const SwapTimings& timings() const { return timings_; }
@@ -164,10 +172,9 @@ class FaceSwapper {
     CompositeState composite;
   };
   FaceState& state_of(int id);
-  void fit_scene_to(cv::Size frame_size);
-  void swap_face(const TrackedFace& face, FaceState& state, cv::Mat& frame, const PixelLayout& layout,
-                 FaceReport& report);
-  void conceal(const cv::Rect& region, cv::Mat& frame, const PixelLayout& layout, FaceReport& report);
+  bool fit_scene_to(cv::Size frame_size);  // whether the scene was scaled afresh
+  void swap_face(const TrackedFace& face, FaceState& state, ImageView& frame, FaceReport& report);
+  void conceal(const cv::Rect& region, ImageView& frame, FaceReport& report);
   static MultiFaceTrackerOptions tracker_options(const SwapOptions& options);
   void set_tracking(const SwapOptions& options);
 
@@ -190,10 +197,12 @@ class FaceSwapper {
   CompositeState scene_composite_;
   cv::Size scaled_size_;
   cv::Mat scaled_scene_;
+  FormattedImage formatted_scene_;  // scaled_scene_ in the frames' format
   Shape scaled_shape_;
 };
 
 // Draws tracked landmarks on a frame (the Track mode), in place.
+void draw_track(ImageView& frame, const Shape& landmarks, bool tracked);
 void draw_track(cv::Mat& frame, const PixelLayout& layout, const Shape& landmarks, bool tracked);
 
 }  // namespace aam

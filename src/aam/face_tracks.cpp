@@ -73,7 +73,7 @@ void MultiFaceTracker::reset() {
   last_submitted_ = -1;
 }
 
-void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, TrackedFace& face) {
+void MultiFaceTracker::follow(const ImageView& frame, TrackedFace& face) {
   const TrackerOptions& o = options_.tracker;
   TrackResult& r = face.fit;
   r.detected = false;
@@ -81,7 +81,7 @@ void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, T
   // The previous pose, but the shape pulled towards the mean (as Tracker does).
   r.state.params *= o.shape_carry;
   const auto t0 = std::chrono::steady_clock::now();
-  const bool kept = fitting_.fit(frame, layout, r, threshold_ - o.keep_margin);
+  const bool kept = fitting_.fit(frame, r, threshold_ - o.keep_margin);
   r.fit_ms = ms_since(t0);
   timings_.fit_ms += r.fit_ms;
   if (!kept) {
@@ -109,7 +109,7 @@ void MultiFaceTracker::follow(const cv::Mat& frame, const PixelLayout& layout, T
   }
 }
 
-void MultiFaceTracker::use_detections(const cv::Mat& frame, const PixelLayout& layout) {
+void MultiFaceTracker::use_detections(const ImageView& frame) {
   const std::vector<cv::Rect>& boxes = detections_.boxes;
   for (TrackedFace& face : faces_) {
     if (!face.fit.tracked || face.check_requested < 0 || face.check_requested > detections_.frame) continue;
@@ -122,16 +122,16 @@ void MultiFaceTracker::use_detections(const cv::Mat& frame, const PixelLayout& l
     face.check_requested = -1;
     if (face.fit.quality < threshold_) {
       const auto t0 = std::chrono::steady_clock::now();
-      fitting_.refit_if_better(frame, layout, *box, face.fit, threshold_ - options_.tracker.keep_margin);
+      fitting_.refit_if_better(frame, *box, face.fit, threshold_ - options_.tracker.keep_margin);
       timings_.fit_ms += ms_since(t0);
       face.region = face_region(face.fit.landmarks);
     }
   }
-  start_faces(frame, layout);
+  start_faces(frame);
   detections_new_ = false;
 }
 
-void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layout) {
+void MultiFaceTracker::start_faces(const ImageView& frame) {
   untracked_.clear();
   for (const cv::Rect& box : detections_.boxes) {
     bool known = false;
@@ -145,7 +145,7 @@ void MultiFaceTracker::start_faces(const cv::Mat& frame, const PixelLayout& layo
       continue;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const bool good = fitting_.fit_box(frame, layout, box, trial_, threshold_);
+    const bool good = fitting_.fit_box(frame, box, trial_, threshold_);
     timings_.fit_ms += ms_since(t0);
     if (!good) {
       untracked_.push_back(box);
@@ -227,7 +227,7 @@ bool MultiFaceTracker::detection_due() const {
   return (tracked < options_.max_faces || options_.report_all_faces) && since >= options_.detect_interval;
 }
 
-const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, const PixelLayout& layout) {
+const std::vector<TrackedFace>& MultiFaceTracker::track(const ImageView& frame) {
   ++frame_index_;
   timings_ = MultiFaceTimings();
   if (feed_.background()) {
@@ -238,14 +238,14 @@ const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, co
 
   for (TrackedFace& face : faces_) {
     if (face.fit.tracked)
-      follow(frame, layout, face);
+      follow(frame, face);
     else
       ++face.frames_lost;
   }
 
   if (!feed_.background() && detection_due()) {
     const auto t0 = std::chrono::steady_clock::now();
-    feed_.submit(frame, layout, frame_index_);
+    feed_.submit(frame, frame_index_);
     last_submitted_ = frame_index_;
     if (feed_.take(detections_)) detections_new_ = true;
     timings_.detect_ms += ms_since(t0);
@@ -253,7 +253,7 @@ const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, co
   if (detections_new_) {
     timings_.detection_taken = true;
     timings_.detector_ms = detections_.ms;
-    use_detections(frame, layout);
+    use_detections(frame);
   }
   drop_duplicates();
   faces_.erase(std::remove_if(faces_.begin(), faces_.end(),
@@ -269,13 +269,13 @@ const std::vector<TrackedFace>& MultiFaceTracker::track(const cv::Mat& frame, co
     if (face.fit.tracked)
       face.vouched = face.fit.quality >= threshold_ ||
                      (face.below_since >= 0 && face.confirmed_frame >= face.below_since);
-    if (face.frames_lost <= 1) fitting_.finish(frame, layout, compute_appearance_, face.fit);
+    if (face.frames_lost <= 1) fitting_.finish(frame, compute_appearance_, face.fit);
   }
   timings_.fit_ms += ms_since(t_finish);
 
   if (feed_.background() && detection_due() && feed_.idle()) {
     const auto t0 = std::chrono::steady_clock::now();
-    feed_.submit(frame, layout, frame_index_);
+    feed_.submit(frame, frame_index_);
     last_submitted_ = frame_index_;
     timings_.detect_ms += ms_since(t0);
   }

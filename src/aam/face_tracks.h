@@ -73,9 +73,14 @@ class MultiFaceTracker {
   explicit MultiFaceTracker(std::shared_ptr<const Model> model, std::unique_ptr<FaceDetector> detector = nullptr,
                             const MultiFaceTrackerOptions& options = {});
 
-  // Tracks the faces in the next frame (CV_8UC3/CV_8UC4 in `layout`). The
-  // tracked faces come first, oldest track first; lingering ones after them.
-  const std::vector<TrackedFace>& track(const cv::Mat& frame, const PixelLayout& layout);
+  // Tracks the faces in the next frame (of any format: the fits read its
+  // grey, on Y'CbCr its luma plane). The tracked faces come first, oldest
+  // track first; lingering ones after them.
+  const std::vector<TrackedFace>& track(const ImageView& frame);
+  // The same on a packed frame (CV_8UC3/CV_8UC4 in `layout`).
+  const std::vector<TrackedFace>& track(const cv::Mat& frame, const PixelLayout& layout) {
+    return track(ImageView::packed(frame, layout));
+  }
   // Detected faces without a track in the newest detection (no good fit yet,
   // or beyond max_faces), in frame coordinates.
   const std::vector<cv::Rect>& untracked() const { return untracked_; }
@@ -94,9 +99,9 @@ class MultiFaceTracker {
 
  private:
   MultiFaceTracker(std::shared_ptr<const Model> model, ChosenDetector chosen, const MultiFaceTrackerOptions& options);
-  void follow(const cv::Mat& frame, const PixelLayout& layout, TrackedFace& face);
-  void use_detections(const cv::Mat& frame, const PixelLayout& layout);
-  void start_faces(const cv::Mat& frame, const PixelLayout& layout);
+  void follow(const ImageView& frame, TrackedFace& face);
+  void use_detections(const ImageView& frame);
+  void start_faces(const ImageView& frame);
   void drop_duplicates();
   bool detection_due() const;
 

@@ -81,6 +81,13 @@ bool FeatureSampler::prepare(const cv::Mat& frame, const PixelLayout& layout, co
   return !wi.empty();
 }
 
+bool FeatureSampler::prepare(const ImageView& frame, const FitState& start, WorkingImage& wi) const {
+  cv::Mat grey;
+  PixelLayout layout;
+  frame.grey_source(grey, layout);
+  return prepare(grey, layout, start, wi);
+}
+
 bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const {
   const TextureFrame& tf = frame(frame_width);
   const double face = state.pose.scale * reference_width_ / wi.factor();

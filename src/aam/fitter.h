@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "aam/image_view.h"
 #include "aam/model.h"
 #include "aam/working_image.h"
 
@@ -50,6 +51,8 @@ class FeatureSampler {
   // start shape, in grey, shrunk so the face is about the working width.
   // Returns false if the region misses the frame.
   bool prepare(const cv::Mat& frame, const PixelLayout& layout, const FitState& start, WorkingImage& wi) const;
+  // The same on any frame: its grey (on Y'CbCr, its luma plane as it is).
+  bool prepare(const ImageView& frame, const FitState& start, WorkingImage& wi) const;
 
   // Features at `state`; false (and zeros) where the image is flat.
   bool sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const;
@@ -83,6 +86,9 @@ class Fitter {
 
   bool prepare(const cv::Mat& frame, const PixelLayout& layout, const FitState& start, WorkingImage& wi) const {
     return sampler_.prepare(frame, layout, start, wi);
+  }
+  bool prepare(const ImageView& frame, const FitState& start, WorkingImage& wi) const {
+    return sampler_.prepare(frame, start, wi);
   }
 
   // Runs stages [first, last) of the cascade (all by default) from `state`.

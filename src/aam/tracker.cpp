@@ -35,20 +35,19 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
-bool FaceFitting::fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold) {
+bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) {
   FitState& state = r.state;
-  if (!fitter_.prepare(frame, layout, state, working_)) return false;
+  if (!fitter_.prepare(frame, state, working_)) return false;
   fitter_.run(working_, state);
   r.quality = fitter_.quality(working_, state);
   r.landmarks = shape_in_image(*model_, state);
   // The face must lie mostly inside the frame to be believed.
   const double cx = r.landmarks.col(0).mean(), cy = r.landmarks.col(1).mean();
-  const bool inside = cx >= 0 && cy >= 0 && cx < frame.cols && cy < frame.rows;
+  const bool inside = cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
   return inside && r.quality >= threshold;
 }
 
-bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
-                          double threshold) {
+bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {
   const FitState predicted = state_from_box(*model_, calibration_, box);
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
   bool best_good = false;
@@ -59,7 +58,7 @@ bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const
     r.state.pose.translation.x() += side * shift;
     r.quality = 0;
     r.landmarks.resize(0, 2);
-    const bool good = fit(frame, layout, r, threshold);
+    const bool good = fit(frame, r, threshold);
     if (r.landmarks.rows() > 0 && r.quality > best_quality) {
       best_good = good;
       best_quality = r.quality;
@@ -74,20 +73,20 @@ bool FaceFitting::fit_box(const cv::Mat& frame, const PixelLayout& layout, const
   return best_good;
 }
 
-void FaceFitting::refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box,
-                                  TrackResult& r, double threshold, const DetectorCalibration* calibration) {
+void FaceFitting::refit_if_better(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold,
+                                  const DetectorCalibration* calibration) {
   kept_.state = r.state;
   kept_.quality = r.quality;
   kept_.landmarks = r.landmarks;
   r.state = state_from_box(*model_, calibration ? *calibration : calibration_, box);
-  if (!fit(frame, layout, r, threshold) || r.quality < kept_.quality) {
+  if (!fit(frame, r, threshold) || r.quality < kept_.quality) {
     r.state = kept_.state;
     r.quality = kept_.quality;
     r.landmarks = kept_.landmarks;
   }
 }
 
-void FaceFitting::finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r) {
+void FaceFitting::finish(const ImageView& frame, bool with_appearance, TrackResult& r) {
   if (!r.tracked) {
     r.landmarks.resize(0, 2);
     r.texture_params.resize(0);
@@ -95,7 +94,7 @@ void FaceFitting::finish(const cv::Mat& frame, const PixelLayout& layout, bool w
     return;
   }
   if (with_appearance) {
-    sample_rgb(*model_->texture_frame, r.landmarks, frame, layout, texture_.data());
+    sample_rgb(*model_->texture_frame, r.landmarks, frame, texture_.data());
     model_->texture.project(texture_, centred_texture_, texture_projection_, r.texture_params);
     model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.appearance);
   } else {

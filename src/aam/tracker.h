@@ -70,23 +70,41 @@ class FaceFitting {
   // Throws std::invalid_argument if the model has no fitting data.
   FaceFitting(std::shared_ptr<const Model> model, const DetectorCalibration& calibration, int box_starts);
 
+  // Frames of any format (ImageView): the fit reads their grey, on Y'CbCr
+  // the luma plane itself; the appearance reads their colour.
+  //
   // Fits from r.state and leaves the fit in `r` (state, quality, landmarks);
   // whether it is good enough: quality at least `threshold` and the face's
   // centre inside the frame.
-  bool fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold);
+  bool fit(const ImageView& frame, TrackResult& r, double threshold);
   // Fits from the starts a detector box gives (TrackerOptions::box_starts)
   // and leaves the best fit in `r`; whether it is good enough.
-  bool fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
-               double threshold);
+  bool fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold);
   // Below the threshold a fit may have drifted off a face that is still
   // there: a fresh fit from the box (read with `calibration`, or this
   // fitting's own) replaces it if it fits better.
-  void refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
-                       double threshold, const DetectorCalibration* calibration = nullptr);
+  void refit_if_better(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold,
+                       const DetectorCalibration* calibration = nullptr);
   // Completes `r` for output: landmarks cleared when it is not tracked, and
   // texture and appearance parameters of a tracked face when asked for (a
   // projection of its texture: only what renders a face needs it).
-  void finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r);
+  void finish(const ImageView& frame, bool with_appearance, TrackResult& r);
+
+  // The same on packed frames (CV_8UC3/CV_8UC4 in `layout`).
+  bool fit(const cv::Mat& frame, const PixelLayout& layout, TrackResult& r, double threshold) {
+    return fit(ImageView::packed(frame, layout), r, threshold);
+  }
+  bool fit_box(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
+               double threshold) {
+    return fit_box(ImageView::packed(frame, layout), box, r, threshold);
+  }
+  void refit_if_better(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& box, TrackResult& r,
+                       double threshold, const DetectorCalibration* calibration = nullptr) {
+    refit_if_better(ImageView::packed(frame, layout), box, r, threshold, calibration);
+  }
+  void finish(const cv::Mat& frame, const PixelLayout& layout, bool with_appearance, TrackResult& r) {
+    finish(ImageView::packed(frame, layout), with_appearance, r);
+  }
 
   const Model& model() const { return *model_; }
   const DetectorCalibration& calibration() const { return calibration_; }

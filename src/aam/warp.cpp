@@ -1,4 +1,5 @@
 #include "aam/warp.h"
+#include "aam/image_view.h"
 
 #include <Eigen/LU>
 #include <algorithm>
@@ -60,6 +61,40 @@ void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& im
   }
 }
 
+namespace {
+
+// A component's value at (x, y) in its own sample grid, bilinearly.
+inline float bilinear_sample(const ComponentView& c, float x, float y, int w, int h) {
+  const BilinearTap b = bilinear_tap(x, y, w, h);
+  const float v00 = *c.sample(b.x0, b.y0), v01 = *c.sample(b.x1, b.y0);
+  const float v10 = *c.sample(b.x0, b.y1), v11 = *c.sample(b.x1, b.y1);
+  return (1 - b.fy) * ((1 - b.fx) * v00 + b.fx * v01) + b.fy * ((1 - b.fx) * v10 + b.fx * v11);
+}
+
+}  // namespace
+
+void sample_rgb(const TextureFrame& frame, const Shape& shape, const ImageView& view, float* texture) {
+  if (!view.is_yuv()) {
+    sample_rgb(frame, shape, view.packed_mat(), view.layout, texture);
+    return;
+  }
+  const int xs = view.cb.x_shift, ys = view.cb.y_shift;
+  const int cw = (view.width + (1 << xs) - 1) >> xs, ch = (view.height + (1 << ys) - 1) >> ys;
+  const float sx = 1.0f / static_cast<float>(1 << xs), sy = 1.0f / static_cast<float>(1 << ys);
+  const float inv = 1.0f / 255.0f;
+  for (const auto& p : frame.pixels()) {
+    const Eigen::Vector2d at = frame.position_at(p, shape);
+    const float x = static_cast<float>(at.x()), y = static_cast<float>(at.y());
+    // A chroma sample's centre is at the centre of the pixels it covers.
+    const float luma = bilinear_sample(view.y, x, y, view.width, view.height);
+    const float cx = (x + 0.5f) * sx - 0.5f, cy = (y + 0.5f) * sy - 0.5f;
+    float rgb[3];
+    view.coefficients.rgb_of(luma, bilinear_sample(view.cb, cx, cy, cw, ch), bilinear_sample(view.cr, cx, cy, cw, ch),
+                             rgb);
+    for (float c : rgb) *texture++ = inv * std::min(255.0f, std::max(0.0f, c));
+  }
+}
+
 void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture) {
   if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
     throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
@@ -116,18 +151,19 @@ void map_colours(cv::Mat& frame_image, const ColourTransform& colour) {
   }
 }
 
-cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
-                            cv::Mat& image, const PixelLayout& layout, cv::Rect clip) {
-  check_colour_image(image, layout);
+namespace {
+
+// Calls put(x, y, s) for every pixel inside the shape's triangles and inside
+// `clip` where the interpolated frame image s (r, g, b in [0, 1], alpha) has
+// alpha > 0. Returns the bounding box of those pixels.
+template <typename Put>
+cv::Rect rasterise(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
+                   const Put& put) {
   if (frame_image.type() != CV_32FC4 || frame_image.rows != frame.height() || frame_image.cols != frame.width())
     throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
-  const cv::Rect whole(0, 0, image.cols, image.rows);
-  clip = clip.area() > 0 ? (clip & whole) : whole;
-  const int c = layout.channels;
   const int fw = frame_image.cols, fh = frame_image.rows;
   int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
   const Shape& uv = frame.vertices();
-
   for (const Triangle& tri : frame.triangles()) {
     int i0 = tri[0], i1 = tri[1], i2 = tri[2];
     Eigen::Vector2d p0 = shape.row(i0), p1 = shape.row(i1), p2 = shape.row(i2);
@@ -184,11 +220,10 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
           hi = std::min(hi, static_cast<int>(include_on_edge[k] ? std::floor(at + eps) : std::ceil(at - eps) - 1));
       }
       if (lo > hi) continue;
-      uint8_t* px = image.ptr<uint8_t>(y) + static_cast<size_t>(lo) * c;
       float u = static_cast<float>(A(0, 0) * lo + A(0, 1) * y + A(0, 2));
       float v = static_cast<float>(A(1, 0) * lo + A(1, 1) * y + A(1, 2));
       bool any = false;
-      for (int x = lo; x <= hi; ++x, u += du, v += dv, px += c) {
+      for (int x = lo; x <= hi; ++x, u += du, v += dv) {
         const BilinearTap b = bilinear_tap(u, v, fw, fh);
         const float* q00 = frame_image.ptr<float>(b.y0) + 4 * b.x0;
         const float* q01 = frame_image.ptr<float>(b.y0) + 4 * b.x1;
@@ -196,36 +231,19 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
         const float* q11 = frame_image.ptr<float>(b.y1) + 4 * b.x1;
         const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
                     w11 = b.fx * b.fy;
-        float s[4];
+        alignas(16) float s[4];
 #if defined(__SSE2__)
         // The four RGBA taps at once.
         const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q00), _mm_set1_ps(w00)),
                                                  _mm_mul_ps(_mm_loadu_ps(q01), _mm_set1_ps(w01))),
                                       _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q10), _mm_set1_ps(w10)),
                                                  _mm_mul_ps(_mm_loadu_ps(q11), _mm_set1_ps(w11))));
-        _mm_storeu_ps(s, sum);
+        _mm_store_ps(s, sum);
 #else
         for (int ch = 0; ch < 4; ++ch) s[ch] = w00 * q00[ch] + w01 * q01[ch] + w10 * q10[ch] + w11 * q11[ch];
 #endif
-        const float a = s[3];
-        if (a <= 0.0f) continue;
-        const float* rgb = s;
-#if defined(__SSE2__)
-        // Blend and round the three channels at once; the packs saturate to 0..255.
-        const __m128 under = _mm_set_ps(0.0f, px[layout.b], px[layout.g], px[layout.r]);
-        const __m128 over = _mm_mul_ps(_mm_loadu_ps(rgb), _mm_set1_ps(255.0f));
-        const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
-        const __m128i ints = _mm_cvtps_epi32(mixed);
-        const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
-        px[layout.r] = static_cast<uint8_t>(packed);
-        px[layout.g] = static_cast<uint8_t>(packed >> 8);
-        px[layout.b] = static_cast<uint8_t>(packed >> 16);
-#else
-        const float keep = 1 - a, gain = a * 255.0f;
-        px[layout.r] = to_byte(gain * rgb[0] + keep * px[layout.r]);
-        px[layout.g] = to_byte(gain * rgb[1] + keep * px[layout.g]);
-        px[layout.b] = to_byte(gain * rgb[2] + keep * px[layout.b]);
-#endif
+        if (s[3] <= 0.0f) continue;
+        put(x, y, s);
         any = true;
       }
       if (any) {
@@ -236,6 +254,67 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
   }
   if (touched_x1 < 0) return {};
   return {touched_x0, touched_y0, touched_x1 - touched_x0 + 1, touched_y1 - touched_y0 + 1};
+}
+
+}  // namespace
+
+cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+                            cv::Mat& image, const PixelLayout& layout, cv::Rect clip) {
+  check_colour_image(image, layout);
+  const cv::Rect whole(0, 0, image.cols, image.rows);
+  clip = clip.area() > 0 ? (clip & whole) : whole;
+  const int c = layout.channels;
+  return rasterise(frame, frame_image, shape, clip, [&](int x, int y, const float* rgba) {
+    uint8_t* px = image.ptr<uint8_t>(y) + static_cast<size_t>(x) * c;
+    const float a = rgba[3];
+#if defined(__SSE2__)
+    // Blend and round the three channels at once; the packs saturate to 0..255.
+    const __m128 under = _mm_set_ps(0.0f, px[layout.b], px[layout.g], px[layout.r]);
+    const __m128 over = _mm_mul_ps(_mm_load_ps(rgba), _mm_set1_ps(255.0f));
+    const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
+    const __m128i ints = _mm_cvtps_epi32(mixed);
+    const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
+    px[layout.r] = static_cast<uint8_t>(packed);
+    px[layout.g] = static_cast<uint8_t>(packed >> 8);
+    px[layout.b] = static_cast<uint8_t>(packed >> 16);
+#else
+    const float keep = 1 - a, gain = a * 255.0f;
+    px[layout.r] = to_byte(gain * rgba[0] + keep * px[layout.r]);
+    px[layout.g] = to_byte(gain * rgba[1] + keep * px[layout.g]);
+    px[layout.b] = to_byte(gain * rgba[2] + keep * px[layout.b]);
+#endif
+  });
+}
+
+cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+                            ImageView& view, cv::Rect clip) {
+  if (!view.is_yuv()) {
+    cv::Mat image = view.packed_mat();
+    return render_frame_image(frame, frame_image, shape, image, view.layout, clip);
+  }
+  const cv::Rect whole = view.bounds();
+  clip = clip.area() > 0 ? (clip & whole) : whole;
+  // The face is drawn into a premultiplied patch over the shape's box, then
+  // blended in: chroma samples need the mask over all the pixels they cover.
+  if (!shape.allFinite()) return {};
+  const cv::Rect box =
+      cv::Rect(cv::Point(static_cast<int>(std::floor(shape.col(0).minCoeff())),
+                         static_cast<int>(std::floor(shape.col(1).minCoeff()))),
+               cv::Point(static_cast<int>(std::ceil(shape.col(0).maxCoeff())) + 1,
+                         static_cast<int>(std::ceil(shape.col(1).maxCoeff())) + 1)) &
+      clip;
+  if (box.empty()) return {};
+  thread_local cv::Mat patch;  // grows to the largest face, then reused
+  patch.create(box.size(), CV_32FC4);
+  patch.setTo(cv::Scalar::all(0));
+  const cv::Rect drawn = rasterise(frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
+    float* p = patch.ptr<float>(y - box.y) + 4 * (x - box.x);
+    const float gain = rgba[3] * 255.0f;
+    p[0] = gain * rgba[0], p[1] = gain * rgba[1], p[2] = gain * rgba[2], p[3] = rgba[3];
+  });
+  if (drawn.empty()) return {};
+  blend_patch(view, box.tl(), patch);
+  return drawn;
 }
 
 cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,

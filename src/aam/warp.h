@@ -33,6 +33,11 @@ struct PixelLayout {
 void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
                 float* texture);
 
+struct ImageView;
+// The same of a frame of any format (on Y'CbCr, luma and chroma sampled each
+// on its own grid and turned into RGB).
+void sample_rgb(const TextureFrame& frame, const Shape& shape, const ImageView& view, float* texture);
+
 // Samples a single-channel image (CV_8UC1 or CV_32FC1) at `shape`.
 void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture);
 
@@ -53,6 +58,12 @@ void map_colours(cv::Mat& frame_image, const ColourTransform& colour);
 // `image` is left as it was. Returns the bounding box of the touched pixels.
 cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
                             cv::Mat& image, const PixelLayout& layout, cv::Rect clip = cv::Rect());
+
+// The same into a frame of any format. On Y'CbCr the face is drawn into a
+// patch first and blended with blend_patch (image_view.h): each chroma
+// sample by the mask averaged over the pixels it covers.
+cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+                            ImageView& view, cv::Rect clip = cv::Rect());
 
 // Convenience: texture_to_frame_image + render_frame_image, opaque.
 cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,

@@ -55,6 +55,14 @@ void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect r
     });
     return;
   }
+  if (layout.r == layout.g && layout.g == layout.b) {  // a grey byte in a wider pixel (the luma of YUY2, UYVY)
+    const int at = layout.r;
+    shrink(roi, std::max(1, factor), out, [&](int y) {
+      const uint8_t* row = colour.ptr<uint8_t>(y) + at;
+      return [row, c](int x) { return static_cast<int>(row[static_cast<size_t>(x) * c]); };
+    });
+    return;
+  }
   shrink(roi, std::max(1, factor), out, [&](int y) {
     const uint8_t* row = colour.ptr<uint8_t>(y);
     return [row, c, &layout](int x) {

@@ -17,8 +17,9 @@ inline int grey_level(int r, int g, int b) { return (77 * r + 150 * g + 29 * b +
 // Grey version of a whole colour image (training and detection only).
 void to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Mat& grey);
 
-// `roi` of `colour` (or of a grey image, with PixelLayout::grey()) converted
-// to grey and averaged over factor × factor blocks, written into `out`
+// `roi` of `colour` (or of a grey image, with PixelLayout::grey(); or of a
+// grey byte in wider pixels, with r = g = b its offset: the luma of a
+// Y'CbCr frame, ImageView::grey_source) converted to grey and averaged over factor × factor blocks, written into `out`
 // (reallocated only when its size changes).
 void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect roi, int factor, cv::Mat& out);
 

@@ -1,0 +1,141 @@
+// A frame as the core reads and writes it, in place, without GStreamer: packed
+// RGB (one plane, the byte offsets of r, g and b in a pixel) or Y'CbCr (a view
+// of each of Y', Cb and Cr: where its first sample is, the bytes between
+// samples and between rows, and how far it is subsampled), which is what
+// GstVideoInfo and GST_VIDEO_FRAME_COMP_* describe for I420, YV12, NV12,
+// NV21, YUY2, UYVY, Y42B and Y444 alike. Y'CbCr frames carry the matrix and
+// range that turn their samples into RGB and back.
+//
+// What the core does on a frame, per colour model: the fitter and the
+// detectors read grey (on Y'CbCr the luma plane itself, no conversion);
+// colour is read where it is needed (the face's texture, the colours under
+// it, the detector's shrunk copy); a face is written as a premultiplied RGBA
+// patch, which on Y'CbCr sets each luma sample from its pixel and each chroma
+// sample from the patch averaged over the pixels that sample covers, so that
+// a chroma sample at the mask's edge is blended by the mask's mean over it.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <opencv2/core.hpp>
+
+#include "aam/warp.h"
+
+namespace aam {
+
+// One component (Y', Cb or Cr) of a frame: sample (sx, sy) is at
+// data + sy·row_stride + sx·pixel_stride and covers the pixels x with
+// x >> x_shift == sx and y with y >> y_shift == sy.
+struct ComponentView {
+  uint8_t* data = nullptr;
+  int pixel_stride = 1;
+  ptrdiff_t row_stride = 0;
+  int x_shift = 0, y_shift = 0;
+
+  uint8_t* sample(int sx, int sy) const { return data + sy * row_stride + static_cast<ptrdiff_t>(sx) * pixel_stride; }
+  uint8_t* at_pixel(int x, int y) const { return sample(x >> x_shift, y >> y_shift); }
+};
+
+// How Y'CbCr samples encode R'G'B': the luma weights of red and blue (green's
+// is the rest) and whether the samples use the full 0-255 range or the
+// studio range (Y' 16-235, Cb and Cr 16-240).
+struct YuvMatrix {
+  double kr = 0.299, kb = 0.114;
+  bool full_range = false;
+
+  static YuvMatrix bt601(bool full_range = false) { return {0.299, 0.114, full_range}; }
+  static YuvMatrix bt709(bool full_range = false) { return {0.2126, 0.0722, full_range}; }
+  bool operator==(const YuvMatrix& o) const { return kr == o.kr && kb == o.kb && full_range == o.full_range; }
+  bool operator!=(const YuvMatrix& o) const { return !(*this == o); }
+};
+
+// The matrix as the per-pixel code uses it: RGB in [0, 255] to Y'CbCr sample
+// values, yuv = to_yuv · rgb + yuv_offset, and back, rgb = to_rgb · (yuv − yuv_offset).
+// Made once per matrix (per caps), not per frame.
+struct YuvCoefficients {
+  YuvMatrix matrix;
+  float to_yuv[3][3], to_rgb[3][3], offset[3];
+  explicit YuvCoefficients(const YuvMatrix& m = YuvMatrix());
+
+  void yuv_of(const float rgb[3], float yuv[3]) const {
+    for (int i = 0; i < 3; ++i) yuv[i] = offset[i] + to_yuv[i][0] * rgb[0] + to_yuv[i][1] * rgb[1] + to_yuv[i][2] * rgb[2];
+  }
+  void rgb_of(float y, float cb, float cr, float rgb[3]) const {
+    const float d[3] = {y - offset[0], cb - offset[1], cr - offset[2]};
+    for (int i = 0; i < 3; ++i) rgb[i] = to_rgb[i][0] * d[0] + to_rgb[i][1] * d[1] + to_rgb[i][2] * d[2];
+  }
+};
+
+struct ImageView {
+  enum class Model { Rgb, YCbCr };
+  Model model = Model::Rgb;
+  int width = 0, height = 0;
+  // Packed RGB: the plane, its row stride and the pixel layout.
+  uint8_t* data = nullptr;
+  ptrdiff_t stride = 0;
+  PixelLayout layout;
+  // Y'CbCr: the three components and their encoding.
+  ComponentView y, cb, cr;
+  YuvCoefficients coefficients;
+
+  // A view of a CV_8UC3 / CV_8UC4 image (or CV_8UC1 with PixelLayout::grey()),
+  // whose pixels it writes in place. Throws std::invalid_argument if the
+  // image does not match the layout.
+  static ImageView packed(const cv::Mat& image, const PixelLayout& layout);
+  static ImageView packed(uint8_t* data, int width, int height, ptrdiff_t stride, const PixelLayout& layout);
+  // A Y'CbCr view; throws std::invalid_argument for a missing component or a
+  // subsampling other than none, 2:1 horizontally, or 2:1 both ways.
+  static ImageView ycbcr(int width, int height, const ComponentView& y, const ComponentView& cb,
+                         const ComponentView& cr, const YuvCoefficients& coefficients);
+
+  bool is_yuv() const { return model == Model::YCbCr; }
+  cv::Size size() const { return {width, height}; }
+  cv::Rect bounds() const { return {0, 0, width, height}; }
+  // Packed RGB only: the plane as a cv::Mat header (no copy).
+  cv::Mat packed_mat() const;
+  // What grey is read from, as an image and a layout for shrink_to_grey:
+  // the packed plane (grey from r, g, b), or the luma plane as it is (one
+  // byte per sample, or every pixel_stride-th byte: r = g = b = that byte).
+  void grey_source(cv::Mat& image, PixelLayout& layout) const;
+};
+
+// R, G, B (0-255) of pixel (x, y); on Y'CbCr, from its own luma and the
+// chroma sample covering it.
+void rgb_at(const ImageView& view, int x, int y, float rgb[3]);
+
+// `roi` of the frame as BGR, averaged over factor × factor blocks (on
+// Y'CbCr the luma is averaged and the chroma taken at each block's centre),
+// into `out` (reallocated only when its size changes).
+void shrink_to_bgr(const ImageView& view, cv::Rect roi, int factor, cv::Mat& out);
+
+// Blends a premultiplied patch into the frame at `origin`: `patch` is
+// CV_32FC4 of (a·R, a·G, a·B, a), R, G, B in [0, 255], a in [0, 1]. Each
+// pixel with a > 0 becomes (1 − a)·under + the patch's colour; on Y'CbCr each
+// chroma sample becomes (1 − ā)·under + the mean of the patch over the
+// pixels it covers, ā the mean alpha there. Pixels (and chroma samples) under
+// a = 0 only are not written. Packed RGB writes only colour bytes. Returns
+// the written luma rectangle.
+cv::Rect blend_patch(ImageView& view, cv::Point origin, const cv::Mat& patch);
+
+// Writes an 8-bit RGB image (CV_8UC3, r g b order) over the frame at
+// `origin`, opaque (as blend_patch with a = 1 over the image).
+void write_rgb(ImageView& view, cv::Point origin, const cv::Mat& rgb);
+// Reads `roi` of the frame into `rgb` (CV_8UC3, r g b order).
+void read_rgb(const ImageView& view, cv::Rect roi, cv::Mat& rgb);
+
+// A whole frame's worth of samples in a view's format, made once (a still
+// scene for expression transfer) and copied into frames of that format.
+struct FormattedImage {
+  cv::Mat planes[3];  // packed: plane 0 holds the bytes; Y'CbCr: Y', Cb, Cr at their own sizes
+  ImageView::Model model = ImageView::Model::Rgb;
+  int x_shift = 0, y_shift = 0;
+  PixelLayout layout;
+  YuvMatrix matrix;
+  bool matches(const ImageView& view) const;
+};
+// `bgr` (the frame's size) in `view`'s format.
+void format_like(const cv::Mat& bgr, const ImageView& view, FormattedImage& out);
+// Copies it into the frame: colour bytes and samples only.
+void copy_into(const FormattedImage& image, ImageView& view);
+
+}  // namespace aam
