@@ -40,7 +40,52 @@ const std::vector<GstVideoFormat>& element_formats() {
   return formats;
 }
 
+const std::vector<GstVideoFormat>& yuv_formats() {
+  static const std::vector<GstVideoFormat> formats = {
+      GST_VIDEO_FORMAT_I420, GST_VIDEO_FORMAT_YV12, GST_VIDEO_FORMAT_NV12, GST_VIDEO_FORMAT_NV21,
+      GST_VIDEO_FORMAT_YUY2, GST_VIDEO_FORMAT_UYVY, GST_VIDEO_FORMAT_Y42B, GST_VIDEO_FORMAT_Y444};
+  return formats;
+}
+
+bool is_yuv(GstVideoFormat format) { return GST_VIDEO_FORMAT_INFO_IS_YUV(gst_video_format_get_info(format)); }
+
+std::vector<guint8> convert_bytes(const GstVideoInfo& from, const std::vector<guint8>& bytes, const GstVideoInfo& to) {
+  std::vector<guint8> out(GST_VIDEO_INFO_SIZE(&to), 0);
+  GstVideoFrame in_frame, out_frame;
+  GstVideoInfo in_info = from, out_info = to;
+  // Frames over plain memory: GstVideoFrame needs buffers.
+  GstBuffer* in_buf = gst_buffer_new_wrapped_full(GST_MEMORY_FLAG_READONLY, const_cast<guint8*>(bytes.data()),
+                                                  bytes.size(), 0, bytes.size(), nullptr, nullptr);
+  GstBuffer* out_buf = gst_buffer_new_wrapped_full(GstMemoryFlags(0), out.data(), out.size(), 0, out.size(), nullptr,
+                                                   nullptr);
+  EXPECT_TRUE(gst_video_frame_map(&in_frame, &in_info, in_buf, GST_MAP_READ));
+  EXPECT_TRUE(gst_video_frame_map(&out_frame, &out_info, out_buf, GST_MAP_WRITE));
+  GstVideoConverter* converter = gst_video_converter_new(&in_info, &out_info, nullptr);
+  gst_video_converter_frame(converter, &in_frame, &out_frame);
+  gst_video_converter_free(converter);
+  gst_video_frame_unmap(&in_frame);
+  gst_video_frame_unmap(&out_frame);
+  gst_buffer_unref(in_buf);
+  gst_buffer_unref(out_buf);
+  return out;
+}
+
 namespace {
+
+// Calls f(byte offset, component, sample x, sample y) for every sample of
+// every component of a frame of `info`.
+template <typename F>
+void for_each_sample(const GstVideoInfo& info, const F& f) {
+  const GstVideoFormatInfo* finfo = info.finfo;
+  for (guint c = 0; c < GST_VIDEO_INFO_N_COMPONENTS(&info); ++c) {
+    const int plane = GST_VIDEO_FORMAT_INFO_PLANE(finfo, c);
+    const size_t base = GST_VIDEO_INFO_PLANE_OFFSET(&info, plane) + GST_VIDEO_FORMAT_INFO_POFFSET(finfo, c);
+    const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&info, plane), pstride = GST_VIDEO_INFO_COMP_PSTRIDE(&info, c);
+    for (int sy = 0; sy < GST_VIDEO_INFO_COMP_HEIGHT(&info, c); ++sy)
+      for (int sx = 0; sx < GST_VIDEO_INFO_COMP_WIDTH(&info, c); ++sx)
+        f(base + static_cast<size_t>(sy) * stride + static_cast<size_t>(sx) * pstride, static_cast<int>(c), sx, sy);
+  }
+}
 
 aam::Shape face_shape(const aam::Model& m, double scale, double cx, double cy) {
   aam::FitState s;
@@ -79,6 +124,22 @@ cv::Rect TestFrame::face_box(double margin) const {
 TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale, const GstVideoAlignment* align,
                      cv::Vec3b background, const aam::Model* model, double cx, double cy) {
   TestFrame f;
+  if (is_yuv(format)) {
+    // Drawn in BGRx, then converted; the padding keeps its own byte.
+    const TestFrame rgb = make_frame(GST_VIDEO_FORMAT_BGRx, width, height, face_scale, nullptr, background, model, cx, cy);
+    gst_video_info_set_format(&f.info, format, width, height);
+    if (align) {
+      GstVideoAlignment a = *align;
+      EXPECT_TRUE(gst_video_info_align(&f.info, &a));
+    }
+    f.padding = 0xa5;
+    const std::vector<guint8> converted = convert_bytes(rgb.info, rgb.bytes, f.info);
+    f.bytes.assign(converted.size(), f.padding);
+    for_each_sample(f.info, [&](size_t at, int, int, int) { f.bytes[at] = converted[at]; });
+    f.face = rgb.face;
+    f.faces = rgb.faces;
+    return f;
+  }
   gst_video_info_set_format(&f.info, format, width, height);
   if (align) {
     GstVideoAlignment a = *align;
@@ -110,6 +171,7 @@ TestFrame make_frame(GstVideoFormat format, int width, int height, double face_s
 void add_face(TestFrame& f, double scale, double cx, double cy, const aam::Model* model) {
   const aam::Model& m = model ? *model : *generic_model();
   const GstVideoFormat format = GST_VIDEO_INFO_FORMAT(&f.info);
+  if (is_yuv(format)) throw std::invalid_argument("add_face draws into packed RGB frames only");
   const aam::PixelLayout layout = layout_of(format);
   const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&f.info, 0);
   guint8* plane = f.bytes.data() + GST_VIDEO_INFO_PLANE_OFFSET(&f.info, 0);
@@ -139,6 +201,27 @@ std::vector<guint8> buffer_bytes(GstBuffer* buffer) {
 ByteDiff compare_bytes(const TestFrame& in, const std::vector<guint8>& out, const cv::Rect& allowed) {
   ByteDiff d;
   EXPECT_EQ(in.bytes.size(), out.size());
+  if (is_yuv(GST_VIDEO_INFO_FORMAT(&in.info))) {
+    // Every byte is padding unless it is a sample of a component.
+    std::vector<signed char> inside(in.bytes.size(), -1);
+    const GstVideoFormatInfo* finfo = in.info.finfo;
+    for_each_sample(in.info, [&](size_t at, int c, int sx, int sy) {
+      const int ws = GST_VIDEO_FORMAT_INFO_W_SUB(finfo, c), hs = GST_VIDEO_FORMAT_INFO_H_SUB(finfo, c);
+      const cv::Rect covered(sx << ws, sy << hs, 1 << ws, 1 << hs);
+      inside[at] = (covered & allowed).area() > 0;
+    });
+    const size_t n = std::min(in.bytes.size(), out.size());
+    for (size_t i = 0; i < n; ++i) {
+      if (in.bytes[i] == out[i]) continue;
+      if (inside[i] < 0)
+        ++d.padding;
+      else if (inside[i])
+        ++d.colour_inside;
+      else
+        ++d.colour_outside;
+    }
+    return d;
+  }
   const aam::PixelLayout layout = layout_of(GST_VIDEO_INFO_FORMAT(&in.info));
   const size_t offset = GST_VIDEO_INFO_PLANE_OFFSET(&in.info, 0);
   const size_t stride = GST_VIDEO_INFO_PLANE_STRIDE(&in.info, 0);

@@ -26,8 +26,11 @@ std::shared_ptr<const aam::Model> franck_model();
 
 // The element's byte layout for a packed RGB format.
 aam::PixelLayout layout_of(GstVideoFormat format);
-// The formats the element accepts.
+// The packed RGB formats the element accepts.
 const std::vector<GstVideoFormat>& element_formats();
+// The Y'CbCr formats it accepts.
+const std::vector<GstVideoFormat>& yuv_formats();
+bool is_yuv(GstVideoFormat format);
 
 // A frame's bytes with everything known about them. Colour bytes hold the
 // background and the face; the other byte of a 4-byte pixel holds `other`;
@@ -48,7 +51,9 @@ struct TestFrame {
 // A width × height frame of `format` (with `align` padding when given)
 // filled with `background` (R, G, B) and, if face_scale > 0, the mean face of
 // `model` drawn at that pose scale centred at (cx, cy) (the frame centre
-// when negative).
+// when negative). A Y'CbCr frame is drawn in BGRx and converted by
+// GstVideoConverter (the caps' default matrix); its padding bytes hold
+// `padding` all the same.
 TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale,
                      const GstVideoAlignment* align = nullptr, cv::Vec3b background = {150, 120, 90},
                      const aam::Model* model = nullptr, double cx = -1, double cy = -1);
@@ -57,10 +62,16 @@ void add_face(TestFrame& f, double scale, double cx, double cy, const aam::Model
 // The same frame as a BGR cv::Mat (for writing image files).
 cv::Mat bgr_frame(int width, int height, double face_scale, cv::Vec3b background, const aam::Model& model);
 
+// Bytes of a frame of `from` converted by GstVideoConverter into `to` (the
+// same size; its own strides and offsets).
+std::vector<guint8> convert_bytes(const GstVideoInfo& from, const std::vector<guint8>& bytes, const GstVideoInfo& to);
+
 // Bytes of an output buffer, mapped with its video meta.
 std::vector<guint8> buffer_bytes(GstBuffer* buffer);
 
 // What differs between input and output, by kind of byte.
+// On Y'CbCr, colour bytes are the samples of every component, a chroma
+// sample inside the box when any pixel it covers is.
 struct ByteDiff {
   long colour_inside = 0;   // colour bytes inside the allowed box
   long colour_outside = 0;  // colour bytes outside it

@@ -2,6 +2,7 @@
 // the face is tracked and swapped, and no byte outside the face's region, no
 // alpha or x byte and no padding byte is ever written.
 #include <cmath>
+#include <cstdio>
 
 #include "gst_test_support.h"
 
@@ -176,3 +177,129 @@ TEST_F(ElementTest, FramesWithoutAFacePassThroughUnchanged) {
     }
   }
 }
+
+// Y'CbCr formats: the element reads and writes them in place, its luma and
+// chroma samples only, whatever the plane layout, subsampling and stride.
+namespace {
+
+class EveryYuvFormat : public ElementTest, public ::testing::WithParamInterface<GstVideoFormat> {};
+
+GstVideoInfo bgrx_info(const GstVideoInfo& like) {
+  GstVideoInfo info;
+  gst_video_info_set_format(&info, GST_VIDEO_FORMAT_BGRx, GST_VIDEO_INFO_WIDTH(&like), GST_VIDEO_INFO_HEIGHT(&like));
+  return info;
+}
+
+// The output of a few frames of `frame` through the element, the last one's bytes.
+std::vector<guint8> swapped(const TestFrame& frame, const Properties& properties = {}) {
+  Harness h(properties);
+  h.set_caps(frame.info);
+  std::vector<guint8> out;
+  for (int i = 0; i < 3; ++i) {
+    FrameMessage msg;
+    out = h.process_bytes(frame, &msg);
+    EXPECT_TRUE(msg.tracked) << "frame " << i;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_P(EveryYuvFormat, SwapsTheFaceAndWritesNothingElse) { check_face_swap(make_frame(GetParam(), 640, 480, 90)); }
+
+// Without colour matching the face keeps the target's skin tones (red above
+// blue): Cb and Cr land in their own samples only if the components are right.
+TEST_P(EveryYuvFormat, SkinTonesLandInTheRightSamples) {
+  const TestFrame frame = make_frame(GetParam(), 640, 480, 90, nullptr, {128, 128, 128});
+  const std::vector<guint8> out = swapped(frame, Properties{{"color-transfer", "false"}});
+  const GstVideoInfo rgb = bgrx_info(frame.info);
+  const std::vector<guint8> before = convert_bytes(frame.info, frame.bytes, rgb);
+  const std::vector<guint8> after = convert_bytes(frame.info, out, rgb);
+  double red = 0, blue = 0;
+  int changed = 0;
+  for (size_t at = 0; at + 4 <= after.size(); at += 4) {
+    if (std::abs(after[at] - before[at]) + std::abs(after[at + 1] - before[at + 1]) +
+            std::abs(after[at + 2] - before[at + 2]) < 6)
+      continue;
+    ++changed;
+    red += after[at + 2];
+    blue += after[at];
+  }
+  ASSERT_GT(changed, 10000);
+  EXPECT_GT((red - blue) / changed, 20.0) << "mean red " << red / changed << ", blue " << blue / changed;
+}
+
+// A face swapped in Y'CbCr is the face swapped in RGB, within rounding and
+// the chroma resolution: the frame converted to BGRx goes through the
+// element, and so does the frame itself; the latter's output, converted to
+// BGRx, matches the former's over the face.
+TEST_P(EveryYuvFormat, MatchesTheRgbPath) {
+  const TestFrame frame = make_frame(GetParam(), 640, 480, 90);
+  const GstVideoInfo rgb_info = bgrx_info(frame.info);
+  TestFrame rgb;
+  rgb.info = rgb_info;
+  rgb.bytes = convert_bytes(frame.info, frame.bytes, rgb_info);
+  rgb.face = frame.face;
+  const std::vector<guint8> through_rgb = swapped(rgb);
+  const std::vector<guint8> through_yuv = convert_bytes(frame.info, swapped(frame), rgb_info);
+  const cv::Rect box = frame.face_box(0.12);
+  const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&rgb_info, 0);
+  double sum = 0;
+  long n = 0, far = 0, swapped_pixels = 0;
+  for (int y = box.y; y < box.br().y; ++y)
+    for (int x = box.x; x < box.br().x; ++x) {
+      const size_t at = static_cast<size_t>(y) * stride + 4 * static_cast<size_t>(x);
+      int worst = 0;
+      for (int c = 0; c < 3; ++c) {
+        const int d = std::abs(through_rgb[at + c] - through_yuv[at + c]);
+        sum += d;
+        worst = std::max(worst, d);
+      }
+      far += worst > 12;
+      swapped_pixels += std::abs(through_rgb[at + 1] - rgb.bytes[at + 1]) > 8;
+      ++n;
+    }
+  ASSERT_GT(swapped_pixels, n / 8) << "the RGB path swapped no face";
+  std::printf("%s: mean difference %.2f per channel, %.2f %% of pixels more than 12 apart\n",
+              format_name(GetParam()).c_str(), sum / (3.0 * n), 100.0 * far / n);
+  // Measured: 0.3-0.35 and none.
+  EXPECT_LT(sum / (3.0 * n), 1.0) << "mean difference per channel over the face";
+  EXPECT_LT(static_cast<double>(far) / n, 0.005) << "pixels more than 12 levels apart";
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, EveryYuvFormat, ::testing::ValuesIn(yuv_formats()),
+                         [](const auto& info) { return format_name(info.param); });
+
+namespace {
+
+class PaddedYuv : public ElementTest, public ::testing::WithParamInterface<std::tuple<GstVideoFormat, Padded>> {};
+
+}  // namespace
+
+// Odd sizes with padded rows (and padding above and to the left) in every
+// plane: only samples of the face region change; padding never does.
+TEST_P(PaddedYuv, HonoursTheStridesAndLeavesPaddingAlone) {
+  const GstVideoFormat format = std::get<0>(GetParam());
+  const Padded& p = std::get<1>(GetParam());
+  GstVideoAlignment align;
+  gst_video_alignment_reset(&align);
+  align.padding_top = p.padding_top;
+  align.padding_left = p.padding_left;
+  align.padding_right = p.padding_right;
+  for (int plane = 0; plane < GST_VIDEO_MAX_PLANES; ++plane) align.stride_align[plane] = p.stride_align;
+  const TestFrame frame = make_frame(format, p.width, p.height, p.face_scale, &align);
+  ASSERT_GT(GST_VIDEO_INFO_PLANE_STRIDE(&frame.info, 0),
+            GST_VIDEO_INFO_COMP_WIDTH(&frame.info, 0) * GST_VIDEO_INFO_COMP_PSTRIDE(&frame.info, 0))
+      << "rows are padded";
+  check_face_swap(frame);
+}
+
+INSTANTIATE_TEST_SUITE_P(OddSizes, PaddedYuv,
+                         ::testing::Combine(::testing::ValuesIn(yuv_formats()),
+                                            ::testing::Values(Padded{GST_VIDEO_FORMAT_UNKNOWN, 641, 479, 0, 0, 7, 15, 90},
+                                                              Padded{GST_VIDEO_FORMAT_UNKNOWN, 333, 251, 2, 2, 9, 31, 60})),
+                         [](const auto& info) {
+                           const Padded& p = std::get<1>(info.param);
+                           return format_name(std::get<0>(info.param)) + "_" + std::to_string(p.width) + "x" +
+                                  std::to_string(p.height);
+                         });
