@@ -37,7 +37,7 @@ test_env.set('IDENTITY_JUDGE', identity_judge.full_path())
 
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
-    'compositor', 'conceal', 'face_swap', 'detection']
+    'compositor', 'conceal', 'face_swap', 'detection', 'image_view']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)

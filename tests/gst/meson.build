@@ -79,3 +79,13 @@ bench_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_elemen
 benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap_plugin, timeout : 1200)
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1200, is_parallel : false)
+
+# The element on camera, decoder and encoder formats: its own cost per format
+# and the whole decode ! aamfaceswap ! x264enc pipeline with and without the
+# conversions it once needed (prints figures; skips without the shared data).
+bench_formats = executable('bench_formats', 'bench_formats.cpp', dependencies : gst_test_support_dep)
+bench_formats_env = environment(gst_test_vars)
+bench_formats_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_formats.bin')
+benchmark('bench_formats', bench_formats, env : bench_formats_env, depends : aamfaceswap_plugin, timeout : 1800)
+test('bench_formats', bench_formats, env : bench_formats_env, suite : 'bench', depends : aamfaceswap_plugin,
+  timeout : 1800, is_parallel : false)

@@ -1,0 +1,197 @@
+// Frames of every format as the core sees them (ImageView): the Y'CbCr
+// matrix, the luma read as grey, chroma at the mask's edge, bytes outside
+// what is written, and a face composited in I420 against the same face
+// composited in RGB.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "aam/compositor.h"
+#include "aam/fitter.h"
+#include "aam/image_view.h"
+#include "aam/transfer.h"
+#include "test_support.h"
+
+using namespace aam;
+
+namespace {
+
+// An I420 frame in one buffer with padded rows: the luma rows `stride`
+// bytes apart, the chroma rows stride / 2, every byte first set to `fill`.
+struct I420Frame {
+  int width, height, stride, chroma_stride, chroma_width, chroma_height;
+  std::vector<uint8_t> bytes;
+  I420Frame(int w, int h, int padding, uint8_t fill)
+      : width(w), height(h), stride(w + padding), chroma_stride((w + padding + 1) / 2 + 3),
+        chroma_width((w + 1) / 2), chroma_height((h + 1) / 2) {
+    bytes.assign(static_cast<size_t>(stride) * h + 2 * static_cast<size_t>(chroma_stride) * chroma_height, fill);
+  }
+  uint8_t* y(int x, int r) { return bytes.data() + static_cast<size_t>(r) * stride + x; }
+  uint8_t* cb(int x, int r) { return bytes.data() + static_cast<size_t>(stride) * height + r * chroma_stride + x; }
+  uint8_t* cr(int x, int r) { return cb(x, r) + static_cast<size_t>(chroma_stride) * chroma_height; }
+  void fill(uint8_t luma, uint8_t blue, uint8_t red) {
+    for (int r = 0; r < height; ++r)
+      for (int x = 0; x < width; ++x) *y(x, r) = luma;
+    for (int r = 0; r < chroma_height; ++r)
+      for (int x = 0; x < chroma_width; ++x) *cb(x, r) = blue, *cr(x, r) = red;
+  }
+  ImageView view(const YuvMatrix& m = YuvMatrix::bt601()) {
+    const ComponentView luma{y(0, 0), 1, stride, 0, 0};
+    const ComponentView b{cb(0, 0), 1, chroma_stride, 1, 1}, r{cr(0, 0), 1, chroma_stride, 1, 1};
+    return ImageView::ycbcr(width, height, luma, b, r, YuvCoefficients(m));
+  }
+};
+
+}  // namespace
+
+TEST(YuvMatrix, StudioAndFullRangeBt601AndBt709) {
+  const YuvCoefficients studio(YuvMatrix::bt601());
+  float yuv[3];
+  const float white[3] = {255, 255, 255}, black[3] = {0, 0, 0}, red[3] = {255, 0, 0};
+  studio.yuv_of(white, yuv);
+  EXPECT_NEAR(yuv[0], 235, 1e-3);
+  EXPECT_NEAR(yuv[1], 128, 1e-3);
+  EXPECT_NEAR(yuv[2], 128, 1e-3);
+  studio.yuv_of(black, yuv);
+  EXPECT_NEAR(yuv[0], 16, 1e-3);
+  studio.yuv_of(red, yuv);
+  EXPECT_NEAR(yuv[0], 16 + 219 * 0.299, 1e-3);
+  EXPECT_NEAR(yuv[2], 240, 1e-3);  // red is Cr's top
+  for (const YuvMatrix& m : {YuvMatrix::bt601(), YuvMatrix::bt601(true), YuvMatrix::bt709(), YuvMatrix::bt709(true)}) {
+    const YuvCoefficients k(m);
+    const float rgb[3] = {200, 120, 40};
+    float back[3];
+    k.yuv_of(rgb, yuv);
+    k.rgb_of(yuv[0], yuv[1], yuv[2], back);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(back[c], rgb[c], 1e-3);
+  }
+  const YuvCoefficients full(YuvMatrix::bt709(true));
+  full.yuv_of(white, yuv);
+  EXPECT_NEAR(yuv[0], 255, 1e-3);
+}
+
+// On Y'CbCr the fitter's grey is the luma plane as it is: no conversion.
+TEST(ImageView, GreyIsTheLumaPlane) {
+  I420Frame f(33, 17, 5, 0);
+  for (int r = 0; r < f.height; ++r)
+    for (int x = 0; x < f.width; ++x) *f.y(x, r) = static_cast<uint8_t>(7 * x + 3 * r);
+  const ImageView v = f.view();
+  cv::Mat grey;
+  PixelLayout layout;
+  v.grey_source(grey, layout);
+  cv::Mat shrunk;
+  shrink_to_grey(grey, layout, cv::Rect(0, 0, f.width, f.height), 1, shrunk);
+  for (int r = 0; r < f.height; ++r)
+    for (int x = 0; x < f.width; ++x) ASSERT_EQ(shrunk.at<uint8_t>(r, x), *f.y(x, r));
+  // YUY2: luma every other byte.
+  std::vector<uint8_t> yuy2(2 * 8 * 4);
+  for (size_t i = 0; i < yuy2.size(); ++i) yuy2[i] = static_cast<uint8_t>(i);
+  const ImageView packed = ImageView::ycbcr(8, 4, ComponentView{yuy2.data(), 2, 16, 0, 0},
+                                            ComponentView{yuy2.data() + 1, 4, 16, 1, 0},
+                                            ComponentView{yuy2.data() + 3, 4, 16, 1, 0}, YuvCoefficients());
+  packed.grey_source(grey, layout);
+  shrink_to_grey(grey, layout, cv::Rect(0, 0, 8, 4), 1, shrunk);
+  for (int r = 0; r < 4; ++r)
+    for (int x = 0; x < 8; ++x) ASSERT_EQ(shrunk.at<uint8_t>(r, x), yuy2[16 * r + 2 * x]);
+}
+
+// A chroma sample is blended with the patch averaged over the four pixels it
+// covers; luma per pixel; nothing else is written, padding included.
+TEST(BlendPatch, ChromaAtTheEdgeIsTheMeanOverItsPixels) {
+  I420Frame f(9, 7, 3, 0xa5);
+  f.fill(100, 128, 128);
+  const std::vector<uint8_t> before = f.bytes;
+  ImageView v = f.view();
+  // One opaque red pixel at (3, 3): its chroma sample (1, 1) covers (2-3, 2-3).
+  cv::Mat patch(3, 3, CV_32FC4, cv::Scalar::all(0));
+  patch.at<cv::Vec4f>(1, 1) = cv::Vec4f(255, 0, 0, 1);
+  const cv::Rect written = blend_patch(v, cv::Point(2, 2), patch);
+  EXPECT_EQ(written, cv::Rect(3, 3, 1, 1));
+  float red_yuv[3];
+  const float red[3] = {255, 0, 0};
+  v.coefficients.yuv_of(red, red_yuv);
+  EXPECT_EQ(*f.y(3, 3), static_cast<int>(std::lround(red_yuv[0])));
+  EXPECT_EQ(*f.cb(1, 1), static_cast<int>(std::lround(128 + (red_yuv[1] - 128) / 4)));
+  EXPECT_EQ(*f.cr(1, 1), static_cast<int>(std::lround(128 + (red_yuv[2] - 128) / 4)));
+  int changed = 0;
+  for (size_t i = 0; i < before.size(); ++i) changed += before[i] != f.bytes[i];
+  EXPECT_EQ(changed, 3) << "one luma and two chroma samples";
+
+  // At an odd size the last chroma sample covers fewer pixels: (8, 6) alone.
+  cv::Mat corner(1, 1, CV_32FC4, cv::Scalar(255, 0, 0, 1));
+  blend_patch(v, cv::Point(8, 6), corner);
+  EXPECT_EQ(*f.cr(4, 3), static_cast<int>(std::lround(red_yuv[2])));
+}
+
+// The synthesised face composited into an I420 frame matches the face
+// composited into the same frame in RGB, within rounding: luma per pixel,
+// chroma against the RGB result averaged over each sample's pixels.
+TEST(Compositor, I420MatchesRgbWithinRounding) {
+  const auto source = testing_support::shipped_model("generic-ibug68.aam");
+  const auto target = testing_support::shipped_model("franck-ibug68.aam");
+  const int w = 321, h = 241;
+  // A head: the source's mean face, rendered over a warm background.
+  FitState pose;
+  pose.pose.scale = 55;
+  pose.pose.translation << 160, 120;
+  pose.params = Eigen::VectorXd::Zero(source->shape.modes());
+  const Shape head = shape_in_image(*source, pose);
+  cv::Mat bgr(h, w, CV_8UC3, cv::Scalar(90, 120, 150));
+  render_texture(*source->texture_frame, source->texture.mean.data(), head, bgr, PixelLayout::bgr());
+
+  I420Frame yuv(w, h, 7, 0xa5);
+  ImageView view = yuv.view();
+  FormattedImage formatted;
+  format_like(bgr, view, formatted);
+  copy_into(formatted, view);
+  const std::vector<uint8_t> before = yuv.bytes;
+  // The RGB frame is the I420 one, seen in RGB.
+  cv::Mat rgb_frame(h, w, CV_8UC3);
+  read_rgb(view, view.bounds(), rgb_frame);
+
+  const Eigen::VectorXd weights = checked_weights(*target->scheme, target->scheme->default_weights);
+  // The target's mean face, as the transfer synthesises it for a neutral source.
+  Shape synth_shape;
+  Eigen::VectorXf synth_texture;
+  TransferMatrix(source, target, 0.6).synthesise(Eigen::VectorXd::Zero(source->appearance_modes()), synth_shape,
+                                                 synth_texture);
+  Compositor in_yuv(target), in_rgb(target);
+  CompositeState state;
+  const cv::Rect a = in_yuv.draw(synth_shape, synth_texture, head, weights, view, state);
+  const cv::Rect b = in_rgb.draw(synth_shape, synth_texture, head, weights, rgb_frame, PixelLayout::rgb());
+  ASSERT_GT(a.area(), 1000);
+  EXPECT_EQ(a, b);
+
+  const YuvCoefficients& k = view.coefficients;
+  int worst_luma = 0, worst_chroma = 0, changed_luma = 0;
+  for (int r = 0; r < h; ++r)
+    for (int x = 0; x < w; ++x) {
+      const uint8_t* p = rgb_frame.ptr<uint8_t>(r) + 3 * x;
+      const float rgb[3] = {static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])};
+      float expected[3];
+      k.yuv_of(rgb, expected);
+      worst_luma = std::max(worst_luma, static_cast<int>(std::abs(*yuv.y(x, r) - expected[0]) + 0.5f));
+      changed_luma += *yuv.y(x, r) != before[static_cast<size_t>(r) * yuv.stride + x];
+      if (!a.contains(cv::Point(x, r))) ASSERT_EQ(*yuv.y(x, r), before[static_cast<size_t>(r) * yuv.stride + x]);
+    }
+  for (int r = 0; r < yuv.chroma_height; ++r)
+    for (int x = 0; x < yuv.chroma_width; ++x) {
+      float mean[3] = {0, 0, 0};
+      int n = 0;
+      for (int yy = 2 * r; yy < std::min(h, 2 * r + 2); ++yy)
+        for (int xx = 2 * x; xx < std::min(w, 2 * x + 2); ++xx, ++n)
+          for (int c = 0; c < 3; ++c) mean[c] += rgb_frame.ptr<uint8_t>(yy)[3 * xx + c];
+      for (float& m : mean) m /= static_cast<float>(n);
+      float expected[3];
+      k.yuv_of(mean, expected);
+      worst_chroma = std::max({worst_chroma, static_cast<int>(std::abs(*yuv.cb(x, r) - expected[1]) + 0.5f),
+                               static_cast<int>(std::abs(*yuv.cr(x, r) - expected[2]) + 0.5f)});
+    }
+  EXPECT_GT(changed_luma, a.area() / 3);
+  // RGB rounds each channel to a byte before it is seen as Y'CbCr here: a level or two.
+  EXPECT_LE(worst_luma, 2);
+  EXPECT_LE(worst_chroma, 2);
+  // Padding bytes (after each row of every plane) are never written.
+  for (int r = 0; r < h; ++r)
+    for (int x = w; x < yuv.stride; ++x) ASSERT_EQ(*yuv.y(x, r), 0xa5);
+}
