@@ -26,8 +26,11 @@
  * #GstAamFaceSwap:conceal, every face that is not swapped (not yet tracked,
  * not vouched for, beyond max-faces, or just lost) is blurred or pixelated
  * instead of being shown bare. Frames without a face pass through unchanged.
- * Only the colour bytes of the faces' regions are written: alpha and padding
- * bytes never are.
+ * It works in place on Y'CbCr (I420, YV12, NV12, NV21, YUY2, UYVY, Y42B,
+ * Y444, with the caps' matrix and range) and on packed RGB, at any size and
+ * stride, so it needs no videoconvert in front of a camera, a decoder or an
+ * encoder. Only the faces' regions are written (luma and chroma samples, or
+ * colour bytes): alpha and padding bytes never are.
  *
  * The models are loaded when the element starts (READY to PAUSED); a model or
  * scene that cannot be used makes that state change fail with an error that
@@ -66,14 +69,13 @@
  *
  * ## Example launch lines
  * |[
- * gst-launch-1.0 v4l2src ! videoconvert ! aamfaceswap alpha=0.8 conceal=blur ! videoconvert ! autovideosink
+ * gst-launch-1.0 v4l2src ! aamfaceswap alpha=0.8 conceal=blur ! videoconvert ! autovideosink
  * ]| Live face swap from a webcam onto the shipped target model, hiding any
- * face that cannot be swapped.
+ * face that cannot be swapped; the element works on the camera's YUY2.
  * |[
- * gst-launch-1.0 filesrc location=in.mp4 ! decodebin ! videoconvert ! \
- *     aamfaceswap ! videoconvert ! video/x-raw,format=I420 ! x264enc ! mp4mux ! \
- *     filesink location=out.mp4
- * ]| Face swap from file to file.
+ * gst-launch-1.0 filesrc location=in.mp4 ! decodebin ! aamfaceswap ! x264enc ! \
+ *     mp4mux ! filesink location=out.mp4
+ * ]| Face swap from file to file, on the decoder's I420: no conversion.
  */
 
 #ifdef HAVE_CONFIG_H

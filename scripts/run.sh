@@ -61,18 +61,20 @@ if [ "$camera" = 1 ] || { [ -z "$input" ] && [ -e /dev/video0 ]; }; then
   say "Recording $seconds s from the camera ($camera_source)"
   recorded="${output%.*}-camera.mp4"
   frames=$((seconds * 30))
-  # The camera as it is, and through the element.
-  gst-launch-1.0 -q -e $camera_source num-buffers="$frames" ! videoconvert ! tee name=t \
-    t. ! queue ! videoconvert ! video/x-raw,format=I420 ! x264enc tune=zerolatency ! mp4mux ! filesink location="$recorded" \
-    t. ! queue ! aamfaceswap $props ! videoconvert ! video/x-raw,format=I420 ! x264enc tune=zerolatency ! mp4mux ! \
+  # The camera as it is, and through the element, which takes the camera's
+  # YUY2 or I420 itself; videoconvert only turns YUY2 into x264enc's I420.
+  gst-launch-1.0 -q -e $camera_source num-buffers="$frames" ! tee name=t \
+    t. ! queue ! videoconvert ! x264enc tune=zerolatency ! mp4mux ! filesink location="$recorded" \
+    t. ! queue ! aamfaceswap $props ! videoconvert ! x264enc tune=zerolatency ! mp4mux ! \
     filesink location="$output"
   input=$recorded
 else
   [ -n "$input" ] || input=$(demo_clip)
   [ -f "$input" ] || { echo "no such input: $input" >&2; exit 1; }
   say "Face swap of $input"
-  gst-launch-1.0 -q filesrc location="$input" ! decodebin ! videoconvert ! aamfaceswap $props ! \
-    videoconvert ! video/x-raw,format=I420 ! x264enc ! mp4mux ! filesink location="$output"
+  # The decoder's I420 through the element into the encoder: no conversion.
+  gst-launch-1.0 -q filesrc location="$input" ! decodebin ! aamfaceswap $props ! \
+    x264enc ! mp4mux ! filesink location="$output"
 fi
 
 preview="${output%.*}-preview.png"

@@ -37,9 +37,10 @@ else
   fail "gst-inspect-1.0 aamfaceswap failed (is GST_PLUGIN_PATH the plugin's folder?)"
 fi
 
-# The webcam caps path (v4l2src's YUY2 640x480 at 30 fps), to EOS.
+# The webcam caps path (v4l2src's YUY2 640x480 at 30 fps) straight into the
+# element, to EOS.
 if launch videotestsrc num-buffers=60 ! video/x-raw,format=YUY2,width=640,height=480,framerate=30/1 \
-    ! videoconvert ! aamfaceswap ! videoconvert ! fakesink && grep -q 'Got EOS' "$tmp/log"; then
+    ! aamfaceswap ! video/x-raw,format=YUY2 ! fakesink && grep -q 'Got EOS' "$tmp/log"; then
   pass "webcam caps path reaches EOS"
 else
   cat "$tmp/log"; fail "webcam caps path"
@@ -47,7 +48,7 @@ fi
 
 # Webcam to file, with the test source in place of v4l2src.
 if launch -e videotestsrc num-buffers=30 ! video/x-raw,format=YUY2,width=640,height=480,framerate=30/1 \
-    ! videoconvert ! aamfaceswap ! videoconvert ! video/x-raw,format=I420 ! x264enc tune=zerolatency \
+    ! aamfaceswap ! videoconvert ! x264enc tune=zerolatency \
     ! mp4mux ! filesink location="$tmp/webcam.mp4" && [ -s "$tmp/webcam.mp4" ]; then
   pass "webcam recipe to an mp4 file"
 else
@@ -78,9 +79,10 @@ fi
 
 launch -e filesrc location="$tmp/face.png" ! decodebin ! imagefreeze num-buffers=25 ! videoconvert \
   ! video/x-raw,format=I420 ! x264enc ! mp4mux ! filesink location="$tmp/in.mp4" || fail "cannot make in.mp4"
-if launch filesrc location="$tmp/in.mp4" ! decodebin ! videoconvert ! aamfaceswap ! videoconvert \
-    ! video/x-raw,format=I420 ! x264enc ! mp4mux ! filesink location="$tmp/out.mp4" &&
-   launch -m filesrc location="$tmp/out.mp4" ! decodebin ! videoconvert ! aamfaceswap mode=track ! fakesink; then
+# The decoder's I420 through the element into the encoder, no conversion.
+if launch filesrc location="$tmp/in.mp4" ! decodebin ! aamfaceswap \
+    ! x264enc ! mp4mux ! filesink location="$tmp/out.mp4" &&
+   launch -m filesrc location="$tmp/out.mp4" ! decodebin ! aamfaceswap mode=track ! fakesink; then
   n=$(grep -c 'aamfaceswap, timestamp=.*tracked=(boolean)true' "$tmp/log")
   [ "$n" -ge 24 ] || fail "the swapped file has $n tracked frames, not 25"
   pass "file to file recipe ($n tracked frames in the output)"
