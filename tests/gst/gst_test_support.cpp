@@ -124,22 +124,9 @@ cv::Rect TestFrame::face_box(double margin) const {
 TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale, const GstVideoAlignment* align,
                      cv::Vec3b background, const aam::Model* model, double cx, double cy) {
   TestFrame f;
-  if (is_yuv(format)) {
-    // Drawn in BGRx, then converted; the padding keeps its own byte.
-    const TestFrame rgb = make_frame(GST_VIDEO_FORMAT_BGRx, width, height, face_scale, nullptr, background, model, cx, cy);
-    gst_video_info_set_format(&f.info, format, width, height);
-    if (align) {
-      GstVideoAlignment a = *align;
-      EXPECT_TRUE(gst_video_info_align(&f.info, &a));
-    }
-    f.padding = 0xa5;
-    const std::vector<guint8> converted = convert_bytes(rgb.info, rgb.bytes, f.info);
-    f.bytes.assign(converted.size(), f.padding);
-    for_each_sample(f.info, [&](size_t at, int, int, int) { f.bytes[at] = converted[at]; });
-    f.face = rgb.face;
-    f.faces = rgb.faces;
-    return f;
-  }
+  if (is_yuv(format))  // drawn in BGRx, then converted
+    return converted(make_frame(GST_VIDEO_FORMAT_BGRx, width, height, face_scale, nullptr, background, model, cx, cy),
+                     format, align);
   gst_video_info_set_format(&f.info, format, width, height);
   if (align) {
     GstVideoAlignment a = *align;
@@ -165,6 +152,23 @@ TestFrame make_frame(GstVideoFormat format, int width, int height, double face_s
     add_face(f, face_scale, cx < 0 ? width / 2.0 : cx, cy < 0 ? height / 2.0 : cy, model);
     f.face = f.faces.front();
   }
+  return f;
+}
+
+TestFrame converted(const TestFrame& rgb, GstVideoFormat format, const GstVideoAlignment* align) {
+  TestFrame f;
+  gst_video_info_set_format(&f.info, format, GST_VIDEO_INFO_WIDTH(&rgb.info), GST_VIDEO_INFO_HEIGHT(&rgb.info));
+  if (align) {
+    GstVideoAlignment a = *align;
+    EXPECT_TRUE(gst_video_info_align(&f.info, &a));
+  }
+  f.padding = 0xa5;
+  const std::vector<guint8> bytes = convert_bytes(rgb.info, rgb.bytes, f.info);
+  // The padding keeps its own byte.
+  f.bytes.assign(bytes.size(), f.padding);
+  for_each_sample(f.info, [&](size_t at, int, int, int) { f.bytes[at] = bytes[at]; });
+  f.face = rgb.face;
+  f.faces = rgb.faces;
   return f;
 }
 

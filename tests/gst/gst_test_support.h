@@ -57,6 +57,9 @@ struct TestFrame {
 TestFrame make_frame(GstVideoFormat format, int width, int height, double face_scale,
                      const GstVideoAlignment* align = nullptr, cv::Vec3b background = {150, 120, 90},
                      const aam::Model* model = nullptr, double cx = -1, double cy = -1);
+// A packed RGB frame (its faces drawn) converted into a Y'CbCr `format` by
+// GstVideoConverter, with `align` padding holding `padding`.
+TestFrame converted(const TestFrame& packed, GstVideoFormat format, const GstVideoAlignment* align = nullptr);
 // Draws one more mean face of `model` (the generic one by default) into `f`.
 void add_face(TestFrame& f, double scale, double cx, double cy, const aam::Model* model = nullptr);
 // The same frame as a BGR cv::Mat (for writing image files).

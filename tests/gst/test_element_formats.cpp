@@ -4,7 +4,11 @@
 #include <cmath>
 #include <cstdio>
 
+#include <algorithm>
+#include <opencv2/imgcodecs.hpp>
+
 #include "gst_test_support.h"
+#include "test_support.h"
 
 using namespace gsttest;
 
@@ -303,3 +307,75 @@ INSTANTIATE_TEST_SUITE_P(OddSizes, PaddedYuv,
                            return format_name(std::get<0>(info.param)) + "_" + std::to_string(p.width) + "x" +
                                   std::to_string(p.height);
                          });
+
+// Conceal, the track mode and expression transfer write Y'CbCr too.
+TEST_P(EveryYuvFormat, ConcealsTheFaceBeyondMaxFacesAndNothingElse) {
+  TestFrame rgb = make_frame(GST_VIDEO_FORMAT_BGRx, 1280, 480, 90, nullptr, {150, 120, 90}, nullptr, 320, 240);
+  add_face(rgb, 90, 960, 240);
+  const TestFrame frame = converted(rgb, GetParam());
+  Harness h({{"max-faces", "1"}, {"conceal", "pixelate"}});
+  h.set_caps(frame.info);
+  FrameMessage m;
+  const std::vector<guint8> out = h.process_bytes(frame, &m);
+  ASSERT_EQ(m.faces.size(), 2u);
+  EXPECT_EQ(std::count_if(m.faces.begin(), m.faces.end(), [](const FaceMessage& f) { return f.swapped; }), 1);
+  EXPECT_EQ(std::count_if(m.faces.begin(), m.faces.end(), [](const FaceMessage& f) { return f.concealed; }), 1);
+  TestFrame left = frame, right = frame;
+  left.face = frame.faces[0];
+  right.face = frame.faces[1];
+  EXPECT_GT(compare_bytes(frame, out, left.face_box(0.1)).colour_inside, 500);
+  EXPECT_GT(compare_bytes(frame, out, right.face_box(0.1)).colour_inside, 500);
+  const ByteDiff d = compare_bytes(frame, out, left.face_box(0.8) | right.face_box(0.8));
+  EXPECT_EQ(d.colour_outside, 0);
+  EXPECT_EQ(d.padding, 0);
+}
+
+TEST_P(EveryYuvFormat, TrackModeDrawsGreenDots) {
+  const TestFrame frame = make_frame(GetParam(), 640, 480, 90);
+  const std::vector<guint8> out = swapped(frame, Properties{{"mode", "track"}});
+  const ByteDiff d = compare_bytes(frame, out, frame.face_box(0.05));
+  EXPECT_EQ(d.colour_outside + d.padding, 0);
+  EXPECT_GT(d.colour_inside, 68) << "one dot per landmark at least";
+  // The changed pixels, seen in RGB, are green.
+  const GstVideoInfo rgb = bgrx_info(frame.info);
+  const std::vector<guint8> before = convert_bytes(frame.info, frame.bytes, rgb);
+  const std::vector<guint8> after = convert_bytes(frame.info, out, rgb);
+  long green = 0, changed = 0;
+  for (size_t at = 0; at + 4 <= after.size(); at += 4) {
+    if (std::abs(after[at + 1] - before[at + 1]) < 40) continue;
+    ++changed;
+    green += after[at + 1] > after[at] + 60 && after[at + 1] > after[at + 2] + 60;
+  }
+  EXPECT_GT(changed, 68);
+  // A dot is two or three pixels across: its chroma is shared with the pixels
+  // around it (as subsampling an RGB dot would), so its edge is paler.
+  EXPECT_GT(green, 0.75 * changed);
+}
+
+TEST_P(EveryYuvFormat, ExpressionTransferShowsTheScene) {
+  testing_support::TempDir dir;
+  const cv::Vec3b scene_colour{60, 90, 200};
+  const std::string scene_path = dir.file("scene.png");
+  ASSERT_TRUE(cv::imwrite(scene_path, bgr_frame(640, 480, 90, scene_colour, *franck_model())));
+  const TestFrame scene = make_frame(GST_VIDEO_FORMAT_BGRx, 640, 480, 90, nullptr, scene_colour, franck_model().get());
+  const TestFrame face = make_frame(GetParam(), 640, 480, 80, nullptr, {150, 120, 90}, nullptr, 260, 220);
+  const std::vector<guint8> out =
+      swapped(face, Properties{{"mode", "expression-transfer"}, {"target-scene", scene_path}});
+  const std::vector<guint8> seen = convert_bytes(face.info, out, scene.info);
+  // Outside its face the frame is the scene, as the scene itself looks after
+  // GstVideoConverter's round trip through the format (which is not exact).
+  const std::vector<guint8> expected = convert_bytes(face.info, convert_bytes(scene.info, scene.bytes, face.info),
+                                                     scene.info);
+  const cv::Rect box = scene.face_box(0.15);
+  double sum = 0;
+  long n = 0;
+  for (int y = 0; y < 480; ++y)
+    for (int x = 0; x < 640; ++x) {
+      if (box.contains(cv::Point(x, y))) continue;
+      const size_t at = static_cast<size_t>(y) * GST_VIDEO_INFO_PLANE_STRIDE(&scene.info, 0) + 4 * x;
+      for (int c = 0; c < 3; ++c) sum += std::abs(seen[at + c] - expected[at + c]);
+      ++n;
+    }
+  EXPECT_LT(sum / (3.0 * n), 1.0);
+  EXPECT_GT(compare_bytes(face, out, box).colour_inside, 10000) << "the frame shows the scene";
+}
