@@ -104,6 +104,61 @@ void rgb_at(const ImageView& v, int x, int y, float rgb[3]) {
   v.coefficients.rgb_of(*v.y.at_pixel(x, y), *v.cb.at_pixel(x, y), *v.cr.at_pixel(x, y), rgb);
 }
 
+namespace {
+
+// shrink_to_bgr by OpenCV's vectorised resize and transform, for luma one
+// byte per sample and chroma in planes of its own or interleaved Cb Cr (I420,
+// YV12, Y42B, Y444, NV12, NV21); false for other layouts (YUY2, UYVY).
+bool shrink_planes_to_bgr(const ImageView& v, cv::Rect roi, cv::Size size, cv::Mat& out) {
+  if (v.y.pixel_stride != 1) return false;
+  const bool planar = v.cb.pixel_stride == 1 && v.cr.pixel_stride == 1;
+  const bool interleaved = v.cb.pixel_stride == 2 && v.cr.pixel_stride == 2 && std::abs(v.cr.data - v.cb.data) == 1;
+  if (!planar && !interleaved) return false;
+  const int xs = v.cb.x_shift, ys = v.cb.y_shift;
+  const int cw = (v.width + (1 << xs) - 1) >> xs, ch = (v.height + (1 << ys) - 1) >> ys;
+  const cv::Rect croi = cv::Rect(cv::Point(roi.x >> xs, roi.y >> ys),
+                                 cv::Point((roi.br().x + (1 << xs) - 1) >> xs, (roi.br().y + (1 << ys) - 1) >> ys)) &
+                        cv::Rect(0, 0, cw, ch);
+  thread_local cv::Mat luma, chroma[2], ycc;
+  const cv::Mat y_plane(v.height, v.width, CV_8UC1, v.y.data, static_cast<size_t>(v.y.row_stride));
+  cv::resize(y_plane(roi), luma, size, 0, 0, cv::INTER_AREA);
+  if (planar) {
+    const cv::Mat cb(ch, cw, CV_8UC1, v.cb.data, static_cast<size_t>(v.cb.row_stride));
+    const cv::Mat cr(ch, cw, CV_8UC1, v.cr.data, static_cast<size_t>(v.cr.row_stride));
+    cv::resize(cb(croi), chroma[0], size, 0, 0, cv::INTER_LINEAR);
+    cv::resize(cr(croi), chroma[1], size, 0, 0, cv::INTER_LINEAR);
+    const cv::Mat in[3] = {luma, chroma[0], chroma[1]};
+    const int map[6] = {0, 0, 1, 1, 2, 2};
+    ycc.create(size, CV_8UC3);
+    cv::mixChannels(in, 3, &ycc, 1, map, 3);
+  } else {
+    const bool cb_first = v.cb.data < v.cr.data;
+    const cv::Mat pairs(ch, cw, CV_8UC2, cb_first ? v.cb.data : v.cr.data, static_cast<size_t>(v.cb.row_stride));
+    cv::resize(pairs(croi), chroma[0], size, 0, 0, cv::INTER_LINEAR);
+    const cv::Mat in[2] = {luma, chroma[0]};
+    // Y, then Cb and Cr from the pairs in their order.
+    const int map[6] = {0, 0, cb_first ? 1 : 2, 1, cb_first ? 2 : 1, 2};
+    ycc.create(size, CV_8UC3);
+    cv::mixChannels(in, 2, &ycc, 1, map, 3);
+  }
+  // b g r = to_rgb · (y cb cr − offset), rows in b g r order.
+  const YuvCoefficients& k = v.coefficients;
+  cv::Matx34f m;
+  for (int row = 0; row < 3; ++row) {
+    const int c = 2 - row;
+    float shift = 0;
+    for (int j = 0; j < 3; ++j) {
+      m(row, j) = k.to_rgb[c][j];
+      shift -= k.to_rgb[c][j] * k.offset[j];
+    }
+    m(row, 3) = shift;
+  }
+  cv::transform(ycc, out, m);
+  return true;
+}
+
+}  // namespace
+
 void shrink_to_bgr(const ImageView& v, cv::Rect roi, int factor, cv::Mat& out) {
   check_view(v);
   roi &= v.bounds();
@@ -113,6 +168,7 @@ void shrink_to_bgr(const ImageView& v, cv::Rect roi, int factor, cv::Mat& out) {
     out.release();
     return;
   }
+  if (v.is_yuv() && shrink_planes_to_bgr(v, roi, cv::Size(w, h), out)) return;
   out.create(h, w, CV_8UC3);
   const float area = static_cast<float>(factor * factor);
   for (int oy = 0; oy < h; ++oy) {

@@ -195,3 +195,48 @@ TEST(Compositor, I420MatchesRgbWithinRounding) {
   for (int r = 0; r < h; ++r)
     for (int x = w; x < yuv.stride; ++x) ASSERT_EQ(*yuv.y(x, r), 0xa5);
 }
+
+// The detector's shrunk BGR copy of a Y'CbCr frame (planar, and with Cb and
+// Cr interleaved either way) is the frame seen in RGB, shrunk.
+TEST(ShrinkToBgr, MatchesTheFrameSeenInRgb) {
+  I420Frame f(641, 479, 9, 0);
+  for (int r = 0; r < f.height; ++r)
+    for (int x = 0; x < f.width; ++x) *f.y(x, r) = static_cast<uint8_t>(40 + (x * 150) / f.width + (r % 40));
+  for (int r = 0; r < f.chroma_height; ++r)
+    for (int x = 0; x < f.chroma_width; ++x)
+      *f.cb(x, r) = static_cast<uint8_t>(100 + (x * 60) / f.chroma_width), *f.cr(x, r) = static_cast<uint8_t>(150 - r / 8);
+  const ImageView planar = f.view();
+  // The same chroma interleaved, Cb first (NV12) and Cr first (NV21).
+  std::vector<uint8_t> pairs(static_cast<size_t>(2 * f.chroma_width) * f.chroma_height);
+  for (int r = 0; r < f.chroma_height; ++r)
+    for (int x = 0; x < f.chroma_width; ++x) {
+      pairs[2 * (r * f.chroma_width + x)] = *f.cb(x, r);
+      pairs[2 * (r * f.chroma_width + x) + 1] = *f.cr(x, r);
+    }
+  const ComponentView luma{f.y(0, 0), 1, f.stride, 0, 0};
+  const ImageView nv12 = ImageView::ycbcr(f.width, f.height, luma, ComponentView{pairs.data(), 2, 2 * f.chroma_width, 1, 1},
+                                          ComponentView{pairs.data() + 1, 2, 2 * f.chroma_width, 1, 1},
+                                          planar.coefficients);
+  const ImageView nv21_swapped = ImageView::ycbcr(f.width, f.height, luma,
+                                                  ComponentView{pairs.data() + 1, 2, 2 * f.chroma_width, 1, 1},
+                                                  ComponentView{pairs.data(), 2, 2 * f.chroma_width, 1, 1},
+                                                  planar.coefficients);
+  cv::Mat rgb, expected;
+  read_rgb(planar, planar.bounds(), rgb);
+  cv::cvtColor(rgb, rgb, cv::COLOR_RGB2BGR);
+  const cv::Rect roi(13, 7, 600, 450);
+  cv::resize(rgb(roi), expected, cv::Size(300, 225), 0, 0, cv::INTER_AREA);
+  for (const ImageView* v : {&planar, &nv12}) {
+    cv::Mat out;
+    shrink_to_bgr(*v, roi, 2, out);
+    ASSERT_EQ(out.size(), expected.size());
+    cv::Mat diff;
+    cv::absdiff(out, expected, diff);
+    EXPECT_LT(cv::mean(diff)[0] + cv::mean(diff)[1] + cv::mean(diff)[2], 6.0);
+  }
+  // Cb and Cr swapped: the picture's colours are not the same.
+  cv::Mat out, diff;
+  shrink_to_bgr(nv21_swapped, roi, 2, out);
+  cv::absdiff(out, expected, diff);
+  EXPECT_GT(cv::mean(diff)[0] + cv::mean(diff)[2], 20.0);
+}
