@@ -1167,10 +1167,16 @@ gst_aam_face_swap_set_info (GstVideoFilter * filter, GstCaps *,
     st->height = GST_VIDEO_INFO_HEIGHT (in_info);
     st->reset_pending = true;
   }
-  GST_DEBUG_OBJECT (self, "%s %dx%d%s", gst_video_format_to_string
-      (GST_VIDEO_INFO_FORMAT (in_info)), st->width, st->height,
-      st->frame_view == ycbcr_view ? (st->yuv.matrix.kr == 0.2126 ?
-          ", BT.709 matrix" : ", BT.601 matrix") : "");
+  if (st->frame_view == ycbcr_view)
+    GST_DEBUG_OBJECT (self, "%s %dx%d, Y'CbCr Kr %.4f Kb %.4f, %s range",
+        gst_video_format_to_string (GST_VIDEO_INFO_FORMAT (in_info)),
+        st->width, st->height, st->yuv.matrix.kr, st->yuv.matrix.kb,
+        st->yuv.matrix.full_range ? "full" : "studio");
+  else
+    GST_DEBUG_OBJECT (self, "%s %dx%d, r g b at bytes %d %d %d of %d",
+        gst_video_format_to_string (GST_VIDEO_INFO_FORMAT (in_info)),
+        st->width, st->height, st->layout.r, st->layout.g, st->layout.b,
+        st->layout.channels);
   return TRUE;
 }
 

@@ -172,7 +172,9 @@ TEST(Compositor, I420MatchesRgbWithinRounding) {
       k.yuv_of(rgb, expected);
       worst_luma = std::max(worst_luma, static_cast<int>(std::abs(*yuv.y(x, r) - expected[0]) + 0.5f));
       changed_luma += *yuv.y(x, r) != before[static_cast<size_t>(r) * yuv.stride + x];
-      if (!a.contains(cv::Point(x, r))) ASSERT_EQ(*yuv.y(x, r), before[static_cast<size_t>(r) * yuv.stride + x]);
+      if (!a.contains(cv::Point(x, r))) {
+        ASSERT_EQ(*yuv.y(x, r), before[static_cast<size_t>(r) * yuv.stride + x]);
+      }
     }
   for (int r = 0; r < yuv.chroma_height; ++r)
     for (int x = 0; x < yuv.chroma_width; ++x) {
