@@ -91,7 +91,7 @@ main (int argc, char **argv)
   /* fakesink sync=true plays in real time (25 frames a second). */
   if (argc > 1)
     pipeline = gst_parse_launch ("filesrc name=file ! decodebin ! videoconvert "
-        "! imagefreeze num-buffers=50 ! videoconvert ! aamfaceswap name=swap "
+        "! imagefreeze num-buffers=50 ! aamfaceswap name=swap "
         "! fakesink sync=true", &error);
   else
     pipeline = gst_parse_launch ("videotestsrc num-buffers=50 ! videoconvert "

@@ -22,11 +22,11 @@ def main():
     if len(sys.argv) > 1:
         pipeline = Gst.parse_launch(
             "filesrc name=file ! decodebin ! videoconvert ! imagefreeze num-buffers=50 "
-            "! videoconvert ! aamfaceswap name=swap ! fakesink sync=true")
+            "! aamfaceswap name=swap ! fakesink sync=true")
         pipeline.get_by_name("file").set_property("location", sys.argv[1])
     else:
         pipeline = Gst.parse_launch(
-            "videotestsrc num-buffers=50 ! videoconvert ! aamfaceswap name=swap ! fakesink sync=true")
+            "videotestsrc num-buffers=50 ! aamfaceswap name=swap ! fakesink sync=true")
     swap = pipeline.get_by_name("swap")
     loop = GLib.MainLoop()
     state = {"frames": 0, "status": 0}
