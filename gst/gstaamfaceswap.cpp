@@ -103,6 +103,22 @@
 GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define GST_CAT_DEFAULT gst_aam_face_swap_debug
 
+/* The settings are guarded by the object lock, a GMutex: GLib is not built
+ * for ThreadSanitizer, which cannot see its futexes, so under TSan
+ * (scripts/tsan.sh) the lock is also announced to it as an acquire and a
+ * release on the object. Without TSan these are the plain object lock. */
+#if defined(__SANITIZE_THREAD__)
+extern "C" void __tsan_acquire (void *addr);
+extern "C" void __tsan_release (void *addr);
+#define SETTINGS_LOCK(obj) \
+  G_STMT_START { GST_OBJECT_LOCK (obj); __tsan_acquire (obj); } G_STMT_END
+#define SETTINGS_UNLOCK(obj) \
+  G_STMT_START { __tsan_release (obj); GST_OBJECT_UNLOCK (obj); } G_STMT_END
+#else
+#define SETTINGS_LOCK(obj) GST_OBJECT_LOCK (obj)
+#define SETTINGS_UNLOCK(obj) GST_OBJECT_UNLOCK (obj)
+#endif
+
 #define DEFAULT_SOURCE_MODEL_FILE "generic-ibug68.aam"
 #define DEFAULT_TARGET_MODEL_FILE "franck-ibug68.aam"
 #define DEFAULT_PROP_MODE GST_AAM_FACE_SWAP_MODE_FACE_SWAP
@@ -593,9 +609,9 @@ build_worker (GstAamFaceSwap * self)
       /* Deciding to stop under the mutex that request_build() takes means a
        * change made meanwhile is either seen here or starts a new worker. */
       std::lock_guard<std::mutex> lock (st->mutex);
-      GST_OBJECT_LOCK (self);
+      SETTINGS_LOCK (self);
       settings = st->settings;
-      GST_OBJECT_UNLOCK (self);
+      SETTINGS_UNLOCK (self);
       key = BuildKey (settings);
       if (!st->started || key == st->requested) {
         st->worker_running = false;
@@ -922,11 +938,11 @@ refuse_at (GstAamFaceSwap * self, const std::string & text, const gchar * file,
 {
   g_warning ("%s: %s", GST_OBJECT_NAME (self), text.c_str ());
   GST_WARNING_OBJECT (self, "%s", text.c_str ());
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   const bool has_bus = GST_ELEMENT_BUS (self) != NULL;
   if (!has_bus)
     self->state->unposted_refusals.push_back ({text, file, function, line});
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
   if (has_bus)
     gst_element_message_full (GST_ELEMENT (self), GST_MESSAGE_WARNING,
         GST_RESOURCE_ERROR, GST_RESOURCE_ERROR_SETTINGS,
@@ -938,9 +954,9 @@ static void
 post_unposted_refusals (GstAamFaceSwap * self)
 {
   std::vector<Refusal> refusals;
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   refusals.swap (self->state->unposted_refusals);
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
   for (const Refusal & r:refusals)
     gst_element_message_full (GST_ELEMENT (self), GST_MESSAGE_WARNING,
         GST_RESOURCE_ERROR, GST_RESOURCE_ERROR_SETTINGS,
@@ -973,9 +989,9 @@ set_landmark_weights (GstAamFaceSwap * self, const GValue * value)
         "previous weights)");
     return;
   }
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   self->state->settings.options.weights = std::move (weights);
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
 }
 
 static void
@@ -993,7 +1009,7 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
     return;
   }
 
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   Settings & s = st->settings;
   aam::SwapOptions & o = s.options;
   switch (prop_id) {
@@ -1067,7 +1083,7 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
       break;
   }
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
 
   if (rebuild)
     request_build (self);
@@ -1089,7 +1105,7 @@ gst_aam_face_swap_get_property (GObject * object, guint prop_id,
   GstAamFaceSwap *self = GST_AAM_FACE_SWAP (object);
   AamFaceSwapState *st = self->state;
 
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   const Settings & s = st->settings;
   const aam::SwapOptions & o = s.options;
   switch (prop_id) {
@@ -1161,7 +1177,7 @@ gst_aam_face_swap_get_property (GObject * object, guint prop_id,
       G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
       break;
   }
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
 }
 
 /* Loads the models (and scene) like gstonnxinference: a file that cannot be
@@ -1173,9 +1189,9 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
   AamFaceSwapState *st = self->state;
 
   post_unposted_refusals (self);
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   const Settings settings = st->settings;
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
 
   aam::ModelCache models;
   BuildProblem failure;
@@ -1204,9 +1220,9 @@ gst_aam_face_swap_start (GstBaseTransform * trans)
     st->reset_causes = 0;
     st->live = -1;
     /* A build setting changed while this build ran: build again. */
-    GST_OBJECT_LOCK (self);
+    SETTINGS_LOCK (self);
     const bool changed = BuildKey (st->settings) != st->requested;
-    GST_OBJECT_UNLOCK (self);
+    SETTINGS_UNLOCK (self);
     if (changed && !st->worker_running)
       problem = start_worker_locked (self);
   }
@@ -1589,9 +1605,9 @@ track_frame (GstAamFaceSwap * self, GstVideoFrame * frame)
   st->frame_tracked = false;
 
   /* Copied into a buffer kept from frame to frame: no allocation. */
-  GST_OBJECT_LOCK (self);
+  SETTINGS_LOCK (self);
   st->wanted = st->settings;
-  GST_OBJECT_UNLOCK (self);
+  SETTINGS_UNLOCK (self);
   Settings & want = st->wanted;
   if (want.detection == GST_AAM_FACE_SWAP_DETECTION_AUTO && st->live < 0)
     st->live = upstream_is_live (self);

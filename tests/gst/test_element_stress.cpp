@@ -3,7 +3,7 @@
 // settings, where detection runs) while frames are pushed. Every frame must
 // come out, no warning may be posted (every value is valid), and the values
 // read back at the end are the last ones set. Run under ThreadSanitizer by
-// scripts/sanitize.sh (docs/reliability.md): no report may involve the
+// scripts/tsan.sh (docs/reliability.md): no report may involve the
 // element's own state.
 #include <atomic>
 #include <thread>
