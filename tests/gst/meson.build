@@ -81,13 +81,15 @@ test('bench_element', bench_element, env : bench_env, suite : 'bench', depends :
   timeout : 1200, is_parallel : false)
 
 # Resident memory over 100,000 frames without a face and 20,000 with a
-# tracked one (prints figures, never fails on them; docs/reliability.md).
+# tracked one (prints figures, never fails on them; docs/reliability.md):
+# `meson test --benchmark bench_soak`. The suite's run is a fifth as long
+# (the whole run took 16 minutes of a loaded CI machine).
 bench_soak = executable('bench_soak', 'bench_soak.cpp', dependencies : gst_test_support_dep)
 soak_env = environment(gst_test_vars)
 soak_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_soak.bin')
 benchmark('bench_soak', bench_soak, env : soak_env, depends : aamfaceswap_plugin, timeout : 1800)
-test('bench_soak', bench_soak, env : soak_env, suite : 'bench', depends : aamfaceswap_plugin,
-  timeout : 1800, is_parallel : false)
+test('bench_soak', bench_soak, args : ['20000', '4000'], env : soak_env, suite : 'bench',
+  depends : aamfaceswap_plugin, timeout : 1800, is_parallel : false)
 # An installed tree, moved after installing, still finds its models; the
 # plugin's package, origin and release date (issue 11).
 meson_exe = find_program('meson')
