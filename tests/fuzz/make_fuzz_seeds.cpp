@@ -19,6 +19,7 @@
 #include <random>
 #include <string>
 
+#include "aam/detector.h"
 #include "aam/fitter.h"
 #include "aam/landmark_io.h"
 #include "aam/model_io.h"
@@ -138,9 +139,10 @@ void model_seeds(const fs::path& dir) {
                                           testing_support::write_synthetic_dataset(faces.path(), 8, 5, 120), o);
   write_bytes(dir / "synthetic-nofit.aam", aam::serialise_model(synthetic));
   synthetic.fitting = small_fitting(synthetic, aam::FittingData());
-  aam::DetectorCalibration& d = synthetic.fitting->detector;
-  d.cascade = "haarcascades/haarcascade_frontalface_alt2.xml";
+  aam::DetectorCalibration d;
+  d.detector = aam::kHaarCascade;
   d.scale_ratio = 1.1, d.offset_y = 0.05, d.scale_sd = 0.1, d.offset_sd = 0.05, d.rotation_sd = 0.05;
+  synthetic.fitting->detectors = {d};
   const auto bytes = aam::serialise_model(synthetic);
   aam::parse_model(bytes.data(), bytes.size(), "synthetic");
   write_bytes(dir / "synthetic.aam", bytes);
