@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "aam/face_swap.h"
+#include "aam/face_tracks.h"
 #include "aam/dataset.h"
 #include "aam/fitter_training.h"
 #include "data_sets.h"
@@ -46,11 +47,6 @@ struct GateRun {
   }
 };
 
-cv::Rect box_of(const Shape& s) {
-  const double x0 = s.col(0).minCoeff(), x1 = s.col(0).maxCoeff(), y0 = s.col(1).minCoeff(), y1 = s.col(1).maxCoeff();
-  return cv::Rect(cv::Point(static_cast<int>(x0), static_cast<int>(y0)), cv::Point(static_cast<int>(x1), static_cast<int>(y1)));
-}
-
 GateRun run(FaceSwapper& swapper, const std::vector<TrainingImage>& stills) {
   GateRun r;
   const LandmarkScheme& scheme = scheme_by_name("ibug68");
@@ -61,7 +57,7 @@ GateRun run(FaceSwapper& swapper, const std::vector<TrainingImage>& stills) {
     swapper.reset();  // an unrelated photo: searched afresh
     const cv::Mat original = img.clone();
     const auto& reports = swapper.process(img, PixelLayout::bgr());
-    const cv::Rect truth_box = box_of(im.shape);
+    const cv::Rect truth_box = face_region(im.shape);
     bool pasted_on_it = false;
     for (const FaceReport& f : reports) {
       if (f.outcome != FaceOutcome::Swapped || f.landmarks.rows() == 0) continue;
