@@ -222,65 +222,48 @@ cv::Rect blend_patch(ImageView& v, cv::Point origin, const cv::Mat& patch) {
       }
     }
   } else {
-    YCbCrBlender blender(v, area);
+    const YuvCoefficients& k = v.coefficients;
     for (int y = area.y; y < area.br().y; ++y) {
+      uint8_t* py = v.y.at_pixel(area.x, y);
       const float* p = patch_at(area.x, y);
-      for (int x = area.x; x < area.br().x; ++x, p += 4)
-        if (p[3] > 0.0f) blender.blend(x, y, p);
+      for (int x = area.x; x < area.br().x; ++x, py += v.y.pixel_stride, p += 4) {
+        const float a = p[3];
+        if (!(a > 0.0f)) continue;
+        const float over = a * k.offset[0] + k.to_yuv[0][0] * p[0] + k.to_yuv[0][1] * p[1] + k.to_yuv[0][2] * p[2];
+        *py = to_byte(over + (1.0f - a) * *py);
+        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+      }
     }
-    return blender.finish();
+    if (x1 < 0) return {};
+    // Chroma: each sample blended with the patch's mean over the pixels it covers.
+    const int xs = v.cb.x_shift, ys = v.cb.y_shift;
+    for (int sy = y0 >> ys; sy <= y1 >> ys; ++sy) {
+      const int py0 = std::max(sy << ys, area.y), py1 = std::min((sy + 1) << ys, area.br().y);
+      const int rows = footprint(sy, ys, v.height);
+      for (int sx = x0 >> xs; sx <= x1 >> xs; ++sx) {
+        const int px0 = std::max(sx << xs, area.x), px1 = std::min((sx + 1) << xs, area.br().x);
+        float sum[4] = {0, 0, 0, 0};
+        for (int yy = py0; yy < py1; ++yy) {
+          const float* p = patch_at(px0, yy);
+          for (int xx = px0; xx < px1; ++xx, p += 4)
+            for (int c = 0; c < 4; ++c) sum[c] += p[c];
+        }
+        if (!(sum[3] > 0.0f)) continue;
+        const float n = static_cast<float>(rows * footprint(sx, xs, v.width));
+        const float a = sum[3] / n;
+        uint8_t* pcb = v.cb.sample(sx, sy);
+        uint8_t* pcr = v.cr.sample(sx, sy);
+        const float over_cb = (sum[3] * k.offset[1] + k.to_yuv[1][0] * sum[0] + k.to_yuv[1][1] * sum[1] +
+                               k.to_yuv[1][2] * sum[2]) / n;
+        const float over_cr = (sum[3] * k.offset[2] + k.to_yuv[2][0] * sum[0] + k.to_yuv[2][1] * sum[1] +
+                               k.to_yuv[2][2] * sum[2]) / n;
+        *pcb = to_byte(over_cb + (1.0f - a) * *pcb);
+        *pcr = to_byte(over_cr + (1.0f - a) * *pcr);
+      }
+    }
   }
   if (x1 < 0) return {};
   return {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
-}
-
-YCbCrBlender::YCbCrBlender(ImageView& view, cv::Rect area)
-    : view_(view),
-      area_(area & view.bounds()),
-      xs_(view.cb.x_shift),
-      ys_(view.cb.y_shift),
-      sx0_(area_.x >> xs_),
-      sy0_(area_.y >> ys_),
-      sums_([]() -> cv::Mat& {
-        thread_local cv::Mat sums;  // grows to the largest face, then reused
-        return sums;
-      }()) {
-  if (!view.is_yuv()) throw std::invalid_argument("YCbCrBlender needs a Y'CbCr frame");
-  check_view(view);
-  if (area_.empty()) {
-    sums_.create(1, 1, CV_32FC4);
-    return;
-  }
-  const int columns = ((area_.br().x - 1) >> xs_) - sx0_ + 1, rows = ((area_.br().y - 1) >> ys_) - sy0_ + 1;
-  sums_.create(rows, columns, CV_32FC4);
-  sums_.setTo(cv::Scalar::all(0));
-}
-
-cv::Rect YCbCrBlender::finish() {
-  if (x1_ < 0) return {};
-  const YuvCoefficients& k = view_.coefficients;
-  for (int sy = y0_ >> ys_; sy <= y1_ >> ys_; ++sy) {
-    const float* sum = sums_.ptr<float>(sy - sy0_) + 4 * ((x0_ >> xs_) - sx0_);
-    const int rows = footprint(sy, ys_, view_.height);
-    for (int sx = x0_ >> xs_; sx <= x1_ >> xs_; ++sx, sum += 4) {
-      if (!(sum[3] > 0.0f)) continue;
-      // The mean over every pixel the sample covers: pixels that got
-      // nothing (outside the face) count as transparent.
-      const float n = static_cast<float>(rows * footprint(sx, xs_, view_.width));
-      const float a = std::min(1.0f, sum[3] / n);
-      uint8_t* pcb = view_.cb.sample(sx, sy);
-      uint8_t* pcr = view_.cr.sample(sx, sy);
-      const float over_cb =
-          (sum[3] * k.offset[1] + k.to_yuv[1][0] * sum[0] + k.to_yuv[1][1] * sum[1] + k.to_yuv[1][2] * sum[2]) / n;
-      const float over_cr =
-          (sum[3] * k.offset[2] + k.to_yuv[2][0] * sum[0] + k.to_yuv[2][1] * sum[1] + k.to_yuv[2][2] * sum[2]) / n;
-      *pcb = to_byte(over_cb + (1.0f - a) * *pcb);
-      *pcr = to_byte(over_cr + (1.0f - a) * *pcr);
-    }
-  }
-  const cv::Rect written(x0_, y0_, x1_ - x0_ + 1, y1_ - y0_ + 1);
-  x1_ = -1;  // finished: a second call writes nothing
-  return written;
 }
 
 void read_rgb(const ImageView& v, cv::Rect roi, cv::Mat& rgb) {

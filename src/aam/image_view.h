@@ -15,8 +15,6 @@
 // a chroma sample at the mask's edge is blended by the mask's mean over it.
 #pragma once
 
-#include <algorithm>
-#include <climits>
 #include <cstddef>
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -118,44 +116,6 @@ void shrink_to_bgr(const ImageView& view, cv::Rect roi, int factor, cv::Mat& out
 // a = 0 only are not written. Packed RGB writes only colour bytes. Returns
 // the written luma rectangle.
 cv::Rect blend_patch(ImageView& view, cv::Point origin, const cv::Mat& patch);
-
-// Blends premultiplied pixels (a·R, a·G, a·B, a; R, G, B in [0, 255], a in
-// (0, 1]) into a Y'CbCr frame one at a time, as a rasteriser makes them:
-// each pixel's luma is written at once, and its colour is summed into the
-// chroma sample that covers it; finish() then blends every chroma sample
-// that got a pixel by the mean over the pixels it covers, as blend_patch
-// does. No frame-sized buffer: the sums cover `area`'s chroma samples only.
-// Each pixel is to be given once.
-class YCbCrBlender {
- public:
-  // `view` must be Y'CbCr; pixels outside `area` (clipped to the frame) are ignored.
-  YCbCrBlender(ImageView& view, cv::Rect area);
-  void blend(int x, int y, const float premultiplied[4]) {
-    if (!area_.contains({x, y})) return;
-    const YuvCoefficients& k = view_.coefficients;
-    const float* p = premultiplied;
-    const float a = p[3];
-    uint8_t* py = view_.y.at_pixel(x, y);
-    const float over = a * k.offset[0] + k.to_yuv[0][0] * p[0] + k.to_yuv[0][1] * p[1] + k.to_yuv[0][2] * p[2];
-    *py = luma_byte(over + (1.0f - a) * *py);
-    float* sum = sums_.ptr<float>((y >> ys_) - sy0_) + 4 * ((x >> xs_) - sx0_);
-    sum[0] += p[0], sum[1] += p[1], sum[2] += p[2], sum[3] += a;
-    x0_ = std::min(x0_, x), x1_ = std::max(x1_, x), y0_ = std::min(y0_, y), y1_ = std::max(y1_, y);
-  }
-  // Blends the chroma samples; returns the rectangle of written luma.
-  cv::Rect finish();
-
- private:
-  static uint8_t luma_byte(float v) {
-    const float r = v + 0.5f;
-    return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
-  }
-  ImageView& view_;
-  cv::Rect area_;
-  int xs_, ys_, sx0_, sy0_;
-  int x0_ = INT32_MAX, y0_ = INT32_MAX, x1_ = -1, y1_ = -1;
-  cv::Mat& sums_;  // CV_32FC4 per chroma sample of the area; a per-thread buffer, reused
-};
 
 // Writes an 8-bit RGB image (CV_8UC3, r g b order) over the frame at
 // `origin`, opaque (as blend_patch with a = 1 over the image).

@@ -294,8 +294,8 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
   }
   const cv::Rect whole = view.bounds();
   clip = clip.area() > 0 ? (clip & whole) : whole;
-  // Chroma samples are blended by the mask over all the pixels they cover
-  // (YCbCrBlender).
+  // The face is drawn into a premultiplied patch over the shape's box, then
+  // blended in: chroma samples need the mask over all the pixels they cover.
   if (!shape.allFinite()) return {};
   const cv::Rect box =
       cv::Rect(cv::Point(static_cast<int>(std::floor(shape.col(0).minCoeff())),
@@ -304,15 +304,16 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
                          static_cast<int>(std::ceil(shape.col(1).maxCoeff())) + 1)) &
       clip;
   if (box.empty()) return {};
-  // Luma is written as the rasteriser goes; chroma is summed per sample and
-  // blended at the end (no face-sized patch to clear, fill and read back).
-  YCbCrBlender blender(view, box);
+  thread_local cv::Mat patch;  // grows to the largest face, then reused
+  patch.create(box.size(), CV_32FC4);
+  patch.setTo(cv::Scalar::all(0));
   const cv::Rect drawn = rasterise(frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
+    float* p = patch.ptr<float>(y - box.y) + 4 * (x - box.x);
     const float gain = rgba[3] * 255.0f;
-    const float premultiplied[4] = {gain * rgba[0], gain * rgba[1], gain * rgba[2], rgba[3]};
-    blender.blend(x, y, premultiplied);
+    p[0] = gain * rgba[0], p[1] = gain * rgba[1], p[2] = gain * rgba[2], p[3] = rgba[3];
   });
-  blender.finish();
+  if (drawn.empty()) return {};
+  blend_patch(view, box.tl(), patch);
   return drawn;
 }
 
