@@ -84,8 +84,9 @@ endforeach
 # Identity removal: how many swapped faces a face recogniser still matches to their input.
 benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env,
   depends : [aamtool, identity_judge], timeout : 3600)
+# It measures identity, not time: in the suite it shares the machine with other tests.
 test('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env, suite : 'bench',
-  depends : [aamtool, identity_judge], timeout : 3600, is_parallel : false)
+  depends : [aamtool, identity_judge], timeout : 3600)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')

@@ -107,5 +107,6 @@ bench_formats = executable('bench_formats', 'bench_formats.cpp', dependencies : 
 bench_formats_env = environment(gst_test_vars)
 bench_formats_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_formats.bin')
 benchmark('bench_formats', bench_formats, env : bench_formats_env, depends : aamfaceswap_plugin, timeout : 1800)
-test('bench_formats', bench_formats, env : bench_formats_env, suite : 'bench', depends : aamfaceswap_plugin,
+# The suite's run measures each once (the benchmark three times: 6 minutes of CI).
+test('bench_formats', bench_formats, args : ['1'], env : bench_formats_env, suite : 'bench', depends : aamfaceswap_plugin,
   timeout : 1800, is_parallel : false)
