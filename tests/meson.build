@@ -78,8 +78,10 @@ foreach name : ['tracking', 'transfer', 'multi_face', 'detection']
   exe = executable('bench_' + name, 'bench/bench_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_nomain_dep])
   benchmark('bench_' + name, exe, env : test_env, timeout : 1200)
-  # Run alone, so that the times they print are not those of a shared machine.
-  test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200, is_parallel : false)
+  # In the test suite they share the machine with other tests (CI time), so
+  # the times they print there are rough; `meson test --benchmark` runs them
+  # alone, and that is where the figures of docs/results.md come from.
+  test('bench_' + name, exe, env : test_env, suite : 'bench', timeout : 1200)
 endforeach
 # Identity removal: how many swapped faces a face recogniser still matches to their input.
 benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env,

@@ -1,6 +1,11 @@
 #include "gst_test_support.h"
 
+#include <sys/resource.h>
+
+#include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
@@ -456,5 +461,105 @@ GLogWriterOutput count_and_write(GLogLevelFlags level, const GLogField* fields, 
 int glib_warnings() { return warnings; }
 int glib_criticals() { return criticals; }
 void install_log_counter() { g_log_set_writer_func(count_and_write, nullptr, nullptr); }
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct TimingProbe {
+  Clock::time_point in, first_in, last_out;
+  bool started = false;
+  std::atomic<bool> tracked{false};
+  TimedRun* run = nullptr;
+};
+
+GstPadProbeReturn on_timed_sink(GstPad*, GstPadProbeInfo*, gpointer data) {
+  TimingProbe* p = static_cast<TimingProbe*>(data);
+  p->in = Clock::now();
+  if (!p->started) p->first_in = p->in, p->started = true;
+  p->tracked = false;
+  return GST_PAD_PROBE_OK;
+}
+
+GstPadProbeReturn on_timed_src(GstPad*, GstPadProbeInfo*, gpointer data) {
+  TimingProbe* p = static_cast<TimingProbe*>(data);
+  p->last_out = Clock::now();
+  const double ms = std::chrono::duration<double, std::milli>(p->last_out - p->in).count();
+  p->run->cost_ms.push_back(ms);
+  if (p->tracked) p->run->tracked_ms.push_back(ms);
+  p->run->tracked += p->tracked;
+  ++p->run->frames;
+  return GST_PAD_PROBE_OK;
+}
+
+GstBusSyncReply on_timed_bus(GstBus*, GstMessage* message, gpointer data) {
+  if (GST_MESSAGE_TYPE(message) != GST_MESSAGE_ELEMENT) return GST_BUS_PASS;
+  const GstStructure* s = gst_message_get_structure(message);
+  if (!s || !gst_structure_has_name(s, "aamfaceswap")) return GST_BUS_PASS;
+  gboolean tracked = FALSE;
+  gst_structure_get_boolean(s, "tracked", &tracked);
+  static_cast<TimingProbe*>(data)->tracked = tracked;
+  return GST_BUS_DROP;
+}
+
+double process_cpu_seconds() {
+  rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+}  // namespace
+
+TimedRun run_timed(const std::string& description) {
+  TimedRun run;
+  GError* error = nullptr;
+  GstElement* pipeline = gst_parse_launch(description.c_str(), &error);
+  if (!pipeline || error) {
+    std::printf("  cannot build %s: %s\n", description.c_str(), error ? error->message : "?");
+    if (error) g_error_free(error);
+    if (pipeline) gst_object_unref(pipeline);
+    return run;
+  }
+  GstElement* el = gst_bin_get_by_name(GST_BIN(pipeline), "el");
+  if (!el) {
+    std::printf("  no element named el in %s\n", description.c_str());
+    gst_object_unref(pipeline);
+    return run;
+  }
+  TimingProbe probe;
+  probe.run = &run;
+  GstPad* sink = gst_element_get_static_pad(el, "sink");
+  GstPad* src = gst_element_get_static_pad(el, "src");
+  gst_pad_add_probe(sink, GST_PAD_PROBE_TYPE_BUFFER, on_timed_sink, &probe, nullptr);
+  gst_pad_add_probe(src, GST_PAD_PROBE_TYPE_BUFFER, on_timed_src, &probe, nullptr);
+  GstBus* bus = gst_element_get_bus(pipeline);
+  gst_bus_set_sync_handler(bus, on_timed_bus, &probe, nullptr);
+  const double cpu0 = process_cpu_seconds();
+  const auto t0 = Clock::now();
+  gst_element_set_state(pipeline, GST_STATE_PLAYING);
+  GstMessage* end = gst_bus_timed_pop_filtered(bus, 600 * GST_SECOND,
+                                               static_cast<GstMessageType>(GST_MESSAGE_EOS | GST_MESSAGE_ERROR));
+  run.ok = end && GST_MESSAGE_TYPE(end) == GST_MESSAGE_EOS;
+  if (!end) std::printf("  no end of stream within 600 s: %s\n", description.c_str());
+  if (end && !run.ok) {
+    GError* e = nullptr;
+    gst_message_parse_error(end, &e, nullptr);
+    std::printf("  error: %s\n", e->message);
+    g_error_free(e);
+  }
+  if (end) gst_message_unref(end);
+  gst_element_set_state(pipeline, GST_STATE_NULL);
+  const double frames = std::max(1, run.frames);
+  run.wall_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count() / frames;
+  run.cpu_ms = 1000.0 * (process_cpu_seconds() - cpu0) / frames;
+  if (probe.started) run.seconds = std::chrono::duration<double>(probe.last_out - probe.first_in).count();
+  gst_bus_set_sync_handler(bus, nullptr, nullptr, nullptr);
+  gst_object_unref(bus);
+  gst_object_unref(sink);
+  gst_object_unref(src);
+  gst_object_unref(el);
+  gst_object_unref(pipeline);
+  return run;
+}
 
 }  // namespace gsttest

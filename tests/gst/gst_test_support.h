@@ -158,6 +158,20 @@ class Harness {
   std::vector<Problem> warnings, errors;
 };
 
+// One run of a pipeline to EOS, for the benchmarks: the element named "el"
+// is timed by buffer probes on its pads (how long each buffer spends inside
+// it), and its frame messages, read in the streaming thread before the
+// buffer leaves, tell whether the frame had a tracked face.
+struct TimedRun {
+  int frames = 0, tracked = 0;
+  double seconds = 0;                        // first buffer in to last buffer out
+  double wall_ms = 0, cpu_ms = 0;            // per frame, the whole pipeline (wall, and the process's CPU time)
+  std::vector<double> cost_ms, tracked_ms;   // per frame, and per tracked frame, inside the element
+  bool ok = false;                           // reached EOS
+};
+// Prints why when the pipeline cannot be built or ends in an error.
+TimedRun run_timed(const std::string& description);
+
 // GLib warnings and criticals seen so far (counted by a log writer that
 // main() installs; criticals fail the running test).
 int glib_warnings();

@@ -77,8 +77,9 @@ bench_element = executable('bench_element', 'bench_element.cpp', dependencies : 
 bench_env = environment(gst_test_vars)
 bench_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_element.bin')
 benchmark('bench_element', bench_element, env : bench_env, depends : aamfaceswap_plugin, timeout : 1200)
+# (In the suite beside other tests: rough times; the benchmark runs alone.)
 test('bench_element', bench_element, env : bench_env, suite : 'bench', depends : aamfaceswap_plugin,
-  timeout : 1200, is_parallel : false)
+  timeout : 1200)
 
 # Resident memory over 100,000 frames without a face and 20,000 with a
 # tracked one (prints figures, never fails on them; docs/reliability.md):
@@ -89,7 +90,7 @@ soak_env = environment(gst_test_vars)
 soak_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-bench_soak.bin')
 benchmark('bench_soak', bench_soak, env : soak_env, depends : aamfaceswap_plugin, timeout : 1800)
 test('bench_soak', bench_soak, args : ['20000', '4000'], env : soak_env, suite : 'bench',
-  depends : aamfaceswap_plugin, timeout : 1800, is_parallel : false)
+  depends : aamfaceswap_plugin, timeout : 1800)
 # An installed tree, moved after installing, still finds its models; the
 # plugin's package, origin and release date (issue 11).
 meson_exe = find_program('meson')
@@ -109,4 +110,4 @@ bench_formats_env.set('GST_REGISTRY', meson.current_build_dir() / 'registry-benc
 benchmark('bench_formats', bench_formats, env : bench_formats_env, depends : aamfaceswap_plugin, timeout : 1800)
 # The suite's run measures each once (the benchmark three times: 6 minutes of CI).
 test('bench_formats', bench_formats, args : ['1'], env : bench_formats_env, suite : 'bench', depends : aamfaceswap_plugin,
-  timeout : 1800, is_parallel : false)
+  timeout : 1800)
