@@ -10,6 +10,7 @@ aamcore_sources = files(
   'aam/cnn_detector.cpp',
   'aam/detection_feed.cpp',
   'aam/detector.cpp',
+  'aam/enrolment.cpp',
   'aam/face_tracks.cpp',
   'aam/face_swap.cpp',
   'aam/fitter.cpp',
@@ -26,6 +27,7 @@ aamcore_sources = files(
   'aam/swap_setup.cpp',
   'aam/texture_frame.cpp',
   'aam/tracker.cpp',
+  'aam/training_pipeline.cpp',
   'aam/transfer.cpp',
   'aam/warp.cpp',
   'aam/working_image.cpp',
@@ -54,6 +56,10 @@ aamcore_dep = declare_dependency(
 
 aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/frames.cpp', 'tools/cmd_train.cpp',
   'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp', 'tools/cmd_swap.cpp',
-  'tools/cmd_montage.cpp'),
+  'tools/cmd_montage.cpp', 'tools/cmd_enroll.cpp', 'tools/pictures.cpp'),
   dependencies : aamcore_dep,
+  # Where enroll looks for the shipped generic model: installed, or in this
+  # source tree (aamtool run from its build tree).
+  cpp_args : ['-DAAMTOOL_INSTALLED_MODELS_DIR="' + models_full_dir + '"',
+              '-DAAMTOOL_SOURCE_MODELS_DIR="' + meson.project_source_root() / 'models' + '"'],
   install : true)

@@ -17,6 +17,7 @@ struct Subcommand {
 
 const Subcommand kSubcommands[] = {
     {"train", aamtool::cmd_train, "train a model from annotated images"},
+    {"enroll", aamtool::cmd_enroll, "make a person's model from a plain video or photos of them"},
     {"inspect", aamtool::cmd_inspect, "print a model's facts and render its modes"},
     {"track", aamtool::cmd_track, "track a face through a video or images, write landmarks"},
     {"eval", aamtool::cmd_eval, "track and compare with ground-truth landmarks"},

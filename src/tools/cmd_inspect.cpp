@@ -12,6 +12,7 @@
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
+#include "pictures.h"
 
 namespace fs = std::filesystem;
 
@@ -22,23 +23,6 @@ std::string fixed(double v, int digits) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", digits, v);
   return buf;
-}
-
-// A picture of one mode: the instance at −k σ, the mean, and +k σ.
-cv::Mat mode_strip(const aam::Model& m, const std::function<std::pair<aam::Shape, Eigen::VectorXf>(double)>& at,
-                   double sd, double zoom, const std::string& label) {
-  std::vector<cv::Mat> panels;
-  for (double k : {-2.5, 0.0, 2.5}) {
-    auto [shape, texture] = at(k * sd);
-    cv::Mat p = aam::render_instance(m, shape, texture, zoom);
-    aam::put_caption(p, k == 0 ? "mean" : (k < 0 ? "-2.5 sd" : "+2.5 sd"));
-    panels.push_back(p);
-  }
-  cv::Mat strip = aam::hconcat_images(panels);
-  cv::Mat out(strip.rows + 24, strip.cols, CV_8UC3, cv::Scalar(255, 255, 255));
-  strip.copyTo(out(cv::Rect(0, 24, strip.cols, strip.rows)));
-  cv::putText(out, label, cv::Point(4, 17), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  return out;
 }
 
 }  // namespace
@@ -112,14 +96,8 @@ int cmd_inspect(int argc, char** argv) {
   int written = 1;
   char name[64];
   for (int k = 0; k < std::min(modes, m.combined.modes()); ++k) {
-    auto at = [&](double v) {
-      Eigen::VectorXd c = zero_c;
-      c[k] = v;
-      return std::make_pair(m.shape_instance(c), m.texture_instance(c));
-    };
     std::snprintf(name, sizeof name, "appearance_mode_%02d.png", k + 1);
-    write_image((fs::path(dir) / name).string(),
-              mode_strip(m, at, std::sqrt(m.combined.variances[k]), zoom, "appearance mode " + std::to_string(k + 1)));
+    write_image((fs::path(dir) / name).string(), appearance_mode_strip(m, k, zoom));
     ++written;
   }
   for (int k = 0; k < std::min(modes, m.shape.modes()); ++k) {

@@ -9,6 +9,7 @@
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
+#include "pictures.h"
 
 namespace aamtool {
 
@@ -72,25 +73,7 @@ int cmd_montage(int argc, char** argv) {
     if (!caption.empty()) aam::put_caption(cell, caption);
     cells.push_back(cell);
   }
-  std::vector<cv::Mat> rows;
-  for (size_t i = 0; i < cells.size(); i += columns)
-    rows.push_back(aam::hconcat_images(std::vector<cv::Mat>(cells.begin() + i, cells.begin() + std::min(cells.size(), i + columns))));
-  int width = 0, total = 0;
-  for (const auto& r : rows) width = std::max(width, r.cols), total += r.rows + 4;
-  const int title_height = cl.has("title") ? 30 : 0;
-  cv::Mat out(total - 4 + title_height, width, CV_8UC3, cv::Scalar(255, 255, 255));
-  if (title_height) {
-    // Shrunk to fit the width of the grid.
-    int baseline = 0;
-    const cv::Size text = cv::getTextSize(cl.get("title"), cv::FONT_HERSHEY_SIMPLEX, 0.6, 1, &baseline);
-    const double scale = std::min(0.6, 0.6 * (width - 12) / std::max(1, text.width));
-    cv::putText(out, cl.get("title"), cv::Point(6, 21), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  }
-  int y = title_height;
-  for (const auto& r : rows) {
-    r.copyTo(out(cv::Rect(0, y, r.cols, r.rows)));
-    y += r.rows + 4;
-  }
+  const cv::Mat out = montage_grid(cells, columns, cl.get("title"));
   const std::string output = cl.require("output");
   write_image(output, out);
   std::printf("wrote %s (%dx%d)\n", output.c_str(), out.cols, out.rows);

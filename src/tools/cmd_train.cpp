@@ -12,6 +12,7 @@
 #include "aam/landmark_io.h"
 #include "aam/model_builder.h"
 #include "aam/model_io.h"
+#include "aam/training_pipeline.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
@@ -103,14 +104,17 @@ int cmd_train(int argc, char** argv) {
   const std::string images_dir = cl.require("images");
   const std::string output = cl.require("output");
 
-  aam::TrainingOptions options;
+  aam::ModelTrainingOptions training;
+  aam::TrainingOptions& options = training.appearance;
+  aam::FitterTrainingOptions& fo = training.fitter;
   const bool fitting = !cl.has("no-fitting");
   const bool auto_modes = cl.get("shape-modes") == "auto" || (fitting && !cl.has("shape-modes") && !cl.has("variance"));
   if (auto_modes && !fitting) throw UsageError("--shape-modes auto chooses by fitting validation: not with --no-fitting");
   if (auto_modes && cl.has("variance")) throw UsageError("give --shape-modes or --variance, not both");
-  const std::vector<int> mode_candidates = {4, 6, 8, 10, 12, 14, 16, 20, 24};
-  options.shape_modes = auto_modes ? aam::ModeSelection{mode_candidates.back(), 1.0}
-                                   : mode_selection(cl, "shape-modes", "variance", 0.98);
+  training.fitting = fitting;
+  training.choose_shape_modes = auto_modes;
+  training.validation_every = cl.get_int("validation-every", 5, 2, 1000);
+  if (!auto_modes) options.shape_modes = mode_selection(cl, "shape-modes", "variance", 0.98);
   options.texture_modes = mode_selection(cl, "texture-modes", "texture-variance", 0.98);
   options.combined_modes = mode_selection(cl, "appearance-modes", "appearance-variance", 0.99);
   options.texture_width = cl.get_double("texture-size", 80, 16, 1024);
@@ -123,7 +127,6 @@ int cmd_train(int argc, char** argv) {
       throw std::runtime_error(cl.get("reference") + " is a frame of scheme " + options.reference->scheme_name +
                                ", not " + scheme.name);
   }
-  aam::FitterTrainingOptions fo;
   if (cl.has("stages")) fo.stage_widths = cl.get_number_list("stages", 8, 256);
   fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
   fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
@@ -189,25 +192,10 @@ int cmd_train(int argc, char** argv) {
   }
   options.progress = [&](const std::string& stage, int done, int total) { progress.update(stage, done, total); };
 
-  aam::Model model = aam::build_model(registered, images, options);
-
-  aam::FitterTrainingReport fit_report;
-  aam::ShapeModeChoice choice;
-  if (fitting) {
-    fo.progress = options.progress;
-    const aam::FittingTrainingSet set(model, images, fo);
-    if (auto_modes) {
-      std::vector<int> candidates;
-      for (int k : mode_candidates)
-        if (k <= model.shape.modes()) candidates.push_back(k);
-      choice = aam::choose_shape_modes(model, set, fo, candidates, cl.get_int("validation-every", 5, 2, 1000));
-      // The final model keeps the chosen modes, in the same frame.
-      options.shape_modes = aam::ModeSelection::count(choice.modes);
-      options.reference = model.frame;
-      model = aam::build_model(registered, images, options);
-    }
-    model.fitting = aam::train_fitting(model, set, fo, {}, {}, &fit_report);
-  }
+  const aam::TrainedModel trained = aam::train_model(registered, images, training);
+  const aam::Model& model = trained.model;
+  const aam::FitterTrainingReport& fit_report = trained.fitting_report;
+  const aam::ShapeModeChoice& choice = trained.shape_mode_choice;
   progress.finish();
   aam::save_model(model, output);
   const auto bytes = std::filesystem::file_size(output);

@@ -4,6 +4,7 @@
 namespace aamtool {
 
 int cmd_train(int argc, char** argv);
+int cmd_enroll(int argc, char** argv);
 int cmd_inspect(int argc, char** argv);
 int cmd_track(int argc, char** argv);
 int cmd_eval(int argc, char** argv);

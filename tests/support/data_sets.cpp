@@ -9,6 +9,7 @@
 
 #include "aam/dataset.h"
 #include "aam/landmark_io.h"
+#include "aam/training_pipeline.h"
 
 namespace testing_support {
 
@@ -29,26 +30,14 @@ std::vector<aam::TrainingImage> load_annotated(const std::string& images, const 
 
 aam::Model train_tracking_model(const aam::LandmarkScheme& scheme, const std::vector<aam::TrainingImage>& images,
                                 const aam::FitterTrainingOptions& fitting, int shape_modes, bool mirror) {
-  const std::vector<int> candidates = {4, 6, 8, 10, 12, 14, 16, 20, 24};
-  aam::TrainingOptions o;
-  o.mirror = mirror;
-  o.texture_modes = aam::ModeSelection{60, 0.98};
-  o.shape_modes = shape_modes > 0 ? aam::ModeSelection::count(shape_modes) : aam::ModeSelection{candidates.back(), 1.0};
-  aam::Model model = aam::build_model(scheme, images, o);
-  aam::FitterTrainingOptions fo = fitting;
-  fo.mirror = mirror;
-  const aam::FittingTrainingSet set(model, images, fo);
-  if (shape_modes <= 0) {
-    std::vector<int> usable;
-    for (int k : candidates)
-      if (k <= model.shape.modes()) usable.push_back(k);
-    const aam::ShapeModeChoice choice = aam::choose_shape_modes(model, set, fo, usable);
-    o.shape_modes = aam::ModeSelection::count(choice.modes);
-    o.reference = model.frame;
-    model = aam::build_model(scheme, images, o);
-  }
-  model.fitting = aam::train_fitting(model, set, fo);
-  return model;
+  aam::ModelTrainingOptions o;
+  o.appearance.mirror = mirror;
+  o.appearance.texture_modes = aam::ModeSelection{60, 0.98};
+  o.fitter = fitting;
+  o.fitter.mirror = mirror;
+  o.choose_shape_modes = shape_modes <= 0;
+  if (shape_modes > 0) o.appearance.shape_modes = aam::ModeSelection::count(shape_modes);
+  return aam::train_model(scheme, images, o).model;
 }
 
 SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames) {
