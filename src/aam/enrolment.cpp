@@ -39,9 +39,11 @@ bool EnrolmentLabeller::add(const cv::Mat& frame) {
   return true;
 }
 
-std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int max_count, double min_separation) {
+std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int max_count, double min_separation,
+                                double* separation) {
   const int n = static_cast<int>(points.size());
   std::vector<int> chosen;
+  if (separation) *separation = 0;
   if (n == 0 || max_count <= 0) return chosen;
   for (const auto& p : points)
     if (p.size() != points[0].size()) throw std::invalid_argument("select_diverse: points of different dimensions");
@@ -57,6 +59,7 @@ std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int 
   // nearest[i]: distance from point i to the nearest chosen point.
   std::vector<double> nearest(n, std::numeric_limits<double>::infinity());
   for (int next = first; next >= 0;) {
+    if (separation && !chosen.empty()) *separation = nearest[next];
     chosen.push_back(next);
     if (static_cast<int>(chosen.size()) >= max_count) break;
     int farthest = -1;

@@ -83,14 +83,17 @@ class EnrolmentLabeller {
 // all (the most typical frame), then repeatedly adds the point farthest from
 // every point chosen so far, until `max_count` are chosen or the farthest is
 // nearer than `min_separation` to one already chosen (it and all the rest are
-// near-duplicates). Returns indices into `points`, in the order chosen.
+// near-duplicates). Returns indices into `points`, in the order chosen;
+// `separation`, when given, receives the distance of the last one chosen to
+// those before it (the spacing the selection reached).
 //
 // Why this selection: it covers the space of expressions and poses the clip
 // shows evenly, whatever the time spent in each (a talking head is neutral
 // most of the time; a few frames of a wide smile matter as much), it needs no
 // number of clusters, and it is deterministic. Its known weakness, picking
 // outliers first, is why only vouched-for fits reach it.
-std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int max_count, double min_separation);
+std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int max_count, double min_separation,
+                                double* separation = nullptr);
 
 struct EnrolmentOptions {
   FrameSummaryOptions summary;
@@ -100,9 +103,12 @@ struct EnrolmentOptions {
   // (training time grows linearly with the frames).
   int max_frames = 240;
   // Summaries nearer than this (in generic-model standard deviations) are
-  // near-duplicates. Consecutive frames of a still face on the webcam clip
-  // lie about 0.3 apart (fitting noise), a blink or a smile 2 to 4.
-  double min_separation = 0.6;
+  // near-duplicates. Measured on the webcam clip (cap12, 25 fps): consecutive
+  // frames lie 0.3 apart at the 10th percentile (a still face: fitting
+  // noise), 0.8 at the median, 1.6 at the 90th; a frame lies 2.9 from the
+  // clip's mean at the median. A frame nearer than a typical step of the
+  // video to one already chosen adds nothing the training lacks.
+  double min_separation = 0.8;
   // Every this many selected frames (in input order) one is held back from
   // training and the new model is fitted on it (validate_model).
   int validation_every = 10;

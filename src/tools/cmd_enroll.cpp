@@ -174,7 +174,11 @@ int cmd_enroll(int argc, char** argv) {
   // 2. Select frames that differ; drop near-duplicates.
   std::vector<Eigen::VectorXd> summaries;
   for (const auto& f : kept) summaries.push_back(f.summary);
-  std::vector<int> chosen = aam::select_diverse(summaries, options.max_frames, options.min_separation);
+  double separation = 0;
+  std::vector<int> chosen = aam::select_diverse(summaries, options.max_frames, options.min_separation, &separation);
+  if (!quiet)
+    std::cerr << "chose " << chosen.size() << " distinct frames of the " << kept.size() << ", each at least "
+              << std::setprecision(2) << separation << " from the others\n";
   std::sort(chosen.begin(), chosen.end());  // input order, for reading them again and for the hold-back
   if (static_cast<int>(chosen.size()) < min_frames)
     throw std::runtime_error(input + ": only " + std::to_string(chosen.size()) +
@@ -240,7 +244,8 @@ int cmd_enroll(int argc, char** argv) {
             << "  frames read:  " << labeller.frames() << " (face tracked in " << labeller.tracked()
             << ", vouched for in " << kept.size() << ")\n"
             << "  frames used:  " << training.size() << " for training, " << validation.size()
-            << " held back for validation (" << chosen.size() << " chosen as distinct)\n"
+            << " held back for validation (" << chosen.size() << " chosen as distinct, " << std::setprecision(2)
+            << separation << std::setprecision(1) << " apart)\n"
             << "  modes:        " << model->shape.modes() << " shape, " << model->texture.modes() << " texture, "
             << model->combined.modes() << " appearance\n";
   std::cout << std::setprecision(4);
