@@ -66,6 +66,8 @@ test('models_reproduce', bash, args : [files('cli/test_models_reproduce.sh')], e
   depends : [aamtool], timeout : 600)
 test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
+test('enroll_data', bash, args : [files('cli/test_enroll_data.sh')], env : test_env, suite : 'data',
+  depends : [aamtool], timeout : 600)
 test('identity_judge', bash, args : [files('cli/test_identity_judge.sh')], env : test_env, suite : 'data',
   depends : [aamtool, identity_judge], timeout : 300)
 

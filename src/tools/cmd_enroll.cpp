@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 
@@ -41,15 +42,18 @@ std::string find_generic_model(const CommandLine& cl) {
   throw std::runtime_error("generic-ibug68.aam: not found (looked in" + looked + "); give --generic FILE");
 }
 
-// Fails early, before minutes of work, if `path` cannot be written.
+// Fails early, before minutes of work, if `path` cannot be written: opens it
+// for appending (which leaves an existing file as it is) and removes it
+// again if it was not there.
 void check_writable(const std::string& path) {
   const fs::path p(path);
   const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw std::runtime_error(path + ": cannot write (no folder " + dir.string() + ")");
   if (fs::is_directory(p, ec)) throw std::runtime_error(path + ": cannot write (it is a folder)");
-  if (::access(dir.c_str(), W_OK) != 0 || (fs::exists(p, ec) && ::access(p.c_str(), W_OK) != 0))
-    throw std::runtime_error(path + ": cannot write (permission denied)");
+  const bool existed = fs::exists(p, ec);
+  if (!std::ofstream(path, std::ios::app)) throw std::runtime_error(path + ": cannot write");
+  if (!existed) fs::remove(p, ec);
 }
 
 // A scratch folder for the training pictures, removed with it.
@@ -254,7 +258,8 @@ int cmd_enroll(int argc, char** argv) {
               << ") against the generic model's labels, fitted in " << v.fitted << " of " << v.pictures
               << " held-back frames\n";
   else
-    std::cout << "  validation:   none (too few frames to hold any back)\n";
+    std::cout << "  validation:   none ("
+              << (options.validation_every == 0 ? "--validation-every 0" : "too few frames to hold any back") << ")\n";
   for (const auto& d : model->fitting->detectors)
     std::cout << "  detector:     " << d.detector << " found the face in " << d.calibration_images << " of "
               << d.training_images << " frames\n";
