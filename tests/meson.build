@@ -50,6 +50,8 @@ endforeach
 bash = find_program('bash')
 test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_env, suite : 'cli',
   depends : [aamtool, make_synthetic_dataset, render_face, write_hostile_model], timeout : 120)
+test('enroll_cli', bash, args : [files('cli/test_enroll_cli.sh')], env : test_env, suite : 'cli',
+  depends : [aamtool, render_face], timeout : 300)
 
 if build_plugin
   test('run_script', bash, args : [files('cli/test_run_script.sh')], env : test_env, suite : 'cli',
@@ -89,6 +91,11 @@ benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env
 # It measures identity, not time: in the suite it shares the machine with other tests.
 test('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env, suite : 'bench',
   depends : [aamtool, identity_judge], timeout : 3600)
+# Enrolment time on one core (aamtool enroll --threads 1 under taskset).
+benchmark('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env,
+  depends : [aamtool], timeout : 1200)
+test('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env, suite : 'bench',
+  depends : [aamtool], timeout : 1200, is_parallel : false)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')

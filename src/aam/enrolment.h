@@ -53,9 +53,10 @@ struct LabelledFrame {
 // Labels frames with the generic model's tracker (the tracking core of
 // `aamtool track`) and keeps the fits that can be vouched for: tracked, of
 // quality at least the model's learnt threshold (not merely kept by the
-// detector's confirmation below it), and, for a fit started from a detector
-// box, one whose starts agreed (TrackerOptions::start_agreement). The rest are
-// doubtful labels and are left out.
+// detector's confirmation below it), and from a track whose first fit, from
+// a detector box, had starts that agreed (TrackerOptions::start_agreement; a
+// track begun in doubt stays out until it is lost and found again). The rest
+// are doubtful labels and are left out.
 class EnrolmentLabeller {
  public:
   // `stills`: frames are unrelated photos, each detected afresh; otherwise

@@ -166,6 +166,8 @@ int cmd_enroll(int argc, char** argv) {
     std::cerr << "labelled " << labeller.frames() << " frames in " << std::fixed << std::setprecision(1)
               << label_seconds << " s: face tracked in " << labeller.tracked() << ", vouched for in " << kept.size()
               << "\n";
+  // Fewer frames cannot give a shape model, its choice of modes by
+  // validation (every fifth frame held out) and a texture model worth having.
   const int min_frames = 8;
   if (kept.empty())
     throw std::runtime_error(input + ": no face found that the generic model could vouch for, in " +

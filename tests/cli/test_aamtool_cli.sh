@@ -178,26 +178,5 @@ run 0 "^frames 3, with a face swapped 3.*faces swapped 4" -- "$AAMTOOL" swap --s
 run 2 "--output must be a video" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x.txt"
 
-# aamtool enroll: bad input gets a clear error naming the file, and no model.
-run 2 "give --video CLIP or --images DIR" -- "$AAMTOOL" enroll --output "$T/e.aam"
-run 2 "give --video CLIP or --images DIR" -- "$AAMTOOL" enroll --video a.mp4 --images b --output "$T/e.aam"
-run 1 "missing.mp4: no such file" -- "$AAMTOOL" enroll --video "$T/missing.mp4" --output "$T/e.aam"
-echo "not a video" > "$T/text.mp4"
-run 1 "text.mp4: cannot open as a video" -- "$AAMTOOL" enroll --video "$T/text.mp4" --output "$T/e.aam"
-mkdir "$T/noface"
-for i in 0 1 2 3 4 5; do "$RENDER_FACE" "$T/noface/n$i.png" "$M/generic-ibug68.aam" 320 240 0 || fail "render_face"; done
-"$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$M/franck-ibug68.aam" --input "$T/noface" \
-  --output "$T/noface.avi" > /dev/null 2>&1 || fail "cannot write a clip without a face"
-run 1 "noface.avi: no face found that the generic model could vouch for, in 6 frame" -- \
-  "$AAMTOOL" enroll --video "$T/noface.avi" --output "$T/e.aam"
-run 1 "noface: no face found" -- "$AAMTOOL" enroll --images "$T/noface" --output "$T/e.aam"
-run 1 "noface: a folder; use --images" -- "$AAMTOOL" enroll --video "$T/noface" --output "$T/e.aam"
-run 1 "nowhere/e.aam: cannot write \(no folder" -- "$AAMTOOL" enroll --video "$T/noface.avi" --output "$T/nowhere/e.aam"
-run 1 "noface: cannot write \(it is a folder\)" -- "$AAMTOOL" enroll --video "$T/noface.avi" --output "$T/noface"
-run 1 "nowhere/e.png: cannot write" -- "$AAMTOOL" enroll --video "$T/noface.avi" --output "$T/e.aam" \
-  --picture "$T/nowhere/e.png"
-run 1 "nothing.aam" -- "$AAMTOOL" enroll --video "$T/noface.avi" --output "$T/e.aam" --generic "$T/nothing.aam"
-[ -e "$T/e.aam" ] && fail "a failed enrolment left a model file"
-
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
 echo "all aamtool checks passed"
