@@ -25,12 +25,14 @@ enrol() {  # LABEL INPUT [OPTIONS...]
 enrol "first 30 s, 400x300" "$clip" --range 0:750
 # A 640x480 copy: H.264 when x264enc is there (Debian gstreamer1.0-plugins-ugly), else motion JPEG.
 if gst-inspect-1.0 x264enc > /dev/null 2>&1; then
-  encode=(video/x-raw,format=I420 ! x264enc speed-preset=fast bitrate=1500 ! mp4mux) scaled=$T/scaled.mp4
+  encode=(video/x-raw,width=640,height=480,format=I420 ! x264enc speed-preset=fast bitrate=1500 ! mp4mux)
+  scaled=$T/scaled.mp4
 else
-  encode=(jpegenc quality=90 ! avimux) scaled=$T/scaled.avi
+  encode=(video/x-raw,width=640,height=480 ! jpegenc quality=90 ! avimux)
+  scaled=$T/scaled.avi
 fi
 if gst-launch-1.0 -q filesrc location="$clip" ! decodebin ! videoconvert ! videoscale \
-    ! video/x-raw,width=640,height=480 ! "${encode[@]}" ! filesink location="$scaled" > /dev/null 2>&1; then
+    ! "${encode[@]}" ! filesink location="$scaled" > /dev/null 2>&1; then
   enrol "first 30 s, scaled to 640x480" "$scaled" --range 0:750
 else
   echo "== first 30 s, scaled to 640x480: not measured (gst-launch-1.0 could not make the copy)"
