@@ -98,7 +98,8 @@ int cmd_enroll(int argc, char** argv) {
           {"picture", "FILE", "where to write the picture of the model (default: the output with .png)"},
           {"generic", "FILE", "the model that labels the frames (default: the shipped generic-ibug68.aam)"},
           {"range", "A:B", "only frames A to B-1 (decode order or name order)"},
-          {"max-frames", "N", "train on at most N frames (default " + std::to_string(defaults.max_frames) + ")"},
+          {"max-frames", "N",
+           "choose at most N frames, a tenth of them held back (default " + std::to_string(defaults.max_frames) + ")"},
           {"min-separation", "D",
            "frames nearer than D (in the generic model's standard deviations) are near-duplicates (default " +
                number_text(defaults.min_separation) + ")"},
@@ -173,7 +174,8 @@ int cmd_enroll(int argc, char** argv) {
     throw std::runtime_error(input + ": no face found that the generic model could vouch for, in " +
                              std::to_string(labeller.frames()) + " frame(s)");
   if (static_cast<int>(kept.size()) < min_frames)
-    throw std::runtime_error(input + ": only " + std::to_string(kept.size()) + " frame(s) with a face vouched for, of " +
+    throw std::runtime_error(input + ": only " + std::to_string(kept.size()) +
+                             " frame(s) with a face vouched for, of " +
                              std::to_string(labeller.frames()) + "; enrolment needs at least " +
                              std::to_string(min_frames));
 

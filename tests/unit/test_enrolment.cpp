@@ -77,7 +77,8 @@ TEST(Enrolment, SummaryIgnoresPositionSizeAndTurnButNotExpression) {
   const TrackResult b = synthetic_fit(*generic, smile, testing_support::similarity(160, 0.3, 420, 260), 10, true);
   const TrackResult c =
       synthetic_fit(*generic, Eigen::VectorXd::Zero(ks), testing_support::similarity(100, 0, 200, 200), 10, true);
-  const Eigen::VectorXd sa = frame_summary(*generic, a), sb = frame_summary(*generic, b), sc = frame_summary(*generic, c);
+  const Eigen::VectorXd sa = frame_summary(*generic, a), sb = frame_summary(*generic, b);
+  const Eigen::VectorXd sc = frame_summary(*generic, c);
   EXPECT_EQ(sa.size(), ks + FrameSummaryOptions{}.texture_modes);
   EXPECT_LT((sa - sb).norm(), 0.05);
   EXPECT_NEAR((sa - sc).norm(), 2.0, 0.1);  // in standard deviations
