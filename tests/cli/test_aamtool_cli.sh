@@ -178,5 +178,13 @@ run 0 "^frames 3, with a face swapped 3.*faces swapped 4" -- "$AAMTOOL" swap --s
 run 2 "--output must be a video" -- "$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" \
   --target-model "$M/franck-ibug68.aam" --input "$T/clip" --output "$T/x.txt"
 
+# The shipped models share one reference frame, and models/README.md names it.
+named=$(sed -n 's/.*one reference frame (`\([0-9a-f]*\)`).*/\1/p' "$AAM_SOURCE_ROOT/models/README.md")
+[ -n "$named" ] || fail "models/README.md names no reference frame"
+for model in "$M"/*.aam; do
+  frame=$("$AAMTOOL" inspect "$model" | sed -n 's/.*reference frame: \([0-9a-f]*\),.*/\1/p')
+  [ "$frame" = "$named" ] || fail "$(basename "$model") is in frame '$frame'; models/README.md says '$named'"
+done
+
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
 echo "all aamtool checks passed"
