@@ -42,6 +42,19 @@ out=$("$IDENTITY_JUDGE" compare --input "$T/in" --output "$T/out" --threshold 0.
 echo "$out" | grep -q "recognisable 1 of 2 faces" || fail "missing output: $out"
 echo "$out" | grep -q "1 output pictures missing" || fail "the missing output is not reported: $out"
 
+# identify: pictures of person 01 against a gallery of person 01, and of other people.
+mkdir -p "$T/gallery01" "$T/people"
+cp "$I"/01-[2-4]m.jpg "$T/gallery01/"
+cp "$I/01-1m.jpg" "$T/people/a.jpg"
+cp "$I/05-1m.jpg" "$T/people/b.jpg"
+cp "$I/07-1m.jpg" "$T/people/c.jpg"
+out=$("$IDENTITY_JUDGE" identify --gallery "$T/gallery01" --pictures "$T/people" --threshold 0.37 \
+  --report "$T/id.tsv" --label person01 2>&1) || fail "identify: $out"
+echo "$out"
+echo "$out" | grep -q "person01: recognised as the gallery's person in 1 of 3 pictures .* (3 gallery faces)" ||
+  fail "identify: expected person 01 alone recognised: $out"
+grep -q "^a	yes	.*	yes$" "$T/id.tsv" || fail "identify did not recognise person 01: $(cat "$T/id.tsv")"
+
 # Compositions: the faces and their points are written, and each is found where its points say.
 out=$("$IDENTITY_JUDGE" compose --data "$D" --output "$T/grid" --grid 2x2 --count 2 2>&1) || fail "compose: $out"
 [ "$(ls "$T/grid"/*.png | wc -l)" = 2 ] && [ "$(ls "$T/grid"/*.pts | wc -l)" = 8 ] || fail "compose wrote $(ls "$T/grid")"
@@ -62,6 +75,11 @@ expect_error() {  # STATUS PATTERN COMMAND...
 expect_error 2 "give one of --threshold and --calibration" "$IDENTITY_JUDGE" compare --input "$T/in" --output "$T/in"
 expect_error 2 "unknown option --bogus" "$IDENTITY_JUDGE" compare --bogus 1
 expect_error 2 "unknown command" "$IDENTITY_JUDGE" judge
+expect_error 2 "give one of --threshold and --calibration" "$IDENTITY_JUDGE" identify --gallery "$T/in" --pictures "$T/in"
+mkdir -p "$T/empty"
+expect_error 1 "finds no face in any gallery picture" "$IDENTITY_JUDGE" identify --gallery "$T/empty" --pictures "$T/in" \
+  --threshold 0.3
+expect_error 1 "$T/none: not a folder" "$IDENTITY_JUDGE" identify --gallery "$T/in" --pictures "$T/none" --threshold 0.3
 expect_error 1 "$T/none: not a folder" "$IDENTITY_JUDGE" compare --input "$T/none" --output "$T/in" --threshold 0.3
 expect_error 1 "fetch-asset.sh fr_detect.onnx" "$IDENTITY_JUDGE" compare --input "$T/in" --output "$T/in" --threshold 0.3 \
   --networks "$T/blank"

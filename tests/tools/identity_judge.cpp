@@ -15,6 +15,7 @@
 //
 //   identity_judge calibrate --data DIR [--output FILE]
 //   identity_judge compare --input DIR --output DIR (--threshold T | --calibration FILE) [options]
+//   identity_judge identify --gallery DIR --pictures DIR (--threshold T | --calibration FILE) [options]
 //   identity_judge compose --data DIR --output DIR [--grid CxR] [--count N]
 //   identity_judge faces IMAGE... [--crops DIR]
 //
@@ -32,6 +33,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -598,6 +600,19 @@ std::optional<fs::path> output_picture(const std::string& dir, const std::string
 // moves a little when anything else in the picture changes).
 constexpr double kUnchanged = 0.99;
 
+// The pictures of DIR in name order, only A to B-1 with --range A:B.
+std::vector<fs::path> pictures_in_range(const std::string& dir, const Options& o) {
+  std::vector<fs::path> pictures = pictures_in(dir);
+  if (!o.has("range")) return pictures;
+  int a = 0, b = -1;
+  char colon = 0;
+  std::istringstream s(o.get("range"));
+  if (!(s >> a >> colon >> b) || colon != ':' || a < 0 || b <= a)
+    throw UsageError("--range must look like A:B with 0 <= A < B (got '" + o.get("range") + "')");
+  const int n = static_cast<int>(pictures.size());
+  return std::vector<fs::path>(pictures.begin() + std::min(a, n), pictures.begin() + std::min(b, n));
+}
+
 int cmd_compare(int argc, char** argv) {
   const Options o(argc, argv, 2,
                   {"input", "output", "annotations", "threshold", "calibration", "networks", "step", "range", "report",
@@ -630,16 +645,7 @@ int cmd_compare(int argc, char** argv) {
   if (o.has("threshold") == o.has("calibration")) throw UsageError("give one of --threshold and --calibration");
   const double threshold = o.has("threshold") ? o.number("threshold", 0, -1, 1) : read_threshold(o.get("calibration"));
   const int step = o.integer("step", 1, 1, 1000000);
-  std::vector<fs::path> pictures = pictures_in(input);
-  if (o.has("range")) {
-    int a = 0, b = -1;
-    char colon = 0;
-    std::istringstream s(o.get("range"));
-    if (!(s >> a >> colon >> b) || colon != ':' || a < 0 || b <= a)
-      throw UsageError("--range must look like A:B with 0 <= A < B (got '" + o.get("range") + "')");
-    const int n = static_cast<int>(pictures.size());
-    pictures = std::vector<fs::path>(pictures.begin() + std::min(a, n), pictures.begin() + std::min(b, n));
-  }
+  const std::vector<fs::path> pictures = pictures_in_range(input, o);
   if (pictures.empty()) throw std::runtime_error(input + ": no pictures to compare");
   if (!fs::is_directory(output)) throw std::runtime_error(output + ": not a folder");
   Recogniser judge(networks_dir(o));
@@ -826,6 +832,92 @@ int cmd_compose(int argc, char** argv) {
 }
 
 // ---------------------------------------------------------------------------
+// identify: is the face in each output picture a given person?
+
+// The largest face the judge finds in a picture, if any.
+std::optional<JudgedFace> largest_face(Recogniser& judge, const cv::Mat& bgr) {
+  std::optional<JudgedFace> largest;
+  for (JudgedFace& f : judge.faces(bgr))
+    if (!largest || f.box.area() > largest->box.area()) largest = std::move(f);
+  return largest;
+}
+
+int cmd_identify(int argc, char** argv) {
+  const Options o(argc, argv, 2,
+                  {"gallery", "gallery-step", "pictures", "threshold", "calibration", "networks", "step", "range",
+                   "report", "label"});
+  if (o.help()) {
+    std::printf(
+        "identity_judge identify --gallery DIR --pictures DIR (--threshold T | --calibration FILE) [options]\n\n"
+        "Is the face in each picture of --pictures the person of --gallery (pictures of one person)?\n"
+        "The largest face the judge finds in each picture is compared with the largest face of every\n"
+        "gallery picture; the picture's score is the median of those cosines, and the face is\n"
+        "recognised as the person when the score is above the threshold. A picture in which the\n"
+        "judge finds no face counts as not recognised.\n\n"
+        "  --threshold T      match threshold on the cosine\n"
+        "  --calibration FILE the threshold written by `identity_judge calibrate --output`\n"
+        "  --gallery-step N   only every N-th gallery picture (default 1)\n"
+        "  --step N           only every N-th picture of --pictures (default 1)\n"
+        "  --range A:B        only pictures A to B-1 of --pictures (0-based, in name order, before --step)\n"
+        "  --report FILE      one line per picture: picture, face found, median and mean cosine, recognised\n"
+        "  --label TEXT       name of this comparison in the summary line\n%s",
+        kNetworksHelp);
+    return 0;
+  }
+  o.no_positional();
+  const std::string gallery_dir = o.require("gallery"), pictures_dir = o.require("pictures");
+  if (o.has("threshold") == o.has("calibration")) throw UsageError("give one of --threshold and --calibration");
+  const double threshold = o.has("threshold") ? o.number("threshold", 0, -1, 1) : read_threshold(o.get("calibration"));
+  const int gallery_step = o.integer("gallery-step", 1, 1, 1000000), step = o.integer("step", 1, 1, 1000000);
+  Recogniser judge(networks_dir(o));
+
+  std::vector<cv::Mat> gallery;
+  const std::vector<fs::path> gallery_pictures = pictures_in(gallery_dir);
+  for (size_t i = 0; i < gallery_pictures.size(); i += gallery_step)
+    if (const auto face = largest_face(judge, read_picture(gallery_pictures[i]))) gallery.push_back(face->feature);
+  if (gallery.empty()) throw std::runtime_error(gallery_dir + ": the judge finds no face in any gallery picture");
+
+  const std::vector<fs::path> pictures = pictures_in_range(pictures_dir, o);
+  if (pictures.empty()) throw std::runtime_error(pictures_dir + ": no pictures to identify");
+  std::ofstream report;
+  if (o.has("report")) {
+    report.open(o.get("report"));
+    if (!report) throw std::runtime_error(o.get("report") + ": cannot write");
+    report << "# picture\tface found\tmedian cosine to the gallery\tmean cosine\trecognised\n";
+  }
+  int judged = 0, recognised = 0, without_face = 0;
+  std::vector<double> scores, means;
+  for (size_t index = 0; index < pictures.size(); index += step) {
+    ++judged;
+    const auto face = largest_face(judge, read_picture(pictures[index]));
+    double score = -1, mean = -1;
+    if (face) {
+      std::vector<double> cosines;
+      for (const cv::Mat& g : gallery) cosines.push_back(cosine(face->feature, g));
+      score = percentile(cosines, 50);
+      mean = std::accumulate(cosines.begin(), cosines.end(), 0.0) / cosines.size();
+      means.push_back(mean);
+    } else {
+      ++without_face;
+    }
+    const bool match = face && score > threshold;
+    recognised += match;
+    scores.push_back(score);
+    if (report.is_open())
+      report << pictures[index].stem().string() << '\t' << (face ? "yes" : "no") << '\t' << cv::format("%.4f", score)
+             << '\t' << cv::format("%.4f", mean) << '\t' << (match ? "yes" : "no") << '\n';
+  }
+  const std::string label = o.get("label", pictures_dir);
+  std::printf("%s: recognised as the gallery's person in %d of %d pictures (%.1f %%) at threshold %.4f; no face "
+              "found in %d; median cosine to the gallery: median %.3f, 10th percentile %.3f; mean cosine %.3f "
+              "(%zu gallery faces)\n",
+              label.c_str(), recognised, judged, judged ? 100.0 * recognised / judged : 0, threshold, without_face,
+              percentile(scores, 50), percentile(scores, 10),
+              means.empty() ? 0 : std::accumulate(means.begin(), means.end(), 0.0) / means.size(), gallery.size());
+  return 0;
+}
+
+// ---------------------------------------------------------------------------
 // faces: what the judge sees, for inspection.
 
 int cmd_faces(int argc, char** argv) {
@@ -869,6 +961,7 @@ void usage(FILE* to) {
                "(faceplugin-face-recognition-js 0.0.1, MIT), as a judge of identity removal.\n\n"
                "  calibrate   set the match threshold on impostor pairs of the shared data\n"
                "  compare     how many faces of the input pictures are still recognised in the outputs\n"
+               "  identify    how many pictures show the person of a gallery of pictures\n"
                "  compose     write pictures of several faces side by side from the shared data\n"
                "  faces       print (and crop) the faces the judge finds in pictures\n\n"
                "identity_judge COMMAND --help says more.\n");
@@ -886,6 +979,7 @@ int main(int argc, char** argv) {
     if (command == "calibrate") return cmd_calibrate(argc, argv);
     if (command == "compare") return cmd_compare(argc, argv);
     if (command == "compose") return cmd_compose(argc, argv);
+    if (command == "identify") return cmd_identify(argc, argv);
     if (command == "faces") return cmd_faces(argc, argv);
     std::fprintf(stderr, "identity_judge: unknown command '%s'\n", command.c_str());
     usage(stderr);
