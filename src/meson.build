@@ -20,6 +20,7 @@ aamcore_sources = files(
   'aam/model.cpp',
   'aam/model_builder.cpp',
   'aam/model_io.cpp',
+  'aam/photo_enrolment.cpp',
   'aam/pca.cpp',
   'aam/render.cpp',
   'aam/scheme.cpp',

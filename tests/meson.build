@@ -41,7 +41,7 @@ test_env.set('WRITE_HOSTILE_MODEL', write_hostile_model.full_path())
 
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
-    'compositor', 'conceal', 'face_swap', 'detection', 'image_view', 'enrolment']
+    'compositor', 'conceal', 'face_swap', 'detection', 'image_view', 'enrolment', 'photo_enrolment']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)
@@ -93,11 +93,12 @@ benchmark('bench_identity', bash, args : [files('bench/bench_identity.sh')], env
 # It measures identity, not time: in the suite it shares the machine with other tests.
 test('bench_identity', bash, args : [files('bench/bench_identity.sh')], env : test_env, suite : 'bench',
   depends : [aamtool, identity_judge], timeout : 3600)
-# Enrolment time on one core (aamtool enroll --threads 1 under taskset).
+# Enrolment time on one core (aamtool enroll --threads 1 under taskset); in
+# the suite it shares the machine (its times there are rough, as above).
 benchmark('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env,
   depends : [aamtool], timeout : 1200)
 test('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env, suite : 'bench',
-  depends : [aamtool], timeout : 1200, is_parallel : false)
+  depends : [aamtool], timeout : 1200)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')

@@ -13,6 +13,7 @@
 
 #include "aam/enrolment.h"
 #include "aam/model_io.h"
+#include "aam/photo_enrolment.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
@@ -23,10 +24,10 @@ namespace fs = std::filesystem;
 namespace aamtool {
 namespace {
 
-// The generic model: --generic, or the shipped one where it is installed,
-// or in the source tree this aamtool was built from.
-std::string find_generic_model(const CommandLine& cl) {
-  if (cl.has("generic")) return cl.get("generic");
+// A shipped model: the file given with --OPTION, or NAME where the shipped
+// models are installed, or in the source tree this aamtool was built from.
+std::string find_shipped_model(const CommandLine& cl, const std::string& option, const std::string& name) {
+  if (cl.has(option)) return cl.get(option);
   const char* env = std::getenv("AAM_MODELS_DIR");
   std::vector<std::string> dirs;
   if (env && *env) dirs.push_back(env);
@@ -34,13 +35,15 @@ std::string find_generic_model(const CommandLine& cl) {
   dirs.push_back(AAMTOOL_SOURCE_MODELS_DIR);
   std::string looked;
   for (const auto& d : dirs) {
-    const fs::path p = fs::path(d) / "generic-ibug68.aam";
+    const fs::path p = fs::path(d) / name;
     std::error_code ec;
     if (fs::is_regular_file(p, ec)) return p.string();
     looked += " " + d;
   }
-  throw std::runtime_error("generic-ibug68.aam: not found (looked in" + looked + "); give --generic FILE");
+  throw std::runtime_error(name + ": not found (looked in" + looked + "); give --" + option + " FILE");
 }
+
+std::string find_generic_model(const CommandLine& cl) { return find_shipped_model(cl, "generic", "generic-ibug68.aam"); }
 
 // Fails early, before minutes of work, if `path` cannot be written: opens it
 // for appending (which leaves an existing file as it is) and removes it
@@ -78,22 +81,130 @@ class ScratchFolder {
 
 double cpu_seconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 
+double seconds_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// The command line, recorded in the model's training information.
+std::string command_text(int argc, char** argv) {
+  std::string cmd = "aamtool enroll";
+  for (int i = 0; i < argc; ++i) cmd += std::string(" ") + argv[i];
+  return cmd;
+}
+
+// enroll --image PHOTO: a model of the person in one photo, with the
+// expression modes of the shipped person models (aam/photo_enrolment.h).
+int enroll_photo(const CommandLine& cl, int argc, char** argv, const std::string& photo_path,
+                 const std::string& output, const std::string& picture) {
+  const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = cpu_seconds();
+  const int threads = cl.get_int("threads", 0, 0, 256);
+  aam::PhotoRenderingOptions rendering;
+  rendering.count = cl.get_int("renderings", rendering.count, 12, 2000);
+  std::vector<std::string> expression_paths = cl.get_all("expression-model");
+  if (expression_paths.empty())
+    for (const char* name : {"cap12-ibug68.aam", "franck-ibug68.aam"})
+      expression_paths.push_back(find_shipped_model(cl, "expression-model", name));
+  const cv::Mat photo = cv::imread(photo_path, cv::IMREAD_COLOR);
+  if (photo.empty()) throw std::runtime_error(photo_path + ": cannot read the photo");
+  // enroll --image me.png --output me.aam would write its picture, me.png,
+  // over the photo.
+  for (const std::string& written : {output, picture}) {
+    std::error_code ec;
+    if (fs::equivalent(photo_path, written, ec))
+      throw UsageError(written + " is the photo itself; give another " +
+                       (written == output ? std::string("--output") : std::string("--picture FILE")));
+  }
+  check_writable(output);
+  check_writable(picture);
+
+  const std::string generic_path = find_generic_model(cl);
+  const auto generic = std::make_shared<const aam::Model>(aam::load_model(generic_path));
+  if (!generic->fitting) throw std::runtime_error(generic_path + ": the model has no fitting data, it cannot fit");
+  std::vector<std::shared_ptr<const aam::Model>> people;
+  for (const auto& path : expression_paths) {
+    auto m = std::make_shared<const aam::Model>(aam::load_model(path));
+    std::string why;
+    if (!aam::compatible(*generic, *m, &why))
+      throw std::runtime_error(path + ": does not pair with " + generic_path + " (" + why + ")");
+    people.push_back(std::move(m));
+  }
+
+  const aam::PhotoFace face = aam::fit_photo(generic, photo);
+  if (!face.found) {
+    char detail[96];
+    if (face.landmarks.size() == 0)
+      std::snprintf(detail, sizeof detail, "the detector found no face");
+    else
+      std::snprintf(detail, sizeof detail, "the best fit has quality %.3f, under the %.3f needed", face.quality,
+                    face.threshold);
+    throw std::runtime_error(photo_path + ": no usable face (" + detail +
+                             "); a photo of one face, frontal or turned a little, at least 100 pixels across");
+  }
+  const aam::ExpressionSpace space = aam::pooled_expression_space(people);
+  const std::vector<aam::LabelledImage> pictures =
+      aam::expression_renderings(*generic, space, photo, face.landmarks, rendering);
+
+  aam::ModelTrainingOptions options = aam::photo_training_options(*generic);
+  options.appearance.threads = threads;
+  options.fitter.threads = threads;
+  options.appearance.command = command_text(argc, argv);
+  aam::TrainedModel trained = [&] {
+    ScratchFolder scratch;
+    return aam::train_model(*generic->scheme, pictures, options, scratch.path());
+  }();
+  const auto model = std::make_shared<const aam::Model>(std::move(trained.model));
+  std::string why;
+  if (!aam::compatible(*generic, *model, &why))
+    throw std::logic_error("the enrolled model does not pair with " + generic_path + ": " + why);
+  // The new model on the photo itself, against the generic model's fit.
+  const aam::ValidationResult v = aam::validate_model(model, {{photo, face.landmarks}});
+  aam::save_model(*model, output);
+  write_image(picture, model_overview(*model, 6,
+                                      fs::path(output).filename().string() + ": mean and first appearance modes"));
+
+  std::cout << std::fixed << std::setprecision(1);
+  std::cout << "enrolled " << fs::path(output).filename().string() << " from the photo " << photo_path << " in "
+            << seconds_since(start) << " s (" << cpu_seconds() - cpu_start << " s of processor time)\n"
+            << std::setprecision(3) << "  face:         fitted by the generic model, quality " << face.quality
+            << " (needs " << face.threshold << ")\n"
+            << "  expressions:  " << space.modes() << " modes pooled from " << people.size()
+            << " person models, " << std::setprecision(1)
+            << 100 * space.variances.sum() / space.total_variance << " % of their variation; " << pictures.size()
+            << " renderings\n"
+            << "  modes:        " << model->shape.modes() << " shape, " << model->texture.modes() << " texture, "
+            << model->combined.modes() << " appearance\n";
+  if (v.fitted)
+    std::cout << std::setprecision(4) << "  validation:   the new model fits the photo with normalised error "
+              << v.mean_error << " against the generic model's fit\n";
+  else
+    std::cout << "  validation:   the new model does not find the face in the photo\n";
+  std::cout << "  reference frame: " << model->frame.id_string() << " (that of " << generic_path << ")\n"
+            << "  wrote " << output << " and " << picture << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int cmd_enroll(int argc, char** argv) {
   const aam::EnrolmentOptions defaults;
   CommandLine cl(
-      "enroll", "(--video CLIP | --images DIR) --output NAME.aam [options]",
+      "enroll", "(--video CLIP | --images DIR | --image PHOTO) --output NAME.aam [options]",
       "Makes a model of one person from a plain video of them (or a folder of photos), to use as a\n"
       "target (or a source) beside the shipped models: no landmark files needed. The shipped generic\n"
       "model labels the frames; frames it cannot vouch for are dropped; of the rest, frames that differ\n"
       "in expression, pose and look are kept and near-duplicates dropped; the model is trained on them\n"
       "in the generic model's reference frame, with the options of the shipped person models. Every\n"
       "10th kept frame is held back and the new model's fitting error on it is reported. Also writes\n"
-      "NAME.png, a picture of the model's mean and first appearance modes.",
+      "NAME.png, a picture of the model's mean and first appearance modes.\n\n"
+      "With --image, a model of the person in one photo: the face is fitted by the generic model, and\n"
+      "the expressions of the shipped person models (how their shapes and textures change) are moved\n"
+      "onto it and rendered into the photo, to train on. Use it as a target, or with\n"
+      "mode=expression-transfer and the photo as target-scene.",
       {
           {"video", "CLIP", "video of the person (any format OpenCV reads)"},
           {"images", "DIR", "folder of photos of the person instead (each detected afresh)"},
+          {"image", "PHOTO", "one photo of the person instead: a model with borrowed expressions"},
           {"output", "FILE", "model file to write"},
           {"picture", "FILE", "where to write the picture of the model (default: the output with .png)"},
           {"generic", "FILE", "the model that labels the frames (default: the shipped generic-ibug68.aam)"},
@@ -106,17 +217,32 @@ int cmd_enroll(int argc, char** argv) {
           {"validation-every", "K",
            "hold back every K-th kept frame to measure the model (default " +
                std::to_string(defaults.validation_every) + "; 0: none)"},
+          {"renderings", "N",
+           "with --image: expressions rendered to train on (default " + std::to_string(aam::PhotoRenderingOptions{}.count) +
+               ")"},
+          {"expression-model", "FILE",
+           "with --image: a person model whose expressions are borrowed, repeatable (default: the shipped "
+           "cap12-ibug68.aam and franck-ibug68.aam)",
+           true},
           {"threads", "N", "threads for training (default: one per core)"},
           {"quiet", "", "print only the summary"},
       });
   if (!cl.parse(argc, argv)) return 0;
   cl.reject_positional();
-  if (cl.has("video") == cl.has("images")) throw UsageError("give --video CLIP or --images DIR (one of them)");
-  const bool stills = cl.has("images");
-  const std::string input = stills ? cl.get("images") : cl.get("video");
+  if (cl.has("video") + cl.has("images") + cl.has("image") != 1)
+    throw UsageError("give --video CLIP, --images DIR or --image PHOTO (one of them)");
   const std::string output = cl.require("output");
   const std::string picture =
       cl.has("picture") ? cl.get("picture") : fs::path(output).replace_extension(".png").string();
+  if (cl.has("image")) {
+    for (const char* clip_only : {"range", "max-frames", "min-separation", "validation-every"})
+      if (cl.has(clip_only)) throw UsageError(std::string("--") + clip_only + " is for --video and --images");
+    return enroll_photo(cl, argc, argv, cl.get("image"), output, picture);
+  }
+  for (const char* photo_only : {"renderings", "expression-model"})
+    if (cl.has(photo_only)) throw UsageError(std::string("--") + photo_only + " is for --image");
+  const bool stills = cl.has("images");
+  const std::string input = stills ? cl.get("images") : cl.get("video");
   aam::EnrolmentOptions options;
   options.max_frames = cl.get_int("max-frames", options.max_frames, 4, 100000);
   options.min_separation = cl.get_double("min-separation", options.min_separation, 0, 100);
@@ -136,9 +262,6 @@ int cmd_enroll(int argc, char** argv) {
 
   const auto start = std::chrono::steady_clock::now();
   const double cpu_start = cpu_seconds();
-  auto seconds_since = [](std::chrono::steady_clock::time_point t) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-  };
   const std::string generic_path = find_generic_model(cl);
   const auto generic = std::make_shared<const aam::Model>(aam::load_model(generic_path));
   if (!generic->fitting) throw std::runtime_error(generic_path + ": the model has no fitting data, it cannot label");
@@ -219,11 +342,7 @@ int cmd_enroll(int argc, char** argv) {
   training_options.appearance.progress = [&](const std::string& stage, int done, int total) {
     progress.update(stage, done, total);
   };
-  {
-    std::string cmd = "aamtool enroll";
-    for (int i = 0; i < argc; ++i) cmd += std::string(" ") + argv[i];
-    training_options.appearance.command = cmd;
-  }
+  training_options.appearance.command = command_text(argc, argv);
   const auto train_start = std::chrono::steady_clock::now();
   aam::TrainedModel trained = [&] {
     ScratchFolder scratch;

@@ -21,8 +21,11 @@ run() {
 
 run 0 "--video CLIP" -- "$AAMTOOL" enroll --help
 run 0 "enroll +make a person's model" -- "$AAMTOOL" --help
-run 2 "give --video CLIP or --images DIR" -- "$AAMTOOL" enroll --output "$T/e.aam"
-run 2 "give --video CLIP or --images DIR" -- "$AAMTOOL" enroll --video a.mp4 --images b --output "$T/e.aam"
+run 2 "give --video CLIP, --images DIR or --image PHOTO" -- "$AAMTOOL" enroll --output "$T/e.aam"
+run 2 "give --video CLIP, --images DIR or --image PHOTO" -- "$AAMTOOL" enroll --video a.mp4 --images b --output "$T/e.aam"
+run 2 "give --video CLIP, --images DIR or --image PHOTO" -- "$AAMTOOL" enroll --video a.mp4 --image b.png --output "$T/e.aam"
+run 2 "--range is for --video and --images" -- "$AAMTOOL" enroll --image b.png --range 0:5 --output "$T/e.aam"
+run 2 "--renderings is for --image" -- "$AAMTOOL" enroll --video a.mp4 --renderings 20 --output "$T/e.aam"
 run 1 "missing.mp4: no such file" -- "$AAMTOOL" enroll --video "$T/missing.mp4" --output "$T/e.aam"
 echo "not a video" > "$T/text.mp4"
 run 1 "text.mp4: cannot open as a video" -- "$AAMTOOL" enroll --video "$T/text.mp4" --output "$T/e.aam"
@@ -61,6 +64,27 @@ run 0 "frames used: +[0-9]+ for training" -- "$AAMTOOL" enroll --images "$T/face
 [ -s "$T/faces.png" ] || fail "no picture of the enrolled model"
 frame=$("$AAMTOOL" inspect "$M/generic-ibug68.aam" | sed -nE 's/^  reference frame: ([0-9a-f]+),.*/\1/p')
 run 0 "reference frame: $frame," -- "$AAMTOOL" inspect "$T/faces.aam"
+
+# One photo: a rendered face (the generic mean). The model is in the generic
+# model's frame, fits its photo, and bad photos are refused naming the file.
+"$RENDER_FACE" "$T/face.png" "$M/generic-ibug68.aam" 480 360 120 || fail "render_face"
+out=$("$AAMTOOL" enroll --image "$T/face.png" --output "$T/photo.aam" --renderings 30 2>&1) ||
+  fail "enroll --image: $out"
+echo "$out"
+for pattern in "expressions: +[0-9]+ modes pooled from 2 person models" "30 renderings" \
+    "validation: +the new model fits the photo with normalised error 0\.0[0-4]"; do
+  echo "$out" | grep -Eq -- "$pattern" || fail "enroll --image output lacks /$pattern/"
+done
+[ -s "$T/photo.png" ] && [ -s "$T/photo.aam" ] || fail "no model or picture from the photo"
+run 0 "reference frame: $frame," -- "$AAMTOOL" inspect "$T/photo.aam"
+run 1 "noface/n0.png: no usable face \(the detector found no face\)" -- \
+  "$AAMTOOL" enroll --image "$T/noface/n0.png" --output "$T/e.aam"
+cp "$T/face.png" "$T/me.png"
+run 2 "me.png is the photo itself; give another --picture FILE" -- "$AAMTOOL" enroll --image "$T/me.png" --output "$T/me.aam"
+cmp -s "$T/face.png" "$T/me.png" || fail "enroll --image wrote over the photo"
+run 1 "text.mp4: cannot read the photo" -- "$AAMTOOL" enroll --image "$T/text.mp4" --output "$T/e.aam"
+run 1 "nothing.aam" -- "$AAMTOOL" enroll --image "$T/face.png" --output "$T/e.aam" --expression-model "$T/nothing.aam"
+[ -e "$T/e.aam" ] && fail "a failed enrolment left a model file"
 
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
 echo "all aamtool enroll checks passed"
