@@ -3,7 +3,7 @@
 # seconds of it, in one command, and swaps that face onto the Talking Face.
 set -u
 . "$(dirname "$0")/../support/shared_data.sh"
-require_shared_data webcam_cap12 fgnet_talking_face/images
+require_shared_data webcam_cap12 fgnet_talking_face/images imm_face_db
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 M=$AAM_SOURCE_ROOT/models
@@ -63,5 +63,22 @@ echo "$out"
 echo "$out" | grep -Eq "^  frames read: +25 " || fail "enroll --images did not read the 25 photos: $out"
 echo "$out" | grep -q "validation:   none" || fail "--validation-every 0 still held frames back: $out"
 
+# One photo of an IMM person: a model of them, which puppeteers the photo
+# (expression transfer onto it) and is the target of a face swap.
+photo=$D/imm_face_db/01-1m.jpg
+out=$("$AAMTOOL" enroll --image "$photo" --output "$T/imm01.aam" 2>&1) || fail "enroll --image exited $?: $out"
+echo "$out"
+photo_nme=$(echo "$out" | sed -nE 's/.*fits the photo with normalised error ([0-9.]+).*/\1/p')
+awk -v e="${photo_nme:-1}" 'BEGIN { exit !(e > 0 && e < 0.02) }' ||
+  fail "the photo model's fit on its own photo: error '$photo_nme', not below 0.02"
+echo "$out" | grep -q "reference frame: $generic_frame " || fail "the photo model is not in the generic model's frame: $out"
+swap=$("$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$T/imm01.aam" --scene "$photo" \
+  --mode expression-transfer --input "$D/fgnet_talking_face/images" --range 0:8 --output "$T/puppet" 2>&1) ||
+  fail "expression transfer onto the photo: $swap"
+echo "$swap" | grep -Eq "^frames 8, with a face swapped 8," || fail "the photo was not driven in every frame: $swap"
+swap=$("$AAMTOOL" swap --source-model "$M/generic-ibug68.aam" --target-model "$T/imm01.aam" \
+  --input "$D/fgnet_talking_face/images" --range 0:8 --output "$T/photo-swapped" 2>&1) || fail "swap: $swap"
+echo "$swap" | grep -Eq "^frames 8, with a face swapped [1-8]," || fail "no face swapped onto the photo model: $swap"
+
 if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
-echo "enrolled a person from a clip and from photos, and swapped onto them"
+echo "enrolled a person from a clip, from photos and from one photo, and swapped onto them"
