@@ -29,12 +29,13 @@ export GST_REGISTRY_FORK=no
 # The unit suite, and the element tests that run our own (instrumented)
 # programs: the gst-launch and Python tests run uninstrumented interpreters.
 unit_tests=$(meson test -C "$dir" --list --no-rebuild --suite unit 2>/dev/null | grep ' / ' | sed 's/.* \/ //')
-element_tests="element_formats element_properties element_stream element_start embed_c gst_pipeline_data"
+element_tests="element_formats element_properties element_stream element_start element_faces element_reliability
+  element_stress element_citizen embed_c gst_pipeline_data"
 [ -n "$unit_tests" ] || { echo "no unit tests listed in $dir"; exit 1; }
 # Only what these tests run is built (not the benchmarks, data tests and tools).
 targets="gst/gstaamfaceswap tests/render_face tests/gst/embed tests/gst/test_pipeline_data"
 for t in $unit_tests; do targets="$targets tests/test_$t"; done
-for t in formats properties stream start; do targets="$targets tests/gst/test_element_$t"; done
+for t in formats properties stream start faces reliability stress citizen; do targets="$targets tests/gst/test_element_$t"; done
 meson compile -C "$dir" $targets || exit 1
 meson test -C "$dir" --no-rebuild --print-errorlogs --logbase sanitize --timeout-multiplier 4 \
   --num-processes "${AAM_TEST_JOBS:-2}" $unit_tests $element_tests "$@"
