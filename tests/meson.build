@@ -99,6 +99,15 @@ benchmark('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : t
   depends : [aamtool], timeout : 1200)
 test('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env, suite : 'bench',
   depends : [aamtool], timeout : 1200)
+# Enrolled targets: identity (face recogniser) and expression (dlib) of the output.
+enrolled_depends = [aamtool, identity_judge]
+if dlib_dep.found()
+  enrolled_depends += dlib_label
+endif
+benchmark('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env,
+  depends : enrolled_depends, timeout : 1800)
+test('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env, suite : 'bench',
+  depends : enrolled_depends, timeout : 1800)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')
