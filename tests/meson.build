@@ -99,15 +99,21 @@ benchmark('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : t
   depends : [aamtool], timeout : 1200)
 test('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_env, suite : 'bench',
   depends : [aamtool], timeout : 1200)
+# Benchmarks that judge expression by dlib's landmarks on the output use
+# dlib-label when the build has it (and say so when it has not).
+dlib_judge = dlib_dep.found() ? [dlib_label] : []
 # Enrolled targets: identity (face recogniser) and expression (dlib) of the output.
-enrolled_depends = [aamtool, identity_judge]
-if dlib_dep.found()
-  enrolled_depends += dlib_label
-endif
+enrolled_depends = [aamtool, identity_judge] + dlib_judge
 benchmark('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env,
   depends : enrolled_depends, timeout : 1800)
 test('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env, suite : 'bench',
   depends : enrolled_depends, timeout : 1800)
+# Expression fidelity judged by dlib on the output (issue 14): mouth and eyes per alpha.
+expression_depends = [aamtool] + dlib_judge
+benchmark('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env,
+  depends : expression_depends, timeout : 1800)
+test('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env, suite : 'bench',
+  depends : expression_depends, timeout : 1800)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')
