@@ -112,7 +112,8 @@ test('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : te
 expression_depends = [aamtool] + dlib_judge
 benchmark('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env,
   depends : expression_depends, timeout : 1800)
-test('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env, suite : 'bench',
+# (In the suite at the default alpha alone, for CI's time.)
+test('bench_expression', bash, args : [files('bench/bench_expression.sh'), '0.6'], env : test_env, suite : 'bench',
   depends : expression_depends, timeout : 1800)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.

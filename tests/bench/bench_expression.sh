@@ -8,6 +8,8 @@
 # Prints figures; fails only on a tool's error. Skips (77) without the shared
 # data or without dlib-label (a build with Debian's libdlib-dev).
 # Keep the outputs: AAM_EXPRESSION_KEEP=DIR.
+#
+#   bench_expression.sh [ALPHA...]   (default 0 0.6 1; the test suite runs 0.6 alone)
 set -euo pipefail
 : "${AAMTOOL:?}" "${AAM_SOURCE_ROOT:?}"
 source "$AAM_SOURCE_ROOT/tests/support/shared_data.sh"
@@ -25,11 +27,13 @@ fi
 M=$AAM_SOURCE_ROOT/models
 webcam=$D/webcam_cap12
 step=3  # every 3rd frame judged: consecutive frames add little
+alphas=("$@")
+[ ${#alphas[@]} -gt 0 ] || alphas=(0 0.6 1)
 
 expression_openings "$webcam/points_ibug68_dlib" > "$work/input-openings.txt"
 echo "Expression fidelity: webcam clip (1337 frames) onto franck-ibug68, judged by dlib on every ${step}rd frame"
 for source in cap12-ibug68 generic-ibug68; do
-  for alpha in 0 0.6 1; do
+  for alpha in "${alphas[@]}"; do
     out=$work/$source-$alpha
     mkdir -p "$out/frames" "$out/judged" "$out/dlib"
     summary=$("$AAMTOOL" swap --source-model "$M/$source.aam" --target-model "$M/franck-ibug68.aam" \
