@@ -104,16 +104,14 @@ test('bench_enroll', bash, args : [files('bench/bench_enroll.sh')], env : test_e
 dlib_judge = dlib_dep.found() ? [dlib_label] : []
 # Enrolled targets: identity (face recogniser) and expression (dlib) of the output.
 enrolled_depends = [aamtool, identity_judge] + dlib_judge
+# A benchmark only (meson test --benchmark): ten minutes of a core, which in
+# the test suite pushed CI past the point where its sanitizer pass may start.
 benchmark('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env,
-  depends : enrolled_depends, timeout : 1800)
-test('bench_enrolled', bash, args : [files('bench/bench_enrolled.sh')], env : test_env, suite : 'bench',
   depends : enrolled_depends, timeout : 1800)
 # Expression fidelity judged by dlib on the output (issue 14): mouth and eyes per alpha.
 expression_depends = [aamtool] + dlib_judge
+# A benchmark only, as bench_enrolled.
 benchmark('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env,
-  depends : expression_depends, timeout : 1800)
-# (In the suite at the default alpha alone, for CI's time.)
-test('bench_expression', bash, args : [files('bench/bench_expression.sh'), '0.6'], env : test_env, suite : 'bench',
   depends : expression_depends, timeout : 1800)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.

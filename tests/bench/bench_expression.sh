@@ -9,7 +9,7 @@
 # data or without dlib-label (a build with Debian's libdlib-dev).
 # Keep the outputs: AAM_EXPRESSION_KEEP=DIR.
 #
-#   bench_expression.sh [ALPHA...]   (default 0 0.6 1; the test suite runs 0.6 alone)
+#   bench_expression.sh [ALPHA...]   (default 0 0.6 1)
 set -euo pipefail
 : "${AAMTOOL:?}" "${AAM_SOURCE_ROOT:?}"
 source "$AAM_SOURCE_ROOT/tests/support/shared_data.sh"
