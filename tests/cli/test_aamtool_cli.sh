@@ -3,19 +3,7 @@
 set -u
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-# run EXPECTED_STATUS PATTERN -- command...: checks the exit status and that
-# the combined output matches PATTERN (grep -E).
-run() {
-  local want=$1 pattern=$2
-  shift 3
-  local out status
-  out=$("$@" 2>&1)
-  status=$?
-  [ "$status" -eq "$want" ] || fail "'$*' exited $status, expected $want: $out"
-  echo "$out" | grep -Eq -- "$pattern" || fail "'$*' output lacks /$pattern/: $out"
-}
+source "$AAM_SOURCE_ROOT/tests/support/cli_checks.sh"
 
 "$MAKE_SYNTHETIC_DATASET" "$T/faces" 20 3 || { echo "FAIL: cannot make synthetic data"; exit 1; }
 
@@ -186,5 +174,4 @@ for model in "$M"/*.aam; do
   [ "$frame" = "$named" ] || fail "$(basename "$model") is in frame '$frame'; models/README.md says '$named'"
 done
 
-if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
-echo "all aamtool checks passed"
+finish_checks "all aamtool checks passed"

@@ -5,19 +5,7 @@ set -u
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 M=$AAM_SOURCE_ROOT/models
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-# run EXPECTED_STATUS PATTERN -- command...: checks the exit status and that
-# the combined output matches PATTERN (grep -E).
-run() {
-  local want=$1 pattern=$2
-  shift 3
-  local out status
-  out=$("$@" 2>&1)
-  status=$?
-  [ "$status" -eq "$want" ] || fail "'$*' exited $status, expected $want: $out"
-  echo "$out" | grep -Eq -- "$pattern" || fail "'$*' output lacks /$pattern/: $out"
-}
+source "$AAM_SOURCE_ROOT/tests/support/cli_checks.sh"
 
 run 0 "--video CLIP" -- "$AAMTOOL" enroll --help
 run 0 "enroll +make a person's model" -- "$AAMTOOL" --help
@@ -86,5 +74,4 @@ run 1 "text.mp4: cannot read the photo" -- "$AAMTOOL" enroll --image "$T/text.mp
 run 1 "nothing.aam" -- "$AAMTOOL" enroll --image "$T/face.png" --output "$T/e.aam" --expression-model "$T/nothing.aam"
 [ -e "$T/e.aam" ] && fail "a failed enrolment left a model file"
 
-if [ "$failures" -gt 0 ]; then echo "$failures check(s) failed"; exit 1; fi
-echo "all aamtool enroll checks passed"
+finish_checks "all aamtool enroll checks passed"

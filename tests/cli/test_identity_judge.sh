@@ -6,11 +6,7 @@
 set -u
 . "$(dirname "$0")/../support/shared_data.sh"
 require_shared_data imm_face_db
-for net in fr_detect.onnx fr_landmark.onnx fr_feature.onnx; do
-  cached=$(bash "$AAM_SOURCE_ROOT/scripts/fetch-asset.sh" "$net") ||
-    { echo "SKIP: the judge's network $net cannot be had (scripts/fetch-asset.sh)"; exit 77; }
-done
-export IDENTITY_JUDGE_NETWORKS=$(dirname "$cached")
+require_judge_networks
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL: $*"; exit 1; }

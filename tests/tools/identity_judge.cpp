@@ -600,6 +600,12 @@ std::optional<fs::path> output_picture(const std::string& dir, const std::string
 // moves a little when anything else in the picture changes).
 constexpr double kUnchanged = 0.99;
 
+// The match threshold: --threshold T, or the one --calibration FILE holds.
+double match_threshold(const Options& o) {
+  if (o.has("threshold") == o.has("calibration")) throw UsageError("give one of --threshold and --calibration");
+  return o.has("threshold") ? o.number("threshold", 0, -1, 1) : read_threshold(o.get("calibration"));
+}
+
 // The pictures of DIR in name order, only A to B-1 with --range A:B.
 std::vector<fs::path> pictures_in_range(const std::string& dir, const Options& o) {
   std::vector<fs::path> pictures = pictures_in(dir);
@@ -642,8 +648,7 @@ int cmd_compare(int argc, char** argv) {
   }
   o.no_positional();
   const std::string input = o.require("input"), output = o.require("output");
-  if (o.has("threshold") == o.has("calibration")) throw UsageError("give one of --threshold and --calibration");
-  const double threshold = o.has("threshold") ? o.number("threshold", 0, -1, 1) : read_threshold(o.get("calibration"));
+  const double threshold = match_threshold(o);
   const int step = o.integer("step", 1, 1, 1000000);
   const std::vector<fs::path> pictures = pictures_in_range(input, o);
   if (pictures.empty()) throw std::runtime_error(input + ": no pictures to compare");
@@ -866,8 +871,7 @@ int cmd_identify(int argc, char** argv) {
   }
   o.no_positional();
   const std::string gallery_dir = o.require("gallery"), pictures_dir = o.require("pictures");
-  if (o.has("threshold") == o.has("calibration")) throw UsageError("give one of --threshold and --calibration");
-  const double threshold = o.has("threshold") ? o.number("threshold", 0, -1, 1) : read_threshold(o.get("calibration"));
+  const double threshold = match_threshold(o);
   const int gallery_step = o.integer("gallery-step", 1, 1, 1000000), step = o.integer("step", 1, 1, 1000000);
   Recogniser judge(networks_dir(o));
 
