@@ -818,8 +818,8 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
           DEFAULT_PROP_SMOOTHING, flags));
   g_object_class_install_property (gobject_class, PROP_IDENTITY_FRAMES,
       g_param_spec_int ("identity-frames", "Identity frames",
-          "Learn each source person's own average appearance over this many "
-          "tracked frames and transfer only the expression; 0 transfers "
+          "Learn each source person's own neutral appearance (the median) "
+          "over this many tracked frames and transfer only the expression; 0 transfers "
           "everything (for a person-specific source-model)",
           0, G_MAXINT, DEFAULT_PROP_IDENTITY_FRAMES, flags));
   g_object_class_install_property (gobject_class, PROP_QUALITY_THRESHOLD,

@@ -13,6 +13,7 @@ aamcore_sources = files(
   'aam/enrolment.cpp',
   'aam/face_tracks.cpp',
   'aam/face_swap.cpp',
+  'aam/identity_baseline.cpp',
   'aam/fitter.cpp',
   'aam/fitter_training.cpp',
   'aam/image_view.cpp',

@@ -250,12 +250,9 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   const auto t0 = std::chrono::steady_clock::now();
   const TrackResult& r = face.fit;
   if (options_.identity_frames > 0) {
-    if (state.identity_count == 0) state.identity = r.appearance;
-    if (state.identity_count < options_.identity_frames) {
-      ++state.identity_count;
-      state.identity += (r.appearance - state.identity) / state.identity_count;
-    }
-    expression_ = r.appearance - state.identity;
+    if (state.identity.frames_seen() == 0) state.identity = IdentityBaseline(options_.identity_frames);
+    state.identity.add(r.appearance);
+    expression_ = r.appearance - state.identity.value();
   } else {
     expression_ = r.appearance;
   }

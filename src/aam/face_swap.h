@@ -12,6 +12,7 @@
 #include "aam/compositor.h"
 #include "aam/conceal.h"
 #include "aam/face_tracks.h"
+#include "aam/identity_baseline.h"
 #include "aam/transfer.h"
 
 namespace aam {
@@ -28,13 +29,15 @@ struct SwapOptions {
   CompositorOptions compositor;
   TrackerOptions tracker;
   std::vector<double> weights;  // placement weights; empty: the scheme's defaults
-  // Each source person's own average appearance, learnt over the first this
-  // many frames of their track and subtracted before transfer, so that what
-  // is transferred is the expression and not the person's identity (which a
-  // generic source model would otherwise carry onto the target). Learnt
-  // afresh for every new track. 0 turns it off (a person-specific source
-  // model's mean already is the person).
-  int identity_frames = 100;
+  // Each source person's own neutral appearance, the per-parameter median of
+  // the first this many frames of their track (IdentityBaseline; 25: the
+  // first second at 25 fps, when a face that comes into view is still at
+  // rest; a longer window takes in expressions: docs/results.md), subtracted
+  // before transfer, so that what is transferred is the expression and not
+  // the person's identity (which a generic source model would otherwise
+  // carry onto the target). Learnt afresh for every new track. 0 turns it
+  // off (a person-specific source model's mean already is the person).
+  int identity_frames = 25;
   int max_faces = 8;  // faces tracked and swapped at once
   // What hides a face that is not swapped (a face not yet tracked, a fit that
   // is not vouched for, a face beyond max_faces, a lost face's last region
@@ -188,8 +191,7 @@ class FaceSwapper {
   struct FaceState {
     int id = 0;
     int target = 0;
-    Eigen::VectorXd identity;  // running mean of the source's appearance parameters
-    int identity_count = 0;
+    IdentityBaseline identity;
     CompositeState composite;
   };
   FaceState& state_of(int id);

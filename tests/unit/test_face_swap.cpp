@@ -305,3 +305,41 @@ TEST(FaceSwap, ConcealHidesEveryFaceThatIsNotSwapped) {
   EXPECT_EQ(count(after, FaceOutcome::Swapped), 1);
   EXPECT_EQ(count(after, FaceOutcome::Concealed), 0);
 }
+
+// The identity baseline is the neutral face even when the person starts with
+// an expression for less than half of the frames learnt from (a mean would
+// keep a share of it, and subtracting that share paints its opposite).
+TEST(IdentityBaseline, IsTheMedianAndIgnoresAnExpressionHeldForLessThanHalfTheWindow) {
+  IdentityBaseline b(10);
+  EXPECT_EQ(b.value().size(), 0);
+  Eigen::VectorXd neutral(3), laugh(3);
+  neutral << 1.0, -2.0, 0.5;
+  laugh << 4.0, 3.0, 2.0;
+  for (int f = 0; f < 4; ++f) b.add(laugh);  // an expression first
+  EXPECT_TRUE(b.value().isApprox(laugh));
+  for (int f = 0; f < 6; ++f) b.add(neutral + Eigen::VectorXd::Constant(3, 0.01 * f));
+  EXPECT_FALSE(b.learning());
+  EXPECT_EQ(b.frames_seen(), 10);
+  // The 5th and 6th smallest of {neutral + 0, .01, ..., .05, laugh ×4}: neutral + .045.
+  EXPECT_TRUE(b.value().isApprox(neutral + Eigen::VectorXd::Constant(3, 0.045), 1e-12)) << b.value().transpose();
+  b.add(laugh * 10);  // the window is over: nothing moves it
+  EXPECT_TRUE(b.value().isApprox(neutral + Eigen::VectorXd::Constant(3, 0.045), 1e-12));
+}
+
+TEST(IdentityBaseline, LongWindowsKeepABoundedSampleAndRejectBadInput) {
+  const int frames = 5 * IdentityBaseline::kMaxSamples;
+  IdentityBaseline b(frames);
+  Eigen::VectorXd v(2);
+  for (int f = 0; f < frames; ++f) {
+    v << f, -f;
+    b.add(v);
+  }
+  EXPECT_EQ(b.frames_seen(), frames);
+  // Every 5th frame kept: 0, 5, ..., 4995; their median is 2497.5.
+  EXPECT_NEAR(b.value()[0], 2497.5, 1e-9);
+  EXPECT_NEAR(b.value()[1], -2497.5, 1e-9);
+  EXPECT_THROW(IdentityBaseline(0), std::invalid_argument);
+  IdentityBaseline c(3);
+  c.add(v);
+  EXPECT_THROW(c.add(Eigen::VectorXd::Zero(3)), std::invalid_argument);
+}
