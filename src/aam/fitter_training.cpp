@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -18,8 +19,112 @@ namespace {
 
 using RowMatrixF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// A training image reduced to what fitting needs: the grey region around the
-// face (margin for every perturbation) and the truth in its coordinates.
+// ---------------------------------------------------------------------------
+// The training's constants, and why they have the values they have. Sizes
+// are in face widths (the reference shape's width at the pose), angles in
+// radians, scales as natural logarithms, errors as normalised_error().
+
+// Simulated starts like the previous frame of a track: 3 % of the face in
+// scale and position and 0.03 rad (under 2°) of turn, a small error next to
+// a detection's, so that the later stages learn the fine corrections a
+// tracked face needs from frame to frame.
+constexpr double kTrackingStartPoseSd = 0.03;
+// ... and each shape parameter off by 0.3 of its standard deviation: the
+// previous frame's shape is near this one's, not equal to it (docs/method.md,
+// "Fitting").
+constexpr double kTrackingStartShapeSd = 0.3;
+
+// Simulated starts like a detection are spread as widely as the detectors
+// are (widest_spread), kept within these bounds: at least a little spread
+// even for a detector that framed every training face alike (unseen faces
+// will not be framed so alike), and no more than a fifth of a face in scale
+// and position (0.3 rad in turn), so that a calibration learnt from a few odd
+// boxes cannot send the training starts off the face.
+struct SpreadBounds {
+  double min, max;
+};
+constexpr SpreadBounds kDetectionScaleSd{0.04, 0.2};
+constexpr SpreadBounds kDetectionOffsetSd{0.04, 0.2};
+constexpr SpreadBounds kDetectionRotationSd{0.05, 0.3};
+
+// The similarity's four parameters (a, b, tx, ty: similarity_params) lead
+// every row of a stage's update, before the shape parameters.
+constexpr int kPoseParams = 4;
+
+// Each crop keeps this many face sizes around the landmarks' box: room for
+// every simulated start, the farthest of which (a wrong start, 1.05 faces
+// off, see below) still has its face inside.
+constexpr double kCropMargin = 1.2;
+// Extra training resolutions must lie in (kMinResolution, 1): shrunk further,
+// a face of the usual training size is a few pixels wide.
+constexpr double kMinResolution = 0.05;
+
+// A detector whose box is on fewer training faces than this is calibrated on
+// the landmarks' bounding square instead: medians and spreads of fewer boxes
+// say little (synthetic renderings, for one, are seldom detected).
+constexpr long kMinCalibrationDetections = 5;
+// The median absolute deviation of a normal distribution times this is its
+// standard deviation: the spreads are measured robustly, so that the few
+// faces a detector frames oddly do not widen them.
+constexpr double kMadToSd = 1.4826;
+
+// Fits the cascade left within this error are good fits: the qualities that
+// the threshold must keep. It is about the error at which the generic model
+// tracks unseen faces (docs/method.md, "Known limits": 0.04–0.07).
+constexpr double kGoodFitError = 0.05;
+// Fits still further off than this after the cascade are wrong fits: the
+// qualities that the threshold must reject. From 0.15 on a fit is on the
+// wrong place: docs/method.md ("Detection", "Several faces") counts such fits
+// as the wrong ones that must not be pasted.
+constexpr double kWrongFitError = 0.15;
+// Wrong fits come from starts far off each training face: this many per crop,
+// ...
+constexpr int kWrongStartsPerCrop = 3;
+// ... each between 0.45 and 1.05 faces away, in any direction (far enough
+// that the feature frame starts mostly off the face), turned by up to
+// ±0.125 rad and scaled by up to e^±0.4: a fit of the wrong place at a
+// plausible size and tilt.
+constexpr double kWrongStartNearest = 0.45;
+constexpr double kWrongStartDistanceRange = 0.6;
+constexpr double kWrongStartTurnRange = 0.25;
+constexpr double kWrongStartLogScaleRange = 0.8;
+// With fewer wrong fits than this (a set the cascade fits from anywhere) there
+// is nothing to weigh the good fits against: the threshold is then set under
+// nearly all good fits, 0.9 of the quality at their 1st percentile ...
+constexpr size_t kMinWrongFits = 10;
+constexpr size_t kLowPercentileDivisor = 100;  // good[size / 100]: the 1st percentile
+constexpr double kShareOfLowGoodQuality = 0.9;
+// ... and without any good fit, at the middle of the quality's range.
+constexpr double kThresholdWithoutGoodFits = 0.5;
+// Costs this close are equal (they are sums of a few fractions).
+constexpr double kCostTolerance = 1e-12;
+// Of the thresholds that judge equally well, the one a quarter of the way up
+// from the wrong fits: faces of other resolutions and lighting score lower
+// than the training frames.
+constexpr double kThresholdPlacement = 0.25;
+
+// Validation runs the cascade from this many starts per held-out image (one
+// like a detection, one like a track), drawn from their own seed (the
+// training's + 1), so that they are not the training's starts.
+constexpr int kValidationStartsPerCrop = 2;
+constexpr unsigned kValidationSeedOffset = 1;
+
+// Choosing shape modes compares counts with one another, not the final
+// model: each candidate learns from a third of the samples (at least 4) and
+// without the quality model, ...
+constexpr int kShapeChoiceSampleDivisor = 3;
+constexpr int kShapeChoiceMinSamples = 4;
+// ... and the smallest count whose validation error is within 3 % of the best
+// wins: fewer modes fit faster, and differences that small between counts
+// are not worth modes the training images may not support.
+constexpr double kShapeChoiceTolerance = 1.03;
+// ---------------------------------------------------------------------------
+
+void report_progress(const FitterTrainingOptions& options, const std::string& stage, int done, int total) {
+  if (options.progress) options.progress(stage, done, total);
+}
+
+// A simulated fit: the crop it is on, its current state and working image.
 struct Sample {
   int crop = 0;
   FitState state;
@@ -38,12 +143,16 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-// Robust spread: 1.4826 × median absolute deviation.
 double robust_sd(const std::vector<double>& v) {
   const double m = median(v);
   std::vector<double> d;
   for (double x : v) d.push_back(std::abs(x - m));
-  return 1.4826 * median(d);
+  return kMadToSd * median(d);
+}
+
+double reference_width(const Model& model) {
+  const Shape& ref = model.frame.reference_shape;
+  return ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
 BoxRelation relate(const FitState& truth, const cv::Rect& box) {
@@ -82,6 +191,432 @@ Eigen::MatrixXf ridge_regression(const RowMatrixF& X, const RowMatrixF& Y, doubl
   return out;
 }
 
+// ---------------------------------------------------------------------------
+// Detector calibration.
+
+// The settings of every detector asked for, in order. Throws
+// std::invalid_argument for one asked for twice or unknown.
+std::vector<DetectorCalibration> detector_settings(const FitterTrainingOptions& options) {
+  std::vector<DetectorCalibration> settings;
+  const std::vector<std::string> names = options.detectors.empty() ? default_training_detectors() : options.detectors;
+  for (const auto& name : names) {
+    for (const auto& s : settings)
+      if (s.detector == name) throw std::invalid_argument("face detector " + name + " asked for twice");
+    settings.push_back(default_detector_settings(name));
+  }
+  return settings;
+}
+
+// What the detectors saw on the training images: per detector and image,
+// whether it found the face and the truth's pose relative to its box; per
+// image, the truth relative to the landmarks' bounding square.
+struct DetectorSightings {
+  std::vector<std::vector<char>> found;
+  std::vector<std::vector<BoxRelation>> to_box;
+  std::vector<BoxRelation> to_square;
+};
+
+DetectorSightings run_detectors(const Model& model, const std::vector<TrainingImage>& images,
+                                const std::vector<DetectorCalibration>& settings,
+                                const FitterTrainingOptions& options) {
+  const size_t n_det = settings.size();
+  const int image_count = static_cast<int>(images.size());
+  DetectorSightings seen;
+  seen.found.assign(n_det, std::vector<char>(images.size(), 0));
+  seen.to_box.assign(n_det, std::vector<BoxRelation>(images.size()));
+  seen.to_square.resize(images.size());
+  // One set of detectors per worker: a detector is used by one thread at a time.
+  using DetectorSet = std::vector<std::unique_ptr<FaceDetector>>;
+  auto make_set = [&] {
+    DetectorSet set;
+    for (const auto& s : settings) set.push_back(make_detector(s, options.cascade_dir));
+    return set;
+  };
+  std::mutex pool_mutex;
+  std::vector<DetectorSet> pool;
+  pool.push_back(make_set());  // fails here, before any work, if a detector is unavailable
+  std::atomic<int> done{0};
+  parallel_for(
+      image_count,
+      [&](int i) {
+        const cv::Mat colour = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
+        if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
+        const FitState truth = state_of_shape(model, images[i].shape);
+        DetectorSet det;
+        {
+          std::lock_guard<std::mutex> lock(pool_mutex);
+          if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
+        }
+        if (det.empty()) det = make_set();
+        for (size_t d = 0; d < n_det; ++d) {
+          const std::vector<cv::Rect> boxes = det[d]->detect(colour, PixelLayout::bgr());
+          if (const cv::Rect* b = box_of_face(boxes, images[i].shape)) {
+            seen.found[d][i] = 1;
+            seen.to_box[d][i] = relate(truth, *b);
+          }
+        }
+        {
+          std::lock_guard<std::mutex> lock(pool_mutex);
+          pool.push_back(std::move(det));
+        }
+        seen.to_square[i] = relate(truth, bounding_square(images[i].shape));
+        report_progress(options, "running face detectors", ++done, image_count);
+      },
+      options.threads);
+  return seen;
+}
+
+// One detector's calibration: the medians and robust spreads of the truth's
+// pose relative to its boxes, or to the landmarks' bounding squares when it
+// found too few faces.
+DetectorCalibration calibration_of(const DetectorCalibration& settings, const std::vector<char>& found,
+                                   const std::vector<BoxRelation>& to_box, const std::vector<BoxRelation>& to_square,
+                                   double ref_width) {
+  const int image_count = static_cast<int>(found.size());
+  const long found_count = std::count(found.begin(), found.end(), 1);
+  const bool use_detections = found_count >= kMinCalibrationDetections;
+  std::vector<double> ratio, ox, oy, rot;
+  for (int i = 0; i < image_count; ++i) {
+    if (use_detections && !found[i]) continue;
+    const BoxRelation& r = use_detections ? to_box[i] : to_square[i];
+    ratio.push_back(r.ratio), ox.push_back(r.offset_x), oy.push_back(r.offset_y), rot.push_back(r.rotation);
+  }
+  DetectorCalibration c = settings;
+  c.scale_ratio = median(ratio);
+  c.offset_x = median(ox);
+  c.offset_y = median(oy);
+  std::vector<double> rel_scale, offsets;
+  for (double r : ratio) rel_scale.push_back(std::log(r / c.scale_ratio));
+  c.scale_sd = robust_sd(rel_scale);
+  // The offsets' spread per axis: their distance from the median over √2.
+  for (size_t k = 0; k < ox.size(); ++k)
+    offsets.push_back(std::hypot(ox[k] - c.offset_x, oy[k] - c.offset_y) / std::sqrt(2.0));
+  // Offsets are in box widths; perturbations want face widths.
+  c.offset_sd = median(offsets) * kMadToSd / std::max(1e-9, c.scale_ratio * ref_width);
+  c.rotation_sd = robust_sd(rot);
+  c.calibration_images = static_cast<int>(found_count);
+  c.training_images = image_count;
+  return c;
+}
+
+// ---------------------------------------------------------------------------
+// The steps of train_fitting.
+
+// The crops one training learns from, as the fitter sees them: their true
+// fit states, the feature sampler of every stage and of the quality model,
+// and how far fitted shape parameters may go.
+struct FittingProblem {
+  FittingProblem(const Model& the_model, const FittingTrainingSet& set, const FitterTrainingOptions& options)
+      : model(the_model),
+        crops(set.crops()),
+        sampler(the_model, sampled_widths(options), options.working_face_width, options.outline_margin),
+        limits(options.shape_limit * the_model.shape.variances.cwiseSqrt()),
+        threads(options.threads) {
+    truth.resize(crops.size());
+    for (size_t c = 0; c < crops.size(); ++c) truth[c] = state_of_shape(model, crops[c].shape);
+  }
+
+  static std::vector<double> sampled_widths(const FitterTrainingOptions& options) {
+    std::vector<double> w = options.stage_widths;
+    w.push_back(options.quality_width);
+    return w;
+  }
+
+  double error_of(const Sample& s) const {
+    return normalised_error(*model.scheme, shape_in_image(model, s.state), crops[s.crop].shape);
+  }
+  // Over the usable samples.
+  double mean_error(const std::vector<Sample>& samples) const {
+    double sum = 0;
+    int n = 0;
+    for (const auto& s : samples)
+      if (s.usable) sum += error_of(s), ++n;
+    return n ? sum / n : 0.0;
+  }
+  // Each sample's working image, around its start; unusable where the
+  // region misses the crop.
+  void prepare(std::vector<Sample>& samples) const {
+    parallel_for(
+        static_cast<int>(samples.size()),
+        [&](int s) {
+          samples[s].usable =
+              sampler.prepare(crops[samples[s].crop].grey, PixelLayout::grey(), samples[s].state, samples[s].wi);
+        },
+        threads);
+  }
+  void run_cascade(const std::vector<RegressionStage>& stages, std::vector<Sample>& samples) const {
+    parallel_for(
+        static_cast<int>(samples.size()),
+        [&](int s) {
+          Sample& smp = samples[s];
+          if (!smp.usable) return;
+          Eigen::VectorXf features(sampler.max_count()), delta;
+          run_stages(sampler, stages, limits, smp.wi, smp.state, features, delta, 0, -1);
+        },
+        threads);
+  }
+
+  const Model& model;
+  const std::vector<FittingTrainingSet::Crop>& crops;
+  std::vector<FitState> truth;  // per crop
+  FeatureSampler sampler;
+  Eigen::VectorXd limits;
+  int threads;
+};
+
+// Which crops learn and which validate, by the images they come from:
+// mirrored and shrunk copies learn with their image, and only the images
+// themselves validate.
+struct CropSplit {
+  std::vector<int> train, validation;
+};
+
+CropSplit split_crops(const FittingTrainingSet& set, const std::vector<int>& train, const std::vector<int>& validation) {
+  std::vector<char> in_train(set.image_count(), train.empty() ? 1 : 0), in_validation(set.image_count(), 0);
+  for (int i : train) in_train.at(i) = 1;
+  for (int i : validation) in_validation.at(i) = 1, in_train.at(i) = 0;
+  const auto& crops = set.crops();
+  CropSplit split;
+  for (size_t c = 0; c < crops.size(); ++c) {
+    if (in_train[crops[c].origin]) split.train.push_back(static_cast<int>(c));
+    if (in_validation[crops[c].origin] && crops[c].origin == static_cast<int>(c))
+      split.validation.push_back(static_cast<int>(c));
+  }
+  return split;
+}
+
+// Simulated starts, `per_crop` on each of `which`: every other one like a
+// detection (the first of each crop's), the rest like the previous frame of a
+// track (perturbed_start), each with its working image.
+std::vector<Sample> simulated_starts(const FittingProblem& problem, const std::vector<int>& which, int per_crop,
+                                     const DetectorCalibration& spread, std::mt19937& gen) {
+  std::vector<Sample> out;
+  out.reserve(which.size() * per_crop);
+  for (int c : which)
+    for (int s = 0; s < per_crop; ++s) {
+      Sample smp;
+      smp.crop = c;
+      const bool detection_like = s % 2 == 0;
+      smp.state = perturbed_start(problem.model, problem.truth[c], spread, detection_like, gen);
+      out.push_back(std::move(smp));
+    }
+  problem.prepare(out);
+  return out;
+}
+
+// One stage of the cascade, learnt by ridge regression from the features of
+// `samples` at `width` to the corrections that take each to its truth; the
+// samples are then moved on by it.
+RegressionStage learn_stage(const FittingProblem& problem, std::vector<Sample>& samples, double width,
+                            const FitterTrainingOptions& options, int stage_number) {
+  const int n_samples = static_cast<int>(samples.size());
+  const int k = problem.model.shape.modes();
+  const int f = problem.sampler.count(width);
+  RowMatrixF X(n_samples, f), Y(n_samples, kPoseParams + k);
+  parallel_for(
+      n_samples,
+      [&](int s) {
+        Sample& smp = samples[s];
+        if (!smp.usable) {
+          X.row(s).setZero();
+          Y.row(s).setZero();
+          return;
+        }
+        problem.sampler.sample(smp.wi, smp.state, width, X.row(s).data());
+        const FitState& goal = problem.truth[smp.crop];
+        Y.row(s).head<kPoseParams>() =
+            similarity_params(smp.state.pose.inverse().compose(goal.pose)).cast<float>().transpose();
+        Y.row(s).tail(k) = (goal.params - smp.state.params).cast<float>().transpose();
+      },
+      options.threads);
+  report_progress(options, "learning fitting stage", stage_number, static_cast<int>(options.stage_widths.size()));
+  RegressionStage stage;
+  stage.frame_width = width;
+  stage.weights = ridge_regression(X, Y, options.ridge);
+  parallel_for(
+      n_samples,
+      [&](int s) {
+        if (!samples[s].usable) return;
+        Eigen::VectorXf delta;
+        regression_update(stage, X.row(s).transpose(), delta);
+        apply_update(delta, problem.limits, samples[s].state);
+      },
+      options.threads);
+  return stage;
+}
+
+// The cascade: each stage learns from where the stages before it left the
+// samples. The mean error after each stage goes to `stage_errors`.
+std::vector<RegressionStage> learn_cascade(const FittingProblem& problem, std::vector<Sample>& samples,
+                                           const FitterTrainingOptions& options, std::vector<double>& stage_errors) {
+  std::vector<RegressionStage> stages;
+  for (size_t t = 0; t < options.stage_widths.size(); ++t) {
+    stages.push_back(learn_stage(problem, samples, options.stage_widths[t], options, static_cast<int>(t + 1)));
+    stage_errors.push_back(problem.mean_error(samples));
+  }
+  return stages;
+}
+
+// Quality features at the truth of each of `train_crops` (zeros where the
+// crop cannot be sampled), one row each.
+Eigen::MatrixXd features_at_truth(const FittingProblem& problem, const std::vector<int>& train_crops, double width) {
+  const int fq = problem.sampler.count(width);
+  Eigen::MatrixXd features(static_cast<Eigen::Index>(train_crops.size()), fq);
+  parallel_for(
+      static_cast<int>(train_crops.size()),
+      [&](int i) {
+        const int c = train_crops[i];
+        WorkingImage wi;
+        Eigen::VectorXf v = Eigen::VectorXf::Zero(fq);
+        if (problem.sampler.prepare(problem.crops[c].grey, PixelLayout::grey(), problem.truth[c], wi))
+          problem.sampler.sample(wi, problem.truth[c], width, v.data());
+        features.row(i) = v.cast<double>().transpose();
+      },
+      problem.threads);
+  return features;
+}
+
+QualityModel quality_pca(const Eigen::MatrixXd& features, int modes, double width) {
+  const PcaResult p = pca(features, ModeSelection::count(modes));
+  QualityModel q;
+  q.frame_width = width;
+  q.mean = p.mean.cast<float>();
+  q.basis = p.basis.cast<float>();
+  return q;
+}
+
+// Fit quality measured as on unseen frames: each crop is judged by a quality
+// model of the other half of the images (halves in name order, so that
+// neighbouring video frames do not share one).
+class HeldOutQuality {
+ public:
+  HeldOutQuality(const FittingProblem& problem, const Eigen::MatrixXd& truth_features,
+                 const std::vector<int>& train_crops, const FitterTrainingOptions& options)
+      : problem_(problem), width_(options.quality_width) {
+    std::vector<int> origins;
+    for (int c : train_crops) origins.push_back(problem.crops[c].origin);
+    std::vector<int> sorted_origins = origins;
+    std::sort(sorted_origins.begin(), sorted_origins.end());
+    split_ = sorted_origins[sorted_origins.size() / 2];
+    for (int half = 0; half < 2; ++half) {
+      std::vector<int> rows;
+      for (size_t i = 0; i < origins.size(); ++i)
+        if ((origins[i] < split_) == (half == 0)) rows.push_back(static_cast<int>(i));
+      const Eigen::MatrixXd part = truth_features(rows, Eigen::all);
+      half_model_[half] =
+          quality_pca(part, std::min<int>(options.quality_modes, static_cast<int>(part.rows()) - 1), width_);
+    }
+  }
+
+  double operator()(Sample& s) const {
+    Eigen::VectorXf v(problem_.sampler.count(width_));
+    problem_.sampler.sample(s.wi, s.state, width_, v.data());
+    return quality_of_features(half_model_[problem_.crops[s.crop].origin < split_ ? 1 : 0], v);
+  }
+
+ private:
+  const FittingProblem& problem_;
+  double width_;
+  int split_ = 0;
+  QualityModel half_model_[2];
+};
+
+// The held-out qualities of the samples the cascade left within kGoodFitError.
+std::vector<double> good_fit_qualities(const FittingProblem& problem, std::vector<Sample>& samples,
+                                       const HeldOutQuality& quality) {
+  const int n_samples = static_cast<int>(samples.size());
+  std::vector<double> q_all(samples.size(), -1), e_all(samples.size(), 0);
+  parallel_for(
+      n_samples,
+      [&](int s) {
+        if (!samples[s].usable) return;
+        q_all[s] = quality(samples[s]);
+        e_all[s] = problem.error_of(samples[s]);
+      },
+      problem.threads);
+  std::vector<double> good;
+  for (int s = 0; s < n_samples; ++s)
+    if (q_all[s] >= 0 && e_all[s] < kGoodFitError) good.push_back(q_all[s]);
+  return good;
+}
+
+// Starts far off each of `crops` (kWrongStartsPerCrop each), with the mean
+// shape, and their working images.
+std::vector<Sample> wrong_starts(const FittingProblem& problem, const std::vector<int>& crops, std::mt19937& gen) {
+  const double ref_width = reference_width(problem.model);
+  std::vector<Sample> wrong;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int c : crops)
+    for (int r = 0; r < kWrongStartsPerCrop; ++r) {
+      Sample smp;
+      smp.crop = c;
+      Similarity2 p;
+      // Drawn in this order: turn, direction, distance, scale.
+      const double angle = kWrongStartTurnRange * (u(gen) - 0.5);
+      const double dir = 2 * M_PI * u(gen);
+      const double dist = (kWrongStartNearest + kWrongStartDistanceRange * u(gen)) * ref_width;
+      p.scale = std::exp(kWrongStartLogScaleRange * (u(gen) - 0.5));
+      p.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+      p.translation << dist * std::cos(dir), dist * std::sin(dir);
+      smp.state.pose = problem.truth[c].pose.compose(p);
+      smp.state.params = Eigen::VectorXd::Zero(problem.model.shape.modes());
+      wrong.push_back(std::move(smp));
+    }
+  problem.prepare(wrong);
+  return wrong;
+}
+
+// The held-out qualities of wrong fits: wrong starts run through the whole
+// cascade, kept where they ended more than kWrongFitError off.
+std::vector<double> wrong_fit_qualities(const FittingProblem& problem, const std::vector<int>& train_crops,
+                                        const std::vector<RegressionStage>& stages, const HeldOutQuality& quality,
+                                        std::mt19937& gen) {
+  std::vector<Sample> wrong = wrong_starts(problem, train_crops, gen);
+  problem.run_cascade(stages, wrong);
+  std::vector<double> wrong_q(wrong.size(), -1);
+  parallel_for(
+      static_cast<int>(wrong.size()),
+      [&](int s) {
+        if (wrong[s].usable && problem.error_of(wrong[s]) > kWrongFitError) wrong_q[s] = quality(wrong[s]);
+      },
+      problem.threads);
+  std::vector<double> bad;
+  for (double q : wrong_q)
+    if (q >= 0) bad.push_back(q);
+  return bad;
+}
+
+// The fit-quality model: the PCA of the features at the truth of the training
+// crops, with its threshold chosen between the held-out qualities of good
+// fits (the cascade's own, on `samples`) and of wrong ones.
+QualityModel learn_quality(const FittingProblem& problem, std::vector<Sample>& samples,
+                           const std::vector<int>& train_crops, const std::vector<RegressionStage>& stages,
+                           const FitterTrainingOptions& options, std::mt19937& gen, FitterTrainingReport& report) {
+  report_progress(options, "learning fit quality", 0, 1);
+  const Eigen::MatrixXd truth_features = features_at_truth(problem, train_crops, options.quality_width);
+  QualityModel q = quality_pca(truth_features, options.quality_modes, options.quality_width);
+  const HeldOutQuality held_out(problem, truth_features, train_crops, options);
+  const std::vector<double> good = good_fit_qualities(problem, samples, held_out);
+  const std::vector<double> bad = wrong_fit_qualities(problem, train_crops, stages, held_out, gen);
+  report.bad_samples = static_cast<int>(bad.size());
+  const QualityThreshold choice = choose_quality_threshold(good, bad, options.quality_miss_weight);
+  q.threshold = choice.threshold;
+  report.quality_error_rate = choice.error_rate;
+  q.good_median = median(good);
+  q.bad_median = median(bad);
+  report_progress(options, "learning fit quality", 1, 1);
+  return q;
+}
+
+// The mean error of the whole cascade on crops it never learnt from, from
+// starts of their own.
+double validation_error(const FittingProblem& problem, const std::vector<int>& crops,
+                        const std::vector<RegressionStage>& stages, const DetectorCalibration& spread, unsigned seed) {
+  std::mt19937 gen(seed + kValidationSeedOffset);
+  std::vector<Sample> held = simulated_starts(problem, crops, kValidationStartsPerCrop, spread, gen);
+  problem.run_cascade(stages, held);
+  return problem.mean_error(held);
+}
 
 }  // namespace
 
@@ -93,13 +628,12 @@ double normalised_error(const LandmarkScheme& scheme, const Shape& shape, const 
 FitState perturbed_start(const Model& model, const FitState& truth, const DetectorCalibration& c, bool detection_like,
                          std::mt19937& gen) {
   std::normal_distribution<double> z(0.0, 1.0);
-  const Shape& ref = model.frame.reference_shape;
-  const double ref_width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
-  double s_sd = 0.03, t_sd = 0.03, r_sd = 0.03;
+  const double ref_width = reference_width(model);
+  double s_sd = kTrackingStartPoseSd, t_sd = kTrackingStartPoseSd, r_sd = kTrackingStartPoseSd;
   if (detection_like) {
-    s_sd = std::clamp(c.scale_sd, 0.04, 0.2);
-    t_sd = std::clamp(c.offset_sd, 0.04, 0.2);
-    r_sd = std::clamp(c.rotation_sd, 0.05, 0.3);
+    s_sd = std::clamp(c.scale_sd, kDetectionScaleSd.min, kDetectionScaleSd.max);
+    t_sd = std::clamp(c.offset_sd, kDetectionOffsetSd.min, kDetectionOffsetSd.max);
+    r_sd = std::clamp(c.rotation_sd, kDetectionRotationSd.min, kDetectionRotationSd.max);
   }
   Similarity2 p;
   const double angle = r_sd * z(gen);
@@ -112,11 +646,11 @@ FitState perturbed_start(const Model& model, const FitState& truth, const Detect
     start.params = Eigen::VectorXd::Zero(model.shape.modes());
   } else {
     start.params = truth.params;
-    for (int k = 0; k < start.params.size(); ++k) start.params[k] += 0.3 * std::sqrt(model.shape.variances[k]) * z(gen);
+    for (int k = 0; k < start.params.size(); ++k)
+      start.params[k] += kTrackingStartShapeSd * std::sqrt(model.shape.variances[k]) * z(gen);
   }
   return start;
 }
-
 
 std::vector<std::string> default_training_detectors() {
   std::vector<std::string> names{kHaarCascade};
@@ -138,79 +672,51 @@ DetectorCalibration widest_spread(const std::vector<DetectorCalibration>& calibr
   return widest;
 }
 
+std::vector<DetectorCalibration> calibrate_detectors(const Model& model, const std::vector<TrainingImage>& images,
+                                                     const FitterTrainingOptions& options) {
+  const int image_count = static_cast<int>(images.size());
+  if (!options.calibrations.empty()) {
+    std::vector<DetectorCalibration> given = options.calibrations;
+    for (auto& c : given) c.training_images = image_count;
+    return given;
+  }
+  const std::vector<DetectorCalibration> settings = detector_settings(options);
+  if (settings.empty()) return {};
+  const DetectorSightings seen = run_detectors(model, images, settings, options);
+  const double ref_width = reference_width(model);
+  std::vector<DetectorCalibration> calibrations;
+  for (size_t d = 0; d < settings.size(); ++d)
+    calibrations.push_back(calibration_of(settings[d], seen.found[d], seen.to_box[d], seen.to_square, ref_width));
+  return calibrations;
+}
+
 FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<TrainingImage>& images,
                                        const FitterTrainingOptions& options) {
   if (images.size() < 2) throw std::runtime_error("fitting needs at least two training images");
+  for (double s : options.extra_resolutions)
+    if (!(s > kMinResolution && s < 1)) throw std::invalid_argument("extra resolutions must be between 0.05 and 1");
   const LandmarkScheme& scheme = *model.scheme;
   image_count_ = static_cast<int>(images.size());
-  const bool learn_calibrations = options.calibrations.empty();
-  std::vector<DetectorCalibration> settings;
-  if (learn_calibrations) {
-    const std::vector<std::string> names = options.detectors.empty() ? default_training_detectors() : options.detectors;
-    for (const auto& name : names) {
-      for (const auto& s : settings)
-        if (s.detector == name) throw std::invalid_argument("face detector " + name + " asked for twice");
-      settings.push_back(default_detector_settings(name));
-    }
-  }
-  const size_t n_det = settings.size();
-
   crops_.resize(images.size());
-  // Per detector and image: whether it found the face, and the truth's pose
-  // relative to its box.
-  std::vector<std::vector<char>> detected(n_det, std::vector<char>(images.size(), 0));
-  std::vector<std::vector<BoxRelation>> relations(n_det, std::vector<BoxRelation>(images.size()));
-  std::vector<BoxRelation> square_relations(images.size());
-  // One set of detectors per worker: a detector is used by one thread at a time.
-  using DetectorSet = std::vector<std::unique_ptr<FaceDetector>>;
-  auto make_set = [&] {
-    DetectorSet set;
-    for (const auto& s : settings) set.push_back(make_detector(s, options.cascade_dir));
-    return set;
-  };
-  std::mutex pool_mutex;
-  std::vector<DetectorSet> pool;
-  if (n_det) pool.push_back(make_set());  // fails here, before any work, if a detector is unavailable
   std::atomic<int> done{0};
   parallel_for(
       image_count_,
       [&](int i) {
         const cv::Mat colour = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
         if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
-        const FitState truth = state_of_shape(model, images[i].shape);
-        if (n_det) {
-          DetectorSet det;
-          {
-            std::lock_guard<std::mutex> lock(pool_mutex);
-            if (!pool.empty()) det = std::move(pool.back()), pool.pop_back();
-          }
-          if (det.empty()) det = make_set();
-          for (size_t d = 0; d < n_det; ++d) {
-            const std::vector<cv::Rect> boxes = det[d]->detect(colour, PixelLayout::bgr());
-            if (const cv::Rect* b = box_of_face(boxes, images[i].shape)) {
-              detected[d][i] = 1;
-              relations[d][i] = relate(truth, *b);
-            }
-          }
-          std::lock_guard<std::mutex> lock(pool_mutex);
-          pool.push_back(std::move(det));
-        }
-        square_relations[i] = relate(truth, bounding_square(images[i].shape));
         cv::Mat grey;
         to_grey(colour, PixelLayout::bgr(), grey);
-        // Room for every perturbation around the face.
-        const cv::Rect roi = region_around(images[i].shape, grey.size(), 1.2);
+        const cv::Rect roi = region_around(images[i].shape, grey.size(), kCropMargin);
         Crop& c = crops_[i];
         c.grey = grey(roi).clone();
         c.shape = images[i].shape;
         c.shape.col(0).array() -= roi.x;
         c.shape.col(1).array() -= roi.y;
         c.origin = i;
-        if (options.progress) options.progress("reading fitting images", ++done, image_count_);
+        report_progress(options, "reading fitting images", ++done, image_count_);
       },
       options.threads);
   for (double s : options.extra_resolutions) {
-    if (!(s > 0.05 && s < 1)) throw std::invalid_argument("extra resolutions must be between 0.05 and 1");
     for (int i = 0; i < image_count_; ++i) {
       Crop r;
       cv::resize(crops_[i].grey, r.grey, cv::Size(), s, s, cv::INTER_AREA);
@@ -233,54 +739,45 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
       crops_.push_back(std::move(m));
     }
   }
-
-  if (!learn_calibrations) {
-    calibrations_ = options.calibrations;
-    for (auto& c : calibrations_) c.training_images = image_count_;
-    return;
-  }
-
-  // Each detector's calibration: the truth's pose relative to its box. With
-  // too few detections (e.g. synthetic faces) the landmarks' bounding square
-  // stands in for the box.
-  const Shape& ref = model.frame.reference_shape;
-  const double ref_width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
-  for (size_t d = 0; d < n_det; ++d) {
-    const long found = std::count(detected[d].begin(), detected[d].end(), 1);
-    const bool use_detections = found >= 5;
-    std::vector<double> ratio, ox, oy, rot;
-    for (int i = 0; i < image_count_; ++i) {
-      if (use_detections && !detected[d][i]) continue;
-      const BoxRelation& r = use_detections ? relations[d][i] : square_relations[i];
-      ratio.push_back(r.ratio), ox.push_back(r.offset_x), oy.push_back(r.offset_y), rot.push_back(r.rotation);
-    }
-    DetectorCalibration c = settings[d];
-    c.scale_ratio = median(ratio);
-    c.offset_x = median(ox);
-    c.offset_y = median(oy);
-    std::vector<double> rel_scale, offsets;
-    for (double r : ratio) rel_scale.push_back(std::log(r / c.scale_ratio));
-    c.scale_sd = robust_sd(rel_scale);
-    for (size_t k = 0; k < ox.size(); ++k)
-      offsets.push_back(std::hypot(ox[k] - c.offset_x, oy[k] - c.offset_y) / std::sqrt(2.0));
-    // Offsets are in box widths; perturbations want face widths.
-    c.offset_sd = median(offsets) * 1.4826 / std::max(1e-9, c.scale_ratio * ref_width);
-    c.rotation_sd = robust_sd(rot);
-    c.calibration_images = static_cast<int>(found);
-    c.training_images = image_count_;
-    calibrations_.push_back(c);
-  }
 }
 
-FittingData train_fitting(const Model& model, const FittingTrainingSet& set, const FitterTrainingOptions& options,
+QualityThreshold choose_quality_threshold(std::vector<double> good, std::vector<double> wrong, double miss_weight) {
+  std::sort(good.begin(), good.end());
+  std::sort(wrong.begin(), wrong.end());
+  QualityThreshold choice;
+  double best_t =
+      good.empty() ? kThresholdWithoutGoodFits : good[good.size() / kLowPercentileDivisor] * kShareOfLowGoodQuality;
+  if (!good.empty() && wrong.size() >= kMinWrongFits) {
+    std::vector<double> values = good;
+    values.insert(values.end(), wrong.begin(), wrong.end());
+    std::sort(values.begin(), values.end());
+    // Candidates: the midpoints between neighbouring qualities.
+    std::vector<double> costs;
+    for (size_t i = 0; i + 1 < values.size(); ++i) {
+      const double t = 0.5 * (values[i] + values[i + 1]);
+      const double miss = static_cast<double>(std::lower_bound(good.begin(), good.end(), t) - good.begin()) / good.size();
+      const double accept =
+          static_cast<double>(wrong.end() - std::lower_bound(wrong.begin(), wrong.end(), t)) / wrong.size();
+      costs.push_back(miss_weight * miss + accept);
+    }
+    const double best_cost = *std::min_element(costs.begin(), costs.end());
+    size_t lo = costs.size(), hi = 0;
+    for (size_t i = 0; i < costs.size(); ++i)
+      if (costs[i] <= best_cost + kCostTolerance) lo = std::min(lo, i), hi = i;
+    // Any threshold between values[lo] and values[hi + 1] judges as well.
+    best_t = values[lo] + kThresholdPlacement * (values[hi + 1] - values[lo]);
+    choice.error_rate = best_cost / 2;
+  }
+  choice.threshold = std::clamp(best_t, 0.0, 1.0);
+  return choice;
+}
+
+FittingData train_fitting(const Model& model, const FittingTrainingSet& set,
+                          const std::vector<DetectorCalibration>& calibrations, const FitterTrainingOptions& options,
                           const std::vector<int>& train, const std::vector<int>& validation,
                           FitterTrainingReport* report) {
   const auto t_start = std::chrono::steady_clock::now();
   if (options.stage_widths.empty()) throw std::invalid_argument("the cascade needs at least one stage");
-  auto progress = [&](const std::string& stage, int done, int total) {
-    if (options.progress) options.progress(stage, done, total);
-  };
-  const LandmarkScheme& scheme = *model.scheme;
   FitterTrainingReport local_report;
   FitterTrainingReport& rep = report ? *report : local_report;
   rep = FitterTrainingReport();
@@ -291,244 +788,23 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
   fd.shape_limit = options.shape_limit;
   fd.samples_per_image = options.samples_per_image;
   fd.quality.frame_width = options.quality_width;
-  fd.detectors = set.calibrations();
+  fd.detectors = calibrations;
+  // Detection-like starts are as far off as the loosest detector leaves them.
   const DetectorCalibration spread = widest_spread(fd.detectors);
 
-  // Which crops learn and which validate (mirrored copies follow their image).
-  std::vector<char> in_train(set.image_count(), train.empty() ? 1 : 0), in_validation(set.image_count(), 0);
-  for (int i : train) in_train.at(i) = 1;
-  for (int i : validation) in_validation.at(i) = 1, in_train.at(i) = 0;
-  const auto& crops = set.crops();
-  std::vector<int> train_crops, validation_crops;
-  for (size_t c = 0; c < crops.size(); ++c) {
-    if (in_train[crops[c].origin]) train_crops.push_back(static_cast<int>(c));
-    if (in_validation[crops[c].origin] && crops[c].origin == static_cast<int>(c)) validation_crops.push_back(static_cast<int>(c));
-  }
-  if (train_crops.size() < 2) throw std::runtime_error("fitting needs at least two training images");
-  std::vector<FitState> truth(crops.size());
-  for (size_t c = 0; c < crops.size(); ++c) truth[c] = state_of_shape(model, crops[c].shape);
+  const CropSplit crops = split_crops(set, train, validation);
+  if (crops.train.size() < 2) throw std::runtime_error("fitting needs at least two training images");
+  const FittingProblem problem(model, set, options);
 
-  FeatureSampler sampler(model, [&] {
-    std::vector<double> w = options.stage_widths;
-    w.push_back(options.quality_width);
-    return w;
-  }(), options.working_face_width, options.outline_margin);
-  const Eigen::VectorXd limits = options.shape_limit * model.shape.variances.cwiseSqrt();
-  const int k = model.shape.modes();
-  const Shape& ref = model.frame.reference_shape;
-  const double ref_width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
-
-  auto error_of = [&](const Sample& s) {
-    return normalised_error(scheme, shape_in_image(model, s.state), crops[s.crop].shape);
-  };
-  auto mean_error = [&](const std::vector<Sample>& set_of) {
-    double sum = 0;
-    int n = 0;
-    for (const auto& s : set_of)
-      if (s.usable) sum += error_of(s), ++n;
-    return n ? sum / n : 0.0;
-  };
-  auto make_samples = [&](const std::vector<int>& which, int per_crop, std::mt19937& gen) {
-    std::vector<Sample> out;
-    out.reserve(which.size() * per_crop);
-    for (int c : which)
-      for (int s = 0; s < per_crop; ++s) {
-        Sample smp;
-        smp.crop = c;
-        smp.state = perturbed_start(model, truth[c], spread, s % 2 == 0, gen);
-        out.push_back(std::move(smp));
-      }
-    parallel_for(
-        static_cast<int>(out.size()),
-        [&](int s) { out[s].usable = sampler.prepare(crops[out[s].crop].grey, PixelLayout::grey(), out[s].state, out[s].wi); },
-        options.threads);
-    return out;
-  };
-  auto run_cascade = [&](std::vector<Sample>& run_on) {
-    parallel_for(
-        static_cast<int>(run_on.size()),
-        [&](int s) {
-          Sample& smp = run_on[s];
-          if (!smp.usable) return;
-          Eigen::VectorXf features(sampler.max_count()), delta;
-          run_stages(sampler, fd.stages, limits, smp.wi, smp.state, features, delta, 0, -1);
-        },
-        options.threads);
-  };
-
-  // Simulated starts: half like a detection, half like the previous frame.
   std::mt19937 gen(options.seed);
-  std::vector<Sample> samples = make_samples(train_crops, options.samples_per_image, gen);
-  const int n_samples = static_cast<int>(samples.size());
-  rep.start_error = mean_error(samples);
-
-  // The cascade: each stage learns from where the previous ones left the samples.
-  for (size_t t = 0; t < options.stage_widths.size(); ++t) {
-    const double width = options.stage_widths[t];
-    const int f = sampler.count(width);
-    RowMatrixF X(n_samples, f), Y(n_samples, 4 + k);
-    parallel_for(
-        n_samples,
-        [&](int s) {
-          Sample& smp = samples[s];
-          if (!smp.usable) {
-            X.row(s).setZero();
-            Y.row(s).setZero();
-            return;
-          }
-          sampler.sample(smp.wi, smp.state, width, X.row(s).data());
-          const FitState& goal = truth[smp.crop];
-          Y.row(s).head<4>() = similarity_params(smp.state.pose.inverse().compose(goal.pose)).cast<float>().transpose();
-          Y.row(s).tail(k) = (goal.params - smp.state.params).cast<float>().transpose();
-        },
-        options.threads);
-    progress("learning fitting stage", static_cast<int>(t + 1), static_cast<int>(options.stage_widths.size()));
-    RegressionStage stage;
-    stage.frame_width = width;
-    stage.weights = ridge_regression(X, Y, options.ridge);
-    parallel_for(
-        n_samples,
-        [&](int s) {
-          if (!samples[s].usable) return;
-          Eigen::VectorXf delta;
-          regression_update(stage, X.row(s).transpose(), delta);
-          apply_update(delta, limits, samples[s].state);
-        },
-        options.threads);
-    fd.stages.push_back(std::move(stage));
-    rep.stage_errors.push_back(mean_error(samples));
-  }
-
-  // Fit quality: PCA of features at the truth; threshold between the quality
-  // of good fits and of wrong ones.
-  if (options.learn_quality) {
-    progress("learning fit quality", 0, 1);
-    const int fq = sampler.count(options.quality_width);
-    Eigen::MatrixXd truth_features(static_cast<Eigen::Index>(train_crops.size()), fq);
-    parallel_for(
-        static_cast<int>(train_crops.size()),
-        [&](int i) {
-          const int c = train_crops[i];
-          WorkingImage wi;
-          Eigen::VectorXf v = Eigen::VectorXf::Zero(fq);
-          if (sampler.prepare(crops[c].grey, PixelLayout::grey(), truth[c], wi)) sampler.sample(wi, truth[c], options.quality_width, v.data());
-          truth_features.row(i) = v.cast<double>().transpose();
-        },
-        options.threads);
-    const PcaResult qp = pca(truth_features, ModeSelection::count(options.quality_modes));
-    fd.quality.mean = qp.mean.cast<float>();
-    fd.quality.basis = qp.basis.cast<float>();
-
-    // The threshold is learnt from qualities measured as on unseen frames:
-    // each image is judged by a quality model of the other half of the images
-    // (halves in name order, so that neighbouring video frames do not share one).
-    std::vector<int> origins;
-    for (int c : train_crops) origins.push_back(crops[c].origin);
-    std::vector<int> sorted_origins = origins;
-    std::sort(sorted_origins.begin(), sorted_origins.end());
-    const int split = sorted_origins[sorted_origins.size() / 2];
-    QualityModel fold_model[2];
-    for (int fold = 0; fold < 2; ++fold) {
-      std::vector<int> rows;
-      for (size_t i = 0; i < origins.size(); ++i)
-        if ((origins[i] < split) == (fold == 0)) rows.push_back(static_cast<int>(i));
-      const Eigen::MatrixXd part = truth_features(rows, Eigen::all);
-      const PcaResult fp = pca(part, ModeSelection::count(std::min<int>(options.quality_modes, static_cast<int>(part.rows()) - 1)));
-      fold_model[fold].mean = fp.mean.cast<float>();
-      fold_model[fold].basis = fp.basis.cast<float>();
-    }
-    auto held_out_quality = [&](Sample& s) {
-      Eigen::VectorXf v(fq);
-      sampler.sample(s.wi, s.state, options.quality_width, v.data());
-      return quality_of_features(fold_model[crops[s.crop].origin < split ? 1 : 0], v);
-    };
-
-    std::vector<double> good, bad;
-    std::vector<double> q_all(samples.size(), -1), e_all(samples.size(), 0);
-    parallel_for(
-        n_samples,
-        [&](int s) {
-          if (!samples[s].usable) return;
-          q_all[s] = held_out_quality(samples[s]);
-          e_all[s] = error_of(samples[s]);
-        },
-        options.threads);
-    for (int s = 0; s < n_samples; ++s)
-      if (q_all[s] >= 0 && e_all[s] < 0.05) good.push_back(q_all[s]);
-
-    // Wrong fits: starts far off the face, run through the whole cascade.
-    std::vector<Sample> wrong;
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    for (int c : train_crops)
-      for (int r = 0; r < 3; ++r) {
-        Sample smp;
-        smp.crop = c;
-        Similarity2 p;
-        const double angle = 0.25 * (u(gen) - 0.5), dir = 2 * M_PI * u(gen), dist = (0.45 + 0.6 * u(gen)) * ref_width;
-        p.scale = std::exp(0.8 * (u(gen) - 0.5));
-        p.rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
-        p.translation << dist * std::cos(dir), dist * std::sin(dir);
-        smp.state.pose = truth[c].pose.compose(p);
-        smp.state.params = Eigen::VectorXd::Zero(k);
-        wrong.push_back(std::move(smp));
-      }
-    parallel_for(
-        static_cast<int>(wrong.size()),
-        [&](int s) { wrong[s].usable = sampler.prepare(crops[wrong[s].crop].grey, PixelLayout::grey(), wrong[s].state, wrong[s].wi); },
-        options.threads);
-    run_cascade(wrong);
-    std::vector<double> wrong_q(wrong.size(), -1);
-    parallel_for(
-        static_cast<int>(wrong.size()),
-        [&](int s) {
-          if (wrong[s].usable && error_of(wrong[s]) > 0.15) wrong_q[s] = held_out_quality(wrong[s]);
-        },
-        options.threads);
-    for (double q : wrong_q)
-      if (q >= 0) bad.push_back(q);
-    rep.bad_samples = static_cast<int>(bad.size());
-
-    // The threshold that misjudges the fewest good and bad fits, a lost good
-    // fit counting `quality_miss_weight` times a kept wrong one (unseen people
-    // and cameras score lower than held-out training images, and a wrong fit
-    // seldom survives the next frames).
-    std::sort(good.begin(), good.end());
-    std::sort(bad.begin(), bad.end());
-    double best_t = good.empty() ? 0.5 : good[good.size() / 100] * 0.9;
-    if (!good.empty() && bad.size() >= 10) {
-      std::vector<double> values = good;
-      values.insert(values.end(), bad.begin(), bad.end());
-      std::sort(values.begin(), values.end());
-      std::vector<double> candidates, costs;
-      for (size_t i = 0; i + 1 < values.size(); ++i) {
-        const double t = 0.5 * (values[i] + values[i + 1]);
-        const double miss = static_cast<double>(std::lower_bound(good.begin(), good.end(), t) - good.begin()) / good.size();
-        const double accept = static_cast<double>(bad.end() - std::lower_bound(bad.begin(), bad.end(), t)) / bad.size();
-        candidates.push_back(t);
-        costs.push_back(options.quality_miss_weight * miss + accept);
-      }
-      const double best_cost = *std::min_element(costs.begin(), costs.end());
-      size_t lo = costs.size(), hi = 0;
-      for (size_t i = 0; i < costs.size(); ++i)
-        if (costs[i] <= best_cost + 1e-12) lo = std::min(lo, i), hi = i;
-      // Any threshold between values[lo] and values[hi + 1] judges as well:
-      // take one a quarter of the way up from the wrong fits, since faces of
-      // other resolutions and lighting score lower than the training frames.
-      best_t = values[lo] + 0.25 * (values[hi + 1] - values[lo]);
-      rep.quality_error_rate = best_cost / 2;
-    }
-    fd.quality.threshold = std::clamp(best_t, 0.0, 1.0);
-    fd.quality.good_median = good.empty() ? 0 : good[good.size() / 2];
-    fd.quality.bad_median = bad.empty() ? 0 : bad[bad.size() / 2];
-    progress("learning fit quality", 1, 1);
-  }
-
-  // Validation: the whole cascade on images it never saw.
-  if (!validation_crops.empty()) {
-    std::mt19937 vgen(options.seed + 1);
-    std::vector<Sample> held = make_samples(validation_crops, 2, vgen);
-    run_cascade(held);
-    rep.validation_error = mean_error(held);
+  std::vector<Sample> samples = simulated_starts(problem, crops.train, options.samples_per_image, spread, gen);
+  rep.start_error = problem.mean_error(samples);
+  fd.stages = learn_cascade(problem, samples, options, rep.stage_errors);
+  // The quality step draws its wrong starts from the same generator, after
+  // the training starts.
+  if (options.learn_quality) fd.quality = learn_quality(problem, samples, crops.train, fd.stages, options, gen, rep);
+  if (!crops.validation.empty()) {
+    rep.validation_error = validation_error(problem, crops.validation, fd.stages, spread, options.seed);
     fd.validation_error = rep.validation_error;
   }
   fd.training_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
@@ -538,8 +814,9 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set, con
 FittingData train_fitting(const Model& model, const std::vector<TrainingImage>& images,
                           const FitterTrainingOptions& options, FitterTrainingReport* report) {
   const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<DetectorCalibration> calibrations = calibrate_detectors(model, images, options);
   const FittingTrainingSet set(model, images, options);
-  FittingData fd = train_fitting(model, set, options, {}, {}, report);
+  FittingData fd = train_fitting(model, set, calibrations, options, {}, {}, report);
   fd.training_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return fd;
 }
@@ -559,6 +836,7 @@ Model with_shape_modes(const Model& model, int modes) {
 }
 
 ShapeModeChoice choose_shape_modes(const Model& model, const FittingTrainingSet& set,
+                                   const std::vector<DetectorCalibration>& calibrations,
                                    const FitterTrainingOptions& options, const std::vector<int>& candidates,
                                    int validation_every) {
   std::vector<int> train, validation;
@@ -567,21 +845,21 @@ ShapeModeChoice choose_shape_modes(const Model& model, const FittingTrainingSet&
   if (validation.empty() || train.size() < 2) throw std::runtime_error("too few images to choose shape modes by validation");
   FitterTrainingOptions quick = options;
   quick.learn_quality = false;
-  quick.samples_per_image = std::max(4, options.samples_per_image / 3);
+  quick.samples_per_image = std::max(kShapeChoiceMinSamples, options.samples_per_image / kShapeChoiceSampleDivisor);
   ShapeModeChoice choice;
   double best = 1e300;
   for (int k : candidates) {
     if (k < 1 || k > model.shape.modes()) continue;
     FitterTrainingReport rep;
-    train_fitting(with_shape_modes(model, k), set, quick, train, validation, &rep);
+    train_fitting(with_shape_modes(model, k), set, calibrations, quick, train, validation, &rep);
     choice.errors.emplace_back(k, rep.validation_error);
     best = std::min(best, rep.validation_error);
-    if (options.progress) options.progress("choosing shape modes", static_cast<int>(choice.errors.size()),
-                                           static_cast<int>(candidates.size()));
+    report_progress(options, "choosing shape modes", static_cast<int>(choice.errors.size()),
+                    static_cast<int>(candidates.size()));
   }
   if (choice.errors.empty()) throw std::runtime_error("no candidate number of shape modes fits the model");
   for (const auto& [k, e] : choice.errors)
-    if (e <= 1.03 * best) {
+    if (e <= kShapeChoiceTolerance * best) {
       choice.modes = k;
       break;
     }

@@ -1,9 +1,10 @@
-// Learning the fitting cascade through simulation (Saragih & Goecke 2009):
-// perturb the ground-truth pose and shape of every training image, sample
-// features at the perturbed state, and learn the correction by ridge
-// regression; each stage learns from where the stages before it left the
-// samples. Also learns the fit-quality threshold and the calibration of each
-// face detector asked for.
+// Learning the fitting cascade through simulation (Saragih & Goecke 2009;
+// docs/method.md, section 4, "Fitting"): perturb the ground-truth pose and shape of
+// every training image, sample features at the perturbed state, and learn the
+// correction by ridge regression; each stage learns from where the stages
+// before it left the samples. Also learns the fit-quality model and its
+// threshold, and (calibrate_detectors) how each face detector asked for
+// frames the faces.
 #pragma once
 
 #include <functional>
@@ -62,17 +63,16 @@ struct FitterTrainingReport {
   double quality_error_rate = 0;     // share of good/bad fits the threshold misjudges (balanced)
 };
 
-// The training images, loaded once: the grey region around every face, its
-// landmarks, and what the detector found. Shared by trainings with different
-// numbers of shape modes.
+// The training images, loaded once: the grey region around every face and
+// its landmarks (with the mirrored and shrunk copies the options ask for).
+// Shared by trainings with different numbers of shape modes. Throws
+// std::runtime_error for fewer than two images or one that cannot be read.
 class FittingTrainingSet {
  public:
   FittingTrainingSet(const Model& model, const std::vector<TrainingImage>& images,
                      const FitterTrainingOptions& options);
 
   int image_count() const { return image_count_; }
-  // One per detector, in the order asked for.
-  const std::vector<DetectorCalibration>& calibrations() const { return calibrations_; }
 
   struct Crop {
     cv::Mat grey;
@@ -84,8 +84,19 @@ class FittingTrainingSet {
  private:
   int image_count_ = 0;
   std::vector<Crop> crops_;
-  std::vector<DetectorCalibration> calibrations_;
 };
+
+// How each face detector frames the training faces, one calibration per
+// detector in the order asked for: options.calibrations as given, or, when
+// there are none, learnt by running each of options.detectors
+// (default_training_detectors() when empty) on the images: the medians and
+// robust spreads of the truth's pose relative to the detector's boxes (to
+// the landmarks' bounding squares for a detector that finds too few faces).
+// Throws std::invalid_argument for a detector asked for twice or unknown,
+// DetectorUnavailable for one that cannot be made here (before reading any
+// image), std::runtime_error for an image that cannot be read.
+std::vector<DetectorCalibration> calibrate_detectors(const Model& model, const std::vector<TrainingImage>& images,
+                                                     const FitterTrainingOptions& options);
 
 // The detectors a model is calibrated for unless told otherwise: the Haar
 // cascade, and the CNN when its network file is found (find_detector_file).
@@ -101,13 +112,32 @@ DetectorCalibration widest_spread(const std::vector<DetectorCalibration>& calibr
 FitState perturbed_start(const Model& model, const FitState& truth, const DetectorCalibration& calibration,
                          bool detection_like, std::mt19937& gen);
 
+// The fit-quality threshold, chosen from the qualities of good fits and of
+// wrong ones (docs/method.md, section 4, "Fit quality"). With at least 10 wrong fits:
+// among the midpoints between neighbouring qualities, those that misjudge the
+// fewest fits, a lost good fit (quality under the threshold) counting
+// `miss_weight` times a kept wrong one (at or over it); of the span they
+// cover, the point a quarter of the way up from its low end. With fewer wrong
+// fits, 0.9 of the good fits' 1st percentile; with no good fit, 0.5. Always
+// in [0, 1].
+struct QualityThreshold {
+  double threshold = 0;
+  // Half the chosen threshold's cost (weighted share of good fits lost plus
+  // share of wrong fits kept); 0 when there were too few wrong fits to weigh.
+  double error_rate = 0;
+};
+QualityThreshold choose_quality_threshold(std::vector<double> good, std::vector<double> wrong, double miss_weight);
+
 // Learns fitting data for `model` from the images of `set` whose index is in
 // `train` (all when empty); measures the error on those in `validation`.
-FittingData train_fitting(const Model& model, const FittingTrainingSet& set, const FitterTrainingOptions& options,
+// Starts are drawn like detections of the widest of `calibrations`, which
+// the fitting data keeps (calibrate_detectors).
+FittingData train_fitting(const Model& model, const FittingTrainingSet& set,
+                          const std::vector<DetectorCalibration>& calibrations, const FitterTrainingOptions& options,
                           const std::vector<int>& train = {}, const std::vector<int>& validation = {},
                           FitterTrainingReport* report = nullptr);
 
-// Loads the images and learns from all of them.
+// Calibrates the detectors, loads the images and learns from all of them.
 FittingData train_fitting(const Model& model, const std::vector<TrainingImage>& images,
                           const FitterTrainingOptions& options, FitterTrainingReport* report = nullptr);
 
@@ -120,6 +150,7 @@ struct ShapeModeChoice {
   std::vector<std::pair<int, double>> errors;  // (modes, validation error)
 };
 ShapeModeChoice choose_shape_modes(const Model& model, const FittingTrainingSet& set,
+                                   const std::vector<DetectorCalibration>& calibrations,
                                    const FitterTrainingOptions& options, const std::vector<int>& candidates,
                                    int validation_every = 5);
 

@@ -26,19 +26,21 @@ TrainedModel train_model(const LandmarkScheme& scheme, const std::vector<Trainin
 
   FitterTrainingOptions fo = options.fitter;
   if (!fo.progress) fo.progress = appearance.progress;
+  // Detectors first: one that cannot be made here fails before any image is read for fitting.
+  const std::vector<DetectorCalibration> calibrations = calibrate_detectors(out.model, images, fo);
   const FittingTrainingSet set(out.model, images, fo);
   if (options.choose_shape_modes) {
     std::vector<int> candidates;
     for (int k : options.shape_mode_candidates)
       if (k <= out.model.shape.modes()) candidates.push_back(k);
     if (candidates.empty()) candidates.push_back(out.model.shape.modes());
-    out.shape_mode_choice = choose_shape_modes(out.model, set, fo, candidates, options.validation_every);
+    out.shape_mode_choice = choose_shape_modes(out.model, set, calibrations, fo, candidates, options.validation_every);
     // The final model keeps the chosen modes, in the same frame.
     appearance.shape_modes = ModeSelection::count(out.shape_mode_choice.modes);
     appearance.reference = out.model.frame;
     out.model = build_model(scheme, images, appearance);
   }
-  out.model.fitting = train_fitting(out.model, set, fo, {}, {}, &out.fitting_report);
+  out.model.fitting = train_fitting(out.model, set, calibrations, fo, {}, {}, &out.fitting_report);
   return out;
 }
 

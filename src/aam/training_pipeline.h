@@ -33,9 +33,11 @@ struct TrainedModel {
   ShapeModeChoice shape_mode_choice;    // when the shape modes were chosen by validation
 };
 
-// Trains a model from annotated image files. Throws as build_model and
-// FittingTrainingSet do (std::runtime_error for unreadable images or too few
-// of them, std::invalid_argument for inconsistent options).
+// Trains a model from annotated image files. Throws as build_model,
+// calibrate_detectors and FittingTrainingSet do (std::runtime_error for
+// unreadable images or too few of them, std::invalid_argument for
+// inconsistent options, DetectorUnavailable for a detector asked for that
+// cannot be made).
 TrainedModel train_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>& images,
                          const ModelTrainingOptions& options);
 

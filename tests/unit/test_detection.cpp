@@ -358,13 +358,13 @@ TEST(DetectorCalibrations, TrainingRefusesADetectorAskedForTwiceOrUnknown) {
   TempDir dir;
   const auto images = testing_support::write_synthetic_dataset(dir.path(), 3, 9);
   const Model& m = calibrated_model();
-  EXPECT_THROW(FittingTrainingSet(m, images, fo), std::invalid_argument);
+  EXPECT_THROW(calibrate_detectors(m, images, fo), std::invalid_argument);
   fo.detectors = {"nonsense"};
-  EXPECT_THROW(FittingTrainingSet(m, images, fo), std::invalid_argument);
+  EXPECT_THROW(calibrate_detectors(m, images, fo), std::invalid_argument);
   // Asked for explicitly, a missing network is an error, not a silent skip.
   NoNetworkHere none;
   fo.detectors = {kHaarCascade, kCnnDetector};
-  EXPECT_THROW(FittingTrainingSet(m, images, fo), DetectorUnavailable);
+  EXPECT_THROW(calibrate_detectors(m, images, fo), DetectorUnavailable);
   EXPECT_EQ(default_training_detectors(), std::vector<std::string>{kHaarCascade}) << "no network: the cascade only";
 }
 

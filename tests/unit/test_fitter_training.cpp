@@ -1,0 +1,112 @@
+// The steps of the fitting training that need no rendering: the choice of
+// the fit-quality threshold (docs/method.md, section 4, "Fit quality") and
+// the split of reading the training images from calibrating the detectors.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "aam/fitter_training.h"
+#include "test_support.h"
+
+using namespace aam;
+using testing_support::TempDir;
+
+namespace {
+
+// What a threshold costs on these qualities: lost good fits (under it), each
+// counting `miss_weight`, and kept wrong ones (at or over it), as shares.
+double cost_at(double t, const std::vector<double>& good, const std::vector<double>& wrong, double miss_weight) {
+  const double lost = static_cast<double>(std::count_if(good.begin(), good.end(), [&](double q) { return q < t; }));
+  const double kept = static_cast<double>(std::count_if(wrong.begin(), wrong.end(), [&](double q) { return q >= t; }));
+  return miss_weight * lost / good.size() + kept / wrong.size();
+}
+
+const std::vector<double> kGood = {0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.92, 0.95};
+const std::vector<double> kOverlappingWrong = {0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.58, 0.62, 0.66};
+
+}  // namespace
+
+TEST(QualityThreshold, LiesBetweenSeparateGroupsAQuarterOfTheWayUpFromTheWrongFits) {
+  const std::vector<double> wrong = {0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.42, 0.45, 0.47};
+  const QualityThreshold t = choose_quality_threshold(kGood, wrong, 3.0);
+  EXPECT_GT(t.threshold, *std::max_element(wrong.begin(), wrong.end()));
+  EXPECT_LT(t.threshold, *std::min_element(kGood.begin(), kGood.end()));
+  EXPECT_DOUBLE_EQ(t.threshold, 0.47 + 0.25 * (0.55 - 0.47));
+  EXPECT_EQ(t.error_rate, 0.0) << "nothing is misjudged";
+}
+
+TEST(QualityThreshold, OnOverlappingGroupsWeighsALostGoodFitAgainstAKeptWrongOne) {
+  // Losing a good fit costs three times keeping a wrong one: every good fit
+  // is kept, and the three wrong fits above the lowest good one get through.
+  const QualityThreshold keep_good = choose_quality_threshold(kGood, kOverlappingWrong, 3.0);
+  EXPECT_DOUBLE_EQ(keep_good.threshold, 0.5 + 0.25 * (0.55 - 0.5));
+  EXPECT_DOUBLE_EQ(keep_good.error_rate, 0.3 / 2);
+  // Costing a fifth as much, three good fits are given up to keep out every
+  // wrong one.
+  const QualityThreshold reject_wrong = choose_quality_threshold(kGood, kOverlappingWrong, 0.2);
+  EXPECT_DOUBLE_EQ(reject_wrong.threshold, 0.66 + 0.25 * (0.7 - 0.66));
+  EXPECT_NEAR(reject_wrong.error_rate, 0.2 * 0.3 / 2, 1e-12);
+
+  // Whatever the weight, no threshold within the qualities' range costs less,
+  // and the reported rate is half the chosen one's cost.
+  for (double w : {0.1, 0.5, 1.0, 2.0, 3.0, 10.0}) {
+    const QualityThreshold t = choose_quality_threshold(kGood, kOverlappingWrong, w);
+    const double chosen = cost_at(t.threshold, kGood, kOverlappingWrong, w);
+    for (double x = 0.2; x <= 0.95; x += 0.001)
+      EXPECT_LE(chosen, cost_at(x, kGood, kOverlappingWrong, w) + 1e-12) << "weight " << w << ", threshold " << x;
+    EXPECT_NEAR(t.error_rate, chosen / 2, 1e-12) << "weight " << w;
+  }
+}
+
+TEST(QualityThreshold, DoesNotDependOnTheOrderOfTheQualities) {
+  std::vector<double> good = kGood, wrong = kOverlappingWrong;
+  std::mt19937 gen(3);
+  std::shuffle(good.begin(), good.end(), gen);
+  std::shuffle(wrong.begin(), wrong.end(), gen);
+  EXPECT_EQ(choose_quality_threshold(good, wrong, 3.0).threshold,
+            choose_quality_threshold(kGood, kOverlappingWrong, 3.0).threshold);
+}
+
+TEST(QualityThreshold, WithoutEnoughWrongFitsSitsUnderNearlyAllGoodOnes) {
+  // Nine wrong fits are too few to weigh: 0.9 of the good fits' 1st
+  // percentile (of ten, the lowest), wherever the wrong fits are.
+  const std::vector<double> nine_wrong(kOverlappingWrong.begin(), kOverlappingWrong.begin() + 9);
+  const QualityThreshold few = choose_quality_threshold(kGood, nine_wrong, 3.0);
+  EXPECT_DOUBLE_EQ(few.threshold, 0.9 * 0.55);
+  EXPECT_EQ(few.error_rate, 0.0);
+  EXPECT_DOUBLE_EQ(choose_quality_threshold(kGood, {}, 3.0).threshold, 0.9 * 0.55);
+  // No good fit at all: the middle of the range.
+  EXPECT_EQ(choose_quality_threshold({}, kOverlappingWrong, 3.0).threshold, 0.5);
+  // Always a quality.
+  EXPECT_EQ(choose_quality_threshold({1.5, 1.6}, {}, 3.0).threshold, 1.0);
+}
+
+TEST(FittingTrainingSet, ReadsTheImagesWithoutRunningAnyDetector) {
+  TempDir dir;
+  const auto images = testing_support::write_synthetic_dataset(dir.path(), 4, 11);
+  TrainingOptions o;
+  o.texture_width = 30;
+  o.shape_modes = ModeSelection::count(3);
+  o.texture_modes = ModeSelection::count(3);
+  const Model m = build_model(scheme_by_name("ibug68"), images, o);
+  FitterTrainingOptions fo;
+  fo.detectors = {"no such detector"};  // calibrate_detectors would refuse it
+  fo.mirror = true;
+  fo.extra_resolutions = {0.5};
+  const FittingTrainingSet set(m, images, fo);
+  EXPECT_EQ(set.image_count(), 4);
+  ASSERT_EQ(set.crops().size(), 16u) << "each image, shrunk, and both mirrored";
+  EXPECT_EQ(set.crops()[4].origin, 0);
+  EXPECT_EQ(set.crops()[15].origin, 3);
+  EXPECT_THROW(calibrate_detectors(m, images, fo), std::invalid_argument);
+
+  // Calibrations given are taken as they are, for this many images.
+  DetectorCalibration given = default_detector_settings(kHaarCascade);
+  given.scale_ratio = 0.4;
+  fo.calibrations = {given};
+  const auto calibrations = calibrate_detectors(m, images, fo);
+  ASSERT_EQ(calibrations.size(), 1u);
+  EXPECT_EQ(calibrations[0].scale_ratio, 0.4);
+  EXPECT_EQ(calibrations[0].training_images, 4);
+}
