@@ -24,6 +24,20 @@ namespace fs = std::filesystem;
 namespace aamtool {
 namespace {
 
+// The shipped models used unless told otherwise (one list for the help and
+// the code): the generic model labels the frames, and the person models lend
+// their expressions to a photo.
+const char* const kGenericModel = "generic-ibug68.aam";
+const std::vector<std::string> kExpressionModels = {"cap12-ibug68.aam", "franck-ibug68.aam"};
+
+// "a, b and c".
+std::string listed(const std::vector<std::string>& names) {
+  std::string text;
+  for (size_t i = 0; i < names.size(); ++i)
+    text += (i == 0 ? "" : i + 1 == names.size() ? " and " : ", ") + names[i];
+  return text;
+}
+
 // A shipped model: the file given with --OPTION, or NAME where the shipped
 // models are installed, or in the source tree this aamtool was built from.
 std::string find_shipped_model(const CommandLine& cl, const std::string& option, const std::string& name) {
@@ -43,7 +57,7 @@ std::string find_shipped_model(const CommandLine& cl, const std::string& option,
   throw std::runtime_error(name + ": not found (looked in" + looked + "); give --" + option + " FILE");
 }
 
-std::string find_generic_model(const CommandLine& cl) { return find_shipped_model(cl, "generic", "generic-ibug68.aam"); }
+std::string find_generic_model(const CommandLine& cl) { return find_shipped_model(cl, "generic", kGenericModel); }
 
 // Fails early, before minutes of work, if `path` cannot be written: opens it
 // for appending (which leaves an existing file as it is) and removes it
@@ -103,7 +117,7 @@ int enroll_photo(const CommandLine& cl, int argc, char** argv, const std::string
   rendering.count = cl.get_int("renderings", rendering.count, 12, 2000);
   std::vector<std::string> expression_paths = cl.get_all("expression-model");
   if (expression_paths.empty())
-    for (const char* name : {"cap12-ibug68.aam", "franck-ibug68.aam"})
+    for (const std::string& name : kExpressionModels)
       expression_paths.push_back(find_shipped_model(cl, "expression-model", name));
   const cv::Mat photo = cv::imread(photo_path, cv::IMREAD_COLOR);
   if (photo.empty()) throw std::runtime_error(photo_path + ": cannot read the photo");
@@ -207,7 +221,7 @@ int cmd_enroll(int argc, char** argv) {
           {"image", "PHOTO", "one photo of the person instead: a model with borrowed expressions"},
           {"output", "FILE", "model file to write"},
           {"picture", "FILE", "where to write the picture of the model (default: the output with .png)"},
-          {"generic", "FILE", "the model that labels the frames (default: the shipped generic-ibug68.aam)"},
+          {"generic", "FILE", std::string("the model that labels the frames (default: the shipped ") + kGenericModel + ")"},
           {"range", "A:B", "only frames A to B-1 (decode order or name order)"},
           {"max-frames", "N",
            "choose at most N frames, a tenth of them held back (default " + std::to_string(defaults.max_frames) + ")"},
@@ -221,8 +235,8 @@ int cmd_enroll(int argc, char** argv) {
            "with --image: expressions rendered to train on (default " + std::to_string(aam::PhotoRenderingOptions{}.count) +
                ")"},
           {"expression-model", "FILE",
-           "with --image: a person model whose expressions are borrowed, repeatable (default: the shipped "
-           "cap12-ibug68.aam and franck-ibug68.aam)",
+           "with --image: a person model whose expressions are borrowed, repeatable (default: the shipped " +
+               listed(kExpressionModels) + ")",
            true},
           {"threads", "N", "threads for training (default: one per core)"},
           {"quiet", "", "print only the summary"},

@@ -19,6 +19,10 @@ namespace fs = std::filesystem;
 namespace aamtool {
 namespace {
 
+// What --render draws unless told otherwise (one value for the help and the code).
+constexpr int kDefaultRenderedModes = 4;
+constexpr double kDefaultZoom = 3;
+
 std::string fixed(double v, int digits) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", digits, v);
@@ -33,8 +37,8 @@ int cmd_inspect(int argc, char** argv) {
                  "the first modes (appearance, shape and texture) at -2.5, 0 and +2.5 standard deviations.",
                  {
                      {"render", "DIR", "write pictures into DIR (created if missing)"},
-                     {"modes", "N", "how many modes of each kind to render (default 4)"},
-                     {"zoom", "Z", "picture size as a multiple of the texture frame (default 3)"},
+                     {"modes", "N", "how many modes of each kind to render (default " + std::to_string(kDefaultRenderedModes) + ")"},
+                     {"zoom", "Z", "picture size as a multiple of the texture frame (default " + number_text(kDefaultZoom) + ")"},
                      {"save-frame", "FILE", "write the model's reference frame to FILE, for train --reference"},
                  });
   if (!cl.parse(argc, argv)) return 0;
@@ -87,8 +91,8 @@ int cmd_inspect(int argc, char** argv) {
   if (!cl.has("render")) return 0;
   const std::string dir = cl.get("render");
   make_folder(dir);
-  const int modes = cl.get_int("modes", 4, 1, 100);
-  const double zoom = cl.get_double("zoom", 3, 1, 16);
+  const int modes = cl.get_int("modes", kDefaultRenderedModes, 1, 100);
+  const double zoom = cl.get_double("zoom", kDefaultZoom, 1, 16);
 
   const Eigen::VectorXd zero_c = Eigen::VectorXd::Zero(m.combined.modes());
   cv::Mat mean = aam::render_instance(m, m.shape_instance(zero_c), m.texture_instance(zero_c), zoom);

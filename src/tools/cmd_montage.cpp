@@ -12,6 +12,12 @@
 #include "pictures.h"
 
 namespace aamtool {
+namespace {
+
+// The cell height unless told otherwise (one value for the help and the code).
+constexpr int kDefaultCellHeight = 240;
+
+}  // namespace
 
 int cmd_montage(int argc, char** argv) {
   CommandLine cl("montage", "--output FILE [--columns N] [--height PX] [--crop X,Y,W,H] IMAGE[=CAPTION]...",
@@ -22,13 +28,13 @@ int cmd_montage(int argc, char** argv) {
                  {
                      {"output", "FILE", "picture to write (PNG or JPEG)"},
                      {"columns", "N", "images per row (default: all in one row)"},
-                     {"height", "PX", "height of every cell (default 240)"},
+                     {"height", "PX", "height of every cell (default " + std::to_string(kDefaultCellHeight) + ")"},
                      {"crop", "X,Y,W,H", "crop every image to this rectangle first (fractions of its size)"},
                      {"title", "TEXT", "a line of text above the grid"},
                  });
   if (!cl.parse(argc, argv)) return 0;
   if (cl.positional().empty()) throw UsageError("give at least one image");
-  const int height = cl.get_int("height", 240, 16, 4096);
+  const int height = cl.get_int("height", kDefaultCellHeight, 16, 4096);
   const int columns = cl.get_int("columns", static_cast<int>(cl.positional().size()), 1, 1000);
   double crop[4] = {0, 0, 1, 1};
   if (cl.has("crop")) {

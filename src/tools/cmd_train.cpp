@@ -39,6 +39,13 @@ std::set<std::string> read_stem_list(const std::string& path) {
   return stems;
 }
 
+// "24,32,40": a list of numbers as --stages takes it.
+std::string number_list_text(const std::vector<double>& values) {
+  std::string text;
+  for (double v : values) text += (text.empty() ? "" : ",") + number_text(v);
+  return text;
+}
+
 std::string percent(double f) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%.1f%%", 100 * f);
@@ -48,6 +55,10 @@ std::string percent(double f) {
 }  // namespace
 
 int cmd_train(int argc, char** argv) {
+  // The defaults the help states are those the training uses.
+  const aam::ModelTrainingOptions defaults;
+  const aam::TrainingOptions& appearance_defaults = defaults.appearance;
+  const aam::FitterTrainingOptions& fitting_defaults = defaults.fitter;
   CommandLine cl(
       "train", "--scheme SCHEME --images DIR --output FILE [options]",
       "Trains an Active Appearance Model (shape, texture and combined PCA) from annotated images.\n"
@@ -60,32 +71,42 @@ int cmd_train(int argc, char** argv) {
           {"annotations", "DIR", "folder of landmark files (default: beside the images)"},
           {"output", "FILE", "model file to write"},
           {"reference", "FILE", "build in the reference frame of this model or frame file"},
-          {"texture-size", "PX", "width of the texture frame in pixels, for a new frame (default 80)"},
+          {"texture-size", "PX", "width of the texture frame in pixels, for a new frame (default " +
+                                 number_text(appearance_defaults.texture_width) + ")"},
           {"shape-modes", "N|auto", "keep N shape modes; auto (the default with fitting) chooses by validation"},
-          {"variance", "F", "keep shape modes up to this fraction of variance (default 0.98)"},
+          {"variance", "F", "keep shape modes up to this fraction of variance (default " +
+                            number_text(appearance_defaults.shape_modes.variance_fraction) + ")"},
           {"texture-modes", "N", "keep N texture modes"},
-          {"texture-variance", "F", "keep texture modes up to this fraction (default 0.98)"},
+          {"texture-variance", "F", "keep texture modes up to this fraction (default " +
+                                    number_text(appearance_defaults.texture_modes.variance_fraction) + ")"},
           {"appearance-modes", "N", "keep N combined appearance modes"},
-          {"appearance-variance", "F", "keep appearance modes up to this fraction (default 0.99)"},
+          {"appearance-variance", "F", "keep appearance modes up to this fraction (default " +
+                                       number_text(appearance_defaults.combined_modes.variance_fraction) + ")"},
           {"range", "A:B", "use only the annotated images A to B-1, in name order"},
           {"list", "FILE", "use only the images whose stems are listed in FILE, one a line"},
           {"mirror", "", "add left-right mirrored copies of every image"},
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
-          {"stages", "W,W,...", "feature frame width of each fitting stage (default 24,32,40,48,48,48)"},
-          {"samples", "N", "simulated starts per image for learning the fitting (default 10)"},
-          {"working-width", "PX", "face width the fitter works at (default 64)"},
-          {"ridge", "R", "regularisation of the fitting regression (default 0.05)"},
+          {"stages", "W,W,...", "feature frame width of each fitting stage (default " +
+                                   number_list_text(fitting_defaults.stage_widths) + ")"},
+          {"samples", "N", "simulated starts per image for learning the fitting (default " +
+                              std::to_string(fitting_defaults.samples_per_image) + ")"},
+          {"working-width", "PX", "face width the fitter works at (default " + number_text(fitting_defaults.working_face_width) + ")"},
+          {"ridge", "R", "regularisation of the fitting regression (default " + number_text(fitting_defaults.ridge) + ")"},
           {"detector", "NAME",
            "face detector to calibrate, repeatable: an OpenCV cascade (haarcascade_frontalface_alt2.xml,\n"
            "lbpcascade_frontalface_improved.xml, ...), fr_detect.onnx (bash scripts/fetch-asset.sh fr_detect.onnx)\n"
-           "or dlib-hog (default: haarcascade_frontalface_alt2.xml, and fr_detect.onnx when it is found)",
+           "or dlib-hog (default: " + std::string(aam::kHaarCascade) + ", and " + aam::kCnnDetector +
+               " when it is found)",
            true},
-          {"validation-every", "K", "for --shape-modes auto: validate on every K-th image (default 5)"},
-          {"seed", "N", "random seed of the simulated starts (default 1)"},
+          {"validation-every", "K", "for --shape-modes auto: validate on every K-th image (default " +
+                                     std::to_string(defaults.validation_every) + ")"},
+          {"seed", "N", "random seed of the simulated starts (default " + std::to_string(fitting_defaults.seed) + ")"},
           {"resolutions", "S,S,...", "also learn fitting from the images shrunk by these factors (< 1)"},
-          {"outline-margin", "F", "fitting features also see this far outside the face outline (default 0.2)"},
-          {"shape-limit", "SD", "how far fitted shape parameters may go, in standard deviations (default 3)"},
+          {"outline-margin", "F", "fitting features also see this far outside the face outline (default " +
+                                 number_text(fitting_defaults.outline_margin) + ")"},
+          {"shape-limit", "SD", "how far fitted shape parameters may go, in standard deviations (default " +
+                                number_text(fitting_defaults.shape_limit) + ")"},
           {"threads", "N", "threads for loading images (default: one per core)"},
           {"quiet", "", "print only the summary"},
       });
@@ -113,11 +134,13 @@ int cmd_train(int argc, char** argv) {
   if (auto_modes && cl.has("variance")) throw UsageError("give --shape-modes or --variance, not both");
   training.fitting = fitting;
   training.choose_shape_modes = auto_modes;
-  training.validation_every = cl.get_int("validation-every", 5, 2, 1000);
-  if (!auto_modes) options.shape_modes = mode_selection(cl, "shape-modes", "variance", 0.98);
-  options.texture_modes = mode_selection(cl, "texture-modes", "texture-variance", 0.98);
-  options.combined_modes = mode_selection(cl, "appearance-modes", "appearance-variance", 0.99);
-  options.texture_width = cl.get_double("texture-size", 80, 16, 1024);
+  training.validation_every = cl.get_int("validation-every", training.validation_every, 2, 1000);
+  if (!auto_modes)
+    options.shape_modes = mode_selection(cl, "shape-modes", "variance", options.shape_modes.variance_fraction);
+  options.texture_modes = mode_selection(cl, "texture-modes", "texture-variance", options.texture_modes.variance_fraction);
+  options.combined_modes =
+      mode_selection(cl, "appearance-modes", "appearance-variance", options.combined_modes.variance_fraction);
+  options.texture_width = cl.get_double("texture-size", options.texture_width, 16, 1024);
   options.mirror = cl.has("mirror");
   options.threads = cl.get_int("threads", 0, 0, 256);
   if (cl.has("reference")) {
@@ -139,7 +162,7 @@ int cmd_train(int argc, char** argv) {
       throw UsageError(e.what());
     }
   }
-  fo.seed = static_cast<unsigned>(cl.get_int("seed", 1, 0, 1 << 30));
+  fo.seed = static_cast<unsigned>(cl.get_int("seed", static_cast<int>(fo.seed), 0, 1 << 30));
   fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
   fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
   if (cl.has("resolutions")) fo.extra_resolutions = cl.get_number_list("resolutions", 0.05, 0.99);

@@ -76,6 +76,25 @@ run 2 "--model is required" -- "$AAMTOOL" track --input "$T/faces" --output-dir 
 run 1 "has no fitting data" -- "$AAMTOOL" track --model "$T/m.aam" --input "$T/faces" --output-dir "$T/out"
 run 0 "fitting: +2 stages" -- "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/fit.aam" \
   --texture-size 48 --shape-modes 4 --samples 4 --stages 24,32
+# The defaults train --help states are those a training without the options
+# uses: the model records its stages, working width, outline margin, shape
+# limit and starts per image.
+train_help=$("$AAMTOOL" train --help)
+help_default() { echo "$train_help" | grep -E -- "^  --$1 " | sed -nE 's/.*\(default ([^)]*)\).*/\1/p'; }
+stages=$(help_default stages) samples=$(help_default samples) working=$(help_default working-width)
+margin=$(help_default outline-margin) limit=$(help_default shape-limit)
+for d in stages samples working margin limit; do [ -n "${!d}" ] || fail "train --help states no default for $d"; done
+if "$AAMTOOL" train --quiet --scheme ibug68 --images "$T/faces" --output "$T/defaults.aam" --texture-size 48 \
+  --shape-modes 4 > "$T/defaults.txt" 2>&1; then
+  run 0 "regression stages \(frames ${stages//,/ } px\), working face $working px, outline margin $margin, shape limit $limit sd, $samples starts per image" -- \
+    "$AAMTOOL" inspect "$T/defaults.aam"
+else
+  fail "training with the default fitting options failed: $(cat "$T/defaults.txt")"
+fi
+# The ridge is not kept in the model: its default is read from the options struct.
+ridge=$(sed -nE 's/^ *double ridge = ([0-9.e-]+);.*/\1/p' "$AAM_SOURCE_ROOT/src/aam/fitter_training.h")
+[ -n "$ridge" ] || fail "no ridge default found in src/aam/fitter_training.h"
+[ "$(help_default ridge)" = "$ridge" ] || fail "train --help states ridge $(help_default ridge), the code uses $ridge"
 # Face detectors: each one asked for gets a calibration; track can insist on one.
 run 0 "detector: +lbpcascade_frontalface_improved.xml found the face in [0-9]+ of 20" -- \
   "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/two.aam" --texture-size 48 --shape-modes 4 \
