@@ -1,6 +1,7 @@
 // Discriminative-iterative AAM fitting: the learnt regression cascade applied
-// to an image (NOTES.md section 4). The model holds the learnt data; the
-// classes here hold only what is derived from it and per-fit buffers.
+// to an image (docs/method.md, section 4, "Fitting"). The model holds the
+// learnt data; the classes here hold only what is derived from it and per-fit
+// buffers.
 #pragma once
 
 #include <map>

@@ -1,9 +1,10 @@
 // The trained Active Appearance Model: plain data plus the projections and
 // reconstructions that define it. Fitting, transfer and rendering build on it.
 //
-// Appearance vectors (NOTES.md section 1) are y = [w·s; g]: the shape s in the
-// reference frame (2n coordinates) weighted by the frame's shape weight w, and
-// the RGB texture g over the texture frame's pixels (3m values in [0, 1]).
+// Appearance vectors (docs/method.md, section 1, "Combined model") are
+// y = [w·s; g]: the shape s in the reference frame (2n coordinates) weighted
+// by the frame's shape weight w, and the RGB texture g over the texture
+// frame's pixels (3m values in [0, 1]).
 // A model's orthonormal appearance basis is Y = blockdiag(Φ_s, Φ_t) Φ_c.
 #pragma once
 

@@ -63,7 +63,8 @@ class DegenerateAlignment : public std::invalid_argument {
 
 // How the scale of a similarity is estimated.
 enum class ScaleEstimate {
-  // Umeyama's least-squares scale trace(DS) / σ_x² (NOTES.md section 2).
+  // Umeyama's least-squares scale trace(DS) / σ_x² (docs/method.md, section 3,
+  // "Placement").
   LeastSquares,
   // Horn's symmetric scale σ_y / σ_x (1987): the same whichever set is
   // mapped onto which. Least squares shrinks the scale when the two sets
@@ -72,7 +73,8 @@ enum class ScaleEstimate {
   Symmetric,
 };
 
-// The similarity T minimising Σ w_i ‖T(x_i) − y_i‖² (NOTES.md section 2).
+// The similarity T minimising Σ w_i ‖T(x_i) − y_i‖² (docs/method.md, section
+// 3, "Placement").
 // Weights are ≥ 0 and normalised internally; an empty weight vector means
 // uniform weights. Throws DegenerateAlignment for a negative or non-finite
 // weight, a zero total weight, fewer than two points with weight, or source

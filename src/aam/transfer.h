@@ -1,6 +1,7 @@
-// Linear expression transfer between two appearance models (NOTES.md
-// section 1): the source's tracked appearance ŷ_s = Y_s ρ_s is mapped onto
-// the target by y* = (Q_t + α(I − Q_t)) ŷ_s, computed as y* = M ρ_s with
+// Linear expression transfer between two appearance models (docs/method.md,
+// section 2, "Linear transfer"): the source's tracked appearance
+// ŷ_s = Y_s ρ_s is mapped onto the target by y* = (Q_t + α(I − Q_t)) ŷ_s,
+// computed as y* = M ρ_s with
 //   M = α Y_s + (1 − α) Y_t (Y_tᵀ Y_s),
 // precomputed once per (source, target, α). The n × n projectors are never
 // formed. The synthesised target appearance is ȳ_t + y*.

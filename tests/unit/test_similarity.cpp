@@ -1,4 +1,4 @@
-// The weighted Umeyama solver (NOTES.md section 2).
+// The weighted Umeyama solver (docs/method.md, section 3, "Placement").
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>

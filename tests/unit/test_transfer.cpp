@@ -1,5 +1,6 @@
-// Linear expression transfer (NOTES.md section 1): the closed form against the
-// cost it minimises, its limits, and the refusal of models in other frames.
+// Linear expression transfer (docs/method.md, section 2, "Linear transfer"):
+// the closed form against the cost it minimises, its limits, and the refusal
+// of models in other frames.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
