@@ -115,7 +115,7 @@ run 1 "empty: no images" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/em
 echo "not a video" > "$T/fake.mp4"
 run 1 "fake.mp4: cannot open as a video" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/fake.mp4" --output-dir "$T/out"
 run 2 "--range must look like A:B" -- "$AAMTOOL" track --model "$T/fit.aam" --input "$T/faces" --output-dir "$T/out" --range 5
-run 0 "^frames 21, tracked [0-9]+, lost [0-9]+; fitting median" -- \
+run 0 "^frames 21, tracked [1-9][0-9]*, lost [0-9]+; fitting median" -- \
   "$AAMTOOL" track --model "$T/fit.aam" --input "$T/faces" --output-dir "$T/out" --stills
 tracked=$(ls "$T/out"/*.pts 2>/dev/null | wc -l)
 lost=$(wc -l < "$T/out/lost.txt")

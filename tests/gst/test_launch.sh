@@ -18,6 +18,19 @@ launch() {
   gst-launch-1.0 "$@" > "$tmp/log" 2>&1
 }
 
+# How many bytes two files differ in (a recipe's output against the same
+# pipeline with identity in the element's place: 0 would be a pass-through).
+bytes_changed() {
+  cmp -l "$1" "$2" 2> /dev/null | wc -l
+}
+# The first frame of a picture or video (decoded, 320x240 RGB) as raw bytes
+# in $2; empty if it cannot be decoded.
+first_frame() {
+  gst-launch-1.0 filesrc location="$1" ! decodebin ! videoconvert ! videoscale \
+    ! video/x-raw,format=RGB,width=320,height=240 ! filesink location="$2.all" > /dev/null 2>&1
+  head -c $((320 * 240 * 3)) "$2.all" > "$2"
+}
+
 # gst-inspect documents the element and every property with its default.
 if gst-inspect-1.0 aamfaceswap > "$tmp/inspect" 2>&1; then
   grep -q 'Klass *Filter/Effect/Video' "$tmp/inspect" || fail "klass is not Filter/Effect/Video"
@@ -72,7 +85,14 @@ if launch -m filesrc location="$tmp/face.png" ! decodebin ! imagefreeze num-buff
   n=$(grep -c 'aamfaceswap, timestamp=.*tracked=(boolean)true' "$tmp/log")
   [ "$n" -eq 10 ] || fail "$n of 10 frames tracked"
   [ -s "$tmp/swapped09.png" ] || fail "no tenth frame written"
-  pass "face swap of 10 frames, messages printed with -m"
+  launch filesrc location="$tmp/face.png" ! decodebin ! imagefreeze num-buffers=1 ! videoconvert \
+    ! identity ! videoconvert ! pngenc ! filesink location="$tmp/unswapped.png" || fail "identity pipeline"
+  first_frame "$tmp/swapped09.png" "$tmp/swapped.rgb"
+  first_frame "$tmp/unswapped.png" "$tmp/unswapped.rgb"
+  changed=$(bytes_changed "$tmp/swapped.rgb" "$tmp/unswapped.rgb")
+  # The rendered face covers about a fifth of the picture.
+  [ "$changed" -ge 5000 ] || fail "the swapped frame differs from the input in only $changed bytes"
+  pass "face swap of 10 frames, messages printed with -m ($changed bytes changed)"
 else
   cat "$tmp/log"; fail "face swap pipeline"
 fi
@@ -85,16 +105,33 @@ if launch filesrc location="$tmp/in.mp4" ! decodebin ! aamfaceswap \
    launch -m filesrc location="$tmp/out.mp4" ! decodebin ! aamfaceswap mode=track ! fakesink; then
   n=$(grep -c 'aamfaceswap, timestamp=.*tracked=(boolean)true' "$tmp/log")
   [ "$n" -ge 24 ] || fail "the swapped file has $n tracked frames, not 25"
-  pass "file to file recipe ($n tracked frames in the output)"
+  # The same transcode with identity in the element's place (x264 encodes
+  # the same frames to the same bytes): the swap must have changed the face.
+  launch filesrc location="$tmp/in.mp4" ! decodebin ! identity \
+    ! x264enc ! mp4mux ! filesink location="$tmp/out-identity.mp4" || fail "identity transcode"
+  first_frame "$tmp/out.mp4" "$tmp/out.rgb"
+  first_frame "$tmp/out-identity.mp4" "$tmp/out-identity.rgb"
+  changed=$(bytes_changed "$tmp/out.rgb" "$tmp/out-identity.rgb")
+  [ "$changed" -ge 5000 ] || fail "the swapped file differs from the identity transcode in only $changed bytes"
+  pass "file to file recipe ($n tracked frames in the output, $changed bytes changed)"
 else
   cat "$tmp/log"; fail "file to file recipe"
 fi
 
 # Expression transfer onto a photo of the target.
 if launch -m filesrc location="$tmp/face.png" ! decodebin ! imagefreeze num-buffers=5 ! videoconvert \
-    ! aamfaceswap mode=expression-transfer target-scene="$tmp/franck.png" ! videoconvert ! fakesink; then
+    ! aamfaceswap mode=expression-transfer target-scene="$tmp/franck.png" ! videoconvert ! pngenc \
+    ! multifilesink location="$tmp/transfer%d.png"; then
   n=$(grep -c 'aamfaceswap, timestamp=.*tracked=(boolean)true' "$tmp/log")
   [ "$n" -eq 5 ] || fail "expression transfer: $n of 5 frames tracked"
+  # The output is the scene (franck), not the input face.
+  first_frame "$tmp/transfer4.png" "$tmp/transfer.rgb"
+  first_frame "$tmp/franck.png" "$tmp/scene.rgb"
+  first_frame "$tmp/face.png" "$tmp/face.rgb"
+  from_input=$(bytes_changed "$tmp/transfer.rgb" "$tmp/face.rgb")
+  from_scene=$(bytes_changed "$tmp/transfer.rgb" "$tmp/scene.rgb")
+  [ "$from_input" -gt "$from_scene" ] ||
+    fail "expression transfer: the output is nearer the input ($from_input bytes) than the scene ($from_scene)"
   pass "expression transfer onto a photo"
 else
   cat "$tmp/log"; fail "expression transfer"
