@@ -118,6 +118,11 @@ TEST_F(ElementTest, MessageAndMetaForAFrameWithAFaceAndOneWithout) {
     EXPECT_GE(roi->y + roi->h, y1);
     EXPECT_LE(roi->w, x1 - x0 + 3);
     EXPECT_LE(roi->h, y1 - y0 + 3);
+    // The target's face is drawn there, and nowhere else.
+    const ByteDiff d = compare_bytes(in, buffer_bytes(out), in.face_box(0.5));
+    EXPECT_GT(d.colour_inside, 500) << "frame " << i << ": no face drawn";
+    EXPECT_EQ(d.colour_outside, 0) << "frame " << i;
+    EXPECT_EQ(d.padding, 0) << "frame " << i;
     gst_buffer_unref(out);
   }
 }
