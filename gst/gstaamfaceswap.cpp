@@ -98,6 +98,7 @@
 #include <vector>
 
 #include "aam/face_swap.h"
+#include "aam/model_io.h"
 #include "aam/swap_setup.h"
 
 GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
@@ -496,8 +497,9 @@ static std::string models_beside_plugin;
 static std::string
 shipped_model_path (const char *file)
 {
-  const gchar *dir = g_getenv ("AAMFACESWAP_MODEL_DIR");
-  if (dir == NULL || *dir == '\0')
+  const std::string from_environment = aam::model_dir_from_environment ();
+  const gchar *dir = from_environment.c_str ();
+  if (*dir == '\0')
     dir = models_beside_plugin.empty ()? AAMFACESWAP_MODELS_DIR :
         models_beside_plugin.c_str ();
   gchar *path = g_build_filename (dir, file, NULL);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -594,6 +595,11 @@ ReferenceFrame load_frame(const std::string& path) {
   } catch (const std::invalid_argument& e) {
     throw ModelFileError(path, std::string("section FRAM: ") + e.what());
   }
+}
+
+std::string model_dir_from_environment() {
+  const char* dir = std::getenv(kModelDirVariable);
+  return dir ? std::string(dir) : std::string();
 }
 
 }  // namespace aam

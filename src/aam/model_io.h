@@ -37,6 +37,12 @@ Model load_model(const std::string& path);
 void save_frame(const ReferenceFrame& frame, const std::string& path);
 ReferenceFrame load_frame(const std::string& path);
 
+// The folder of the shipped models that the environment names
+// ($AAMFACESWAP_MODEL_DIR: an uninstalled build, a bundle), or empty when it
+// names none. The element and aamtool both look there first.
+constexpr const char* kModelDirVariable = "AAMFACESWAP_MODEL_DIR";
+std::string model_dir_from_environment();
+
 // Model serialisation to and from memory (what the file functions use).
 std::vector<uint8_t> serialise_model(const Model& model);
 Model parse_model(const uint8_t* data, size_t size, const std::string& name);

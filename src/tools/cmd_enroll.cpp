@@ -42,9 +42,9 @@ std::string listed(const std::vector<std::string>& names) {
 // models are installed, or in the source tree this aamtool was built from.
 std::string find_shipped_model(const CommandLine& cl, const std::string& option, const std::string& name) {
   if (cl.has(option)) return cl.get(option);
-  const char* env = std::getenv("AAM_MODELS_DIR");
   std::vector<std::string> dirs;
-  if (env && *env) dirs.push_back(env);
+  const std::string from_environment = aam::model_dir_from_environment();
+  if (!from_environment.empty()) dirs.push_back(from_environment);
   dirs.push_back(AAMTOOL_INSTALLED_MODELS_DIR);
   dirs.push_back(AAMTOOL_SOURCE_MODELS_DIR);
   std::string looked;
