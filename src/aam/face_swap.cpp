@@ -235,6 +235,7 @@ FaceSwapper::FaceState& FaceSwapper::state_of(int id) {
   FaceState s;
   s.id = id;
   s.target = tracks_started_++ % static_cast<int>(targets_.size());
+  if (options_.identity_frames > 0) s.identity = IdentityBaseline(options_.identity_frames);
   states_.push_back(std::move(s));
   return states_.back();
 }
@@ -250,7 +251,6 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   const auto t0 = std::chrono::steady_clock::now();
   const TrackResult& r = face.fit;
   if (options_.identity_frames > 0) {
-    if (state.identity.frames_seen() == 0) state.identity = IdentityBaseline(options_.identity_frames);
     state.identity.add(r.appearance);
     expression_ = r.appearance - state.identity.value();
   } else {

@@ -239,8 +239,7 @@ DetectorSightings run_detectors(const Model& model, const std::vector<TrainingIm
   parallel_for(
       image_count,
       [&](int i) {
-        const cv::Mat colour = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
-        if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
+        const cv::Mat colour = read_training_image(images[i]);
         const FitState truth = state_of_shape(model, images[i].shape);
         DetectorSet det;
         {
@@ -702,8 +701,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
   parallel_for(
       image_count_,
       [&](int i) {
-        const cv::Mat colour = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
-        if (colour.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
+        const cv::Mat colour = read_training_image(images[i]);
         cv::Mat grey;
         to_grey(colour, PixelLayout::bgr(), grey);
         const cv::Rect roi = region_around(images[i].shape, grey.size(), kCropMargin);

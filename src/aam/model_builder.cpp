@@ -12,6 +12,13 @@
 #include "aam/warp.h"
 
 namespace aam {
+
+cv::Mat read_training_image(const TrainingImage& image) {
+  cv::Mat colour = cv::imread(image.image_path, cv::IMREAD_COLOR);
+  if (colour.empty()) throw std::runtime_error(image.image_path + ": cannot read image");
+  return colour;
+}
+
 namespace {
 
 Shape centred_unit(const Shape& s) {
@@ -86,11 +93,9 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
   parallel_for(
       n_images,
       [&](int i) {
-        cv::Mat img = cv::imread(images[i].image_path, cv::IMREAD_COLOR);
-        if (img.empty()) throw std::runtime_error(images[i].image_path + ": cannot read image");
-        loaded[i] = img;
+        loaded[i] = read_training_image(images[i]);
         shapes[copies * i] = images[i].shape;
-        if (options.mirror) shapes[copies * i + 1] = mirror_shape(scheme, images[i].shape, img.cols);
+        if (options.mirror) shapes[copies * i + 1] = mirror_shape(scheme, images[i].shape, loaded[i].cols);
         report("reading images", ++done, n_images);
       },
       options.threads);

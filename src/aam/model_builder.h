@@ -16,6 +16,10 @@ struct TrainingImage {
   Shape shape;  // landmarks in image coordinates (0-based)
 };
 
+// The image in colour (BGR); throws std::runtime_error naming the file if it
+// cannot be read. What every training step that reads the images calls.
+cv::Mat read_training_image(const TrainingImage& image);
+
 struct TrainingOptions {
   ModeSelection shape_modes = ModeSelection::fraction(0.98);
   ModeSelection texture_modes = ModeSelection::fraction(0.98);
