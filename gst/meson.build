@@ -44,7 +44,7 @@ plugin_link_args = cpp.get_supported_link_arguments('-Wl,--exclude-libs,ALL')
 aamfaceswap_plugin = shared_module('gstaamfaceswap',
   'gstaamfaceswap.cpp', plugin_config_h,
   cpp_args : ['-DHAVE_CONFIG_H'],
-  dependencies : [gst_dep, gst_base_dep, gst_video_dep, glib_dep, aamcore_dep],
+  dependencies : [gst_dep, gst_base_dep, gst_video_dep, glib_dep, aamruntime_dep],
   link_args : plugin_link_args,
   gnu_symbol_visibility : 'hidden',
   install : true,

@@ -7,5 +7,5 @@ models_source_dir = meson.current_source_dir()
 # predictor (Debian libdlib-dev, libdlib-data); optional, only for
 # models/build-models.sh (dlib_dep is looked for in the top meson.build).
 if dlib_dep.found()
-  dlib_label = executable('dlib-label', 'tools/dlib-label.cpp', dependencies : [aamcore_dep, dlib_dep])
+  dlib_label = executable('dlib-label', 'tools/dlib-label.cpp', dependencies : [aamtraining_dep, dlib_dep])
 endif

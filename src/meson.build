@@ -1,65 +1,93 @@
-# aam/version.h is generated into the build tree's src/aam/.
-subdir('aam')
+# Two libraries, in two folders, each keeping the `aam/` include prefix:
+#
+#   runtime/aam/   libaamruntime: models and their files, fitting and
+#                  tracking, detection, transfer, compositing, the multi-face
+#                  swapper. What the plugin links, and all it links.
+#   training/aam/  libaamtraining, on top of the runtime: datasets and
+#                  landmark files, PCA and model building, fitting training,
+#                  the training pipeline, enrolment.
+#
+# The direction is checked by tests/cli/test_layers.sh: nothing in runtime/
+# includes a training header, and neither includes GStreamer or tools/.
+# aam/version.h is generated into the build tree's runtime/aam/.
+subdir('runtime/aam')
 
 zlib_dep = dependency('zlib')
 
-aamcore_sources = files(
-  'aam/compositor.cpp',
-  'aam/conceal.cpp',
-  'aam/dataset.cpp',
-  'aam/cnn_detector.cpp',
-  'aam/detection_feed.cpp',
-  'aam/detector.cpp',
-  'aam/enrolment.cpp',
-  'aam/face_tracks.cpp',
-  'aam/face_swap.cpp',
-  'aam/identity_baseline.cpp',
-  'aam/fitter.cpp',
-  'aam/fitter_training.cpp',
-  'aam/image_view.cpp',
-  'aam/landmark_io.cpp',
-  'aam/model.cpp',
-  'aam/model_builder.cpp',
-  'aam/model_io.cpp',
-  'aam/photo_enrolment.cpp',
-  'aam/pca.cpp',
-  'aam/render.cpp',
-  'aam/scheme.cpp',
-  'aam/similarity.cpp',
-  'aam/swap_setup.cpp',
-  'aam/texture_frame.cpp',
-  'aam/tracker.cpp',
-  'aam/training_pipeline.cpp',
-  'aam/transfer.cpp',
-  'aam/warp.cpp',
-  'aam/working_image.cpp',
+aamruntime_sources = files(
+  'runtime/aam/cnn_detector.cpp',
+  'runtime/aam/compositor.cpp',
+  'runtime/aam/conceal.cpp',
+  'runtime/aam/detection_feed.cpp',
+  'runtime/aam/detector.cpp',
+  'runtime/aam/face_swap.cpp',
+  'runtime/aam/face_tracks.cpp',
+  'runtime/aam/fitter.cpp',
+  'runtime/aam/identity_baseline.cpp',
+  'runtime/aam/image_view.cpp',
+  'runtime/aam/model.cpp',
+  'runtime/aam/model_io.cpp',
+  'runtime/aam/scheme.cpp',
+  'runtime/aam/similarity.cpp',
+  'runtime/aam/swap_setup.cpp',
+  'runtime/aam/texture_frame.cpp',
+  'runtime/aam/tracker.cpp',
+  'runtime/aam/transfer.cpp',
+  'runtime/aam/warp.cpp',
+  'runtime/aam/working_image.cpp',
 )
 
-aamcore_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
+aamruntime_deps = [opencv_dep, eigen_dep, thread_dep, zlib_dep]
 if dlib_dep.found()
-  aamcore_sources += files('aam/hog_detector.cpp')
-  aamcore_deps += dlib_dep
+  aamruntime_sources += files('runtime/aam/hog_detector.cpp')
+  aamruntime_deps += dlib_dep
 endif
 
-aamcore_inc = include_directories('.')
+aamruntime_inc = include_directories('runtime')
 
-# Static and position-independent: linked into aamtool, the tests and the
-# GStreamer plugin alike.
-aamcore = static_library('aamcore', aamcore_sources, version_h,
-  include_directories : aamcore_inc,
-  dependencies : aamcore_deps,
+# Static and position-independent: linked into the GStreamer plugin, aamtool
+# and the tests alike.
+aamruntime = static_library('aamruntime', aamruntime_sources, version_h,
+  include_directories : aamruntime_inc,
+  dependencies : aamruntime_deps,
   pic : true)
 
-aamcore_dep = declare_dependency(
-  link_with : aamcore,
-  include_directories : aamcore_inc,
-  dependencies : aamcore_deps,
+aamruntime_dep = declare_dependency(
+  link_with : aamruntime,
+  include_directories : aamruntime_inc,
+  dependencies : aamruntime_deps,
   sources : version_h)
+
+aamtraining_sources = files(
+  'training/aam/dataset.cpp',
+  'training/aam/enrolment.cpp',
+  'training/aam/fitter_training.cpp',
+  'training/aam/landmark_io.cpp',
+  'training/aam/model_builder.cpp',
+  'training/aam/pca.cpp',
+  'training/aam/photo_enrolment.cpp',
+  'training/aam/training_pipeline.cpp',
+)
+
+aamtraining_inc = include_directories('training')
+
+aamtraining = static_library('aamtraining', aamtraining_sources,
+  include_directories : aamtraining_inc,
+  dependencies : aamruntime_dep,
+  pic : true)
+
+# The training library and the runtime under it: what aamtool, the model
+# scripts' tools and the tests link.
+aamtraining_dep = declare_dependency(
+  link_with : aamtraining,
+  include_directories : aamtraining_inc,
+  dependencies : aamruntime_dep)
 
 aamtool = executable('aamtool', files('tools/aamtool.cpp', 'tools/cli.cpp', 'tools/frames.cpp', 'tools/cmd_train.cpp',
   'tools/cmd_inspect.cpp', 'tools/cmd_track.cpp', 'tools/cmd_swap.cpp',
-  'tools/cmd_montage.cpp', 'tools/cmd_enroll.cpp', 'tools/pictures.cpp'),
-  dependencies : aamcore_dep,
+  'tools/cmd_montage.cpp', 'tools/cmd_enroll.cpp', 'tools/pictures.cpp',
+  'tools/render.cpp'),
+  dependencies : aamtraining_dep,
   # Where enroll looks for the shipped generic model: installed, or in this
   # source tree (aamtool run from its build tree).
   cpp_args : ['-DAAMTOOL_INSTALLED_MODELS_DIR="' + models_full_dir + '"',

@@ -15,10 +15,10 @@ test_env.set('AAM_BUILD_ROOT', meson.project_build_root())
 
 test_support = static_library('test_support', 'support/test_support.cpp', 'support/data_sets.cpp',
   'support/synthetic_world.cpp', 'support/compositions.cpp',
-  dependencies : [aamcore_dep, gtest_nomain_dep])
+  dependencies : [aamtraining_dep, gtest_nomain_dep])
 test_support_dep = declare_dependency(link_with : test_support,
   include_directories : include_directories('support'),
-  dependencies : [aamcore_dep])
+  dependencies : [aamtraining_dep])
 
 # A picture with a shipped model's mean face in it (the generic model finds it).
 render_face = executable('render_face', 'tools/render_face.cpp', dependencies : [test_support_dep, gtest_nomain_dep])
@@ -52,6 +52,13 @@ test('aamtool_cli', bash, args : [files('cli/test_aamtool_cli.sh')], env : test_
   depends : [aamtool, make_synthetic_dataset, render_face, write_hostile_model], timeout : 120)
 test('enroll_cli', bash, args : [files('cli/test_enroll_cli.sh')], env : test_env, suite : 'cli',
   depends : [aamtool, render_face], timeout : 300)
+
+# The layers of docs/architecture.md, and the plugin's link (its path given).
+layers_args = [files('cli/test_layers.sh')]
+if build_plugin
+  layers_args += aamfaceswap_plugin.full_path()
+endif
+test('layers', bash, args : layers_args, env : test_env, suite : 'cli')
 
 if build_plugin
   test('run_script', bash, args : [files('cli/test_run_script.sh')], env : test_env, suite : 'cli',

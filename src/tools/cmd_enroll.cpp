@@ -193,7 +193,7 @@ int enroll_photo(const CommandLine& cl, int argc, char** argv, const std::string
               << v.mean_error << " against the generic model's fit\n";
   else
     std::cout << "  validation:   the new model does not find the face in the photo\n";
-  std::cout << "  reference frame: " << model->frame.id_string() << " (that of " << generic_path << ")\n"
+  std::cout << "  reference frame: " << model->reference_frame.id_string() << " (that of " << generic_path << ")\n"
             << "  wrote " << output << " and " << picture << "\n";
   return 0;
 }
@@ -397,10 +397,10 @@ int cmd_enroll(int argc, char** argv) {
   else
     std::cout << "  validation:   none ("
               << (options.validation_every == 0 ? "--validation-every 0" : "too few frames to hold any back") << ")\n";
-  for (const auto& d : model->fitting->detectors)
+  for (const auto& d : model->fitting->calibrations)
     std::cout << "  detector:     " << d.detector << " found the face in " << d.calibration_images << " of "
               << d.training_images << " frames\n";
-  std::cout << "  reference frame: " << model->frame.id_string() << " (that of " << generic_path << ")\n"
+  std::cout << "  reference frame: " << model->reference_frame.id_string() << " (that of " << generic_path << ")\n"
             << "  wrote " << output << " and " << picture << "\n";
   return 0;
 }

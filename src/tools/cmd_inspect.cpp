@@ -8,7 +8,7 @@
 #include <functional>
 
 #include "aam/model_io.h"
-#include "aam/render.h"
+#include "render.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"
@@ -51,8 +51,8 @@ int cmd_inspect(int argc, char** argv) {
   std::cout << path << " (" << human_bytes(static_cast<double>(bytes)) << ")\n"
             << "  scheme:          " << m.scheme->name << " (" << m.scheme->description << ", " << m.point_count()
             << " points)\n"
-            << "  reference frame: " << m.frame.id_string() << ", " << m.frame.triangles.size()
-            << " triangles, shape weight " << fixed(m.frame.shape_weight, 3) << "\n"
+            << "  reference frame: " << m.reference_frame.id_string() << ", " << m.reference_frame.triangles.size()
+            << " triangles, shape weight " << fixed(m.reference_frame.shape_weight, 3) << "\n"
             << "  texture frame:   " << tf.width() << "x" << tf.height() << " pixels, " << tf.pixel_count()
             << " inside (" << 3 * tf.pixel_count() << " RGB values)\n"
             << "  shape model:     " << m.shape.modes() << " modes, "
@@ -68,13 +68,13 @@ int cmd_inspect(int argc, char** argv) {
   if (m.fitting) {
     const aam::FittingData& fd = *m.fitting;
     std::cout << "  fitting:         " << fd.stages.size() << " regression stages (frames";
-    for (const auto& st : fd.stages) std::cout << " " << st.frame_width;
+    for (const auto& st : fd.stages) std::cout << " " << st.feature_width;
     std::cout << " px), working face " << fd.working_face_width << " px, outline margin " << fd.outline_margin
               << ", shape limit " << fd.shape_limit << " sd, " << fd.samples_per_image << " starts per image, "
               << fixed(fd.training_seconds, 1) << " s\n"
               << "  fit quality:     threshold " << fixed(fd.quality.threshold, 3) << " (good fits "
               << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n";
-    for (const auto& d : fd.detectors)
+    for (const auto& d : fd.calibrations)
       std::cout << "  detector:        " << d.detector << ", found the face in " << d.calibration_images << " of "
                 << d.training_images << " training images\n";
   } else {
@@ -85,8 +85,8 @@ int cmd_inspect(int argc, char** argv) {
   std::cout << "\n";
 
   if (cl.has("save-frame")) {
-    aam::save_frame(m.frame, cl.get("save-frame"));
-    std::cout << "wrote the reference frame " << m.frame.id_string() << " to " << cl.get("save-frame") << "\n";
+    aam::save_frame(m.reference_frame, cl.get("save-frame"));
+    std::cout << "wrote the reference frame " << m.reference_frame.id_string() << " to " << cl.get("save-frame") << "\n";
   }
   if (!cl.has("render")) return 0;
   const std::string dir = cl.get("render");

@@ -5,7 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "aam/render.h"
+#include "render.h"
 #include "cli.h"
 #include "commands.h"
 #include "frames.h"

@@ -235,8 +235,8 @@ int cmd_train(int argc, char** argv) {
             << "  appearance: " << model.combined.modes() << " modes, "
             << percent(model.combined.variances.sum() / model.combined.total_variance) << " of variance\n"
             << "  texture frame: " << tf.width() << "x" << tf.height() << " pixels, " << tf.pixel_count()
-            << " inside the mesh of " << model.frame.triangles.size() << " triangles\n"
-            << "  reference frame: " << model.frame.id_string() << (cl.has("reference") ? " (given)" : " (new)") << "\n";
+            << " inside the mesh of " << model.reference_frame.triangles.size() << " triangles\n"
+            << "  reference frame: " << model.reference_frame.id_string() << (cl.has("reference") ? " (given)" : " (new)") << "\n";
   if (model.fitting) {
     const aam::FittingData& fd = *model.fitting;
     std::cout.precision(4);
@@ -251,7 +251,7 @@ int cmd_train(int argc, char** argv) {
     std::cout << "\n";
     std::cout << "  fit quality: threshold " << fd.quality.threshold << " (good fits " << fd.quality.good_median
               << ", wrong fits " << fd.quality.bad_median << ", " << fit_report.bad_samples << " wrong fits seen, " << 100 * fit_report.quality_error_rate << "% misjudged)\n";
-    for (const auto& d : fd.detectors)
+    for (const auto& d : fd.calibrations)
       std::cout << "  detector:   " << d.detector << " found the face in " << d.calibration_images << " of "
                 << d.training_images << " images\n";
     std::cout.precision(1);

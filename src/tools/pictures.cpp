@@ -4,7 +4,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "aam/render.h"
+#include "render.h"
 
 namespace aamtool {
 

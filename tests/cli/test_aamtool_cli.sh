@@ -92,8 +92,8 @@ else
   fail "training with the default fitting options failed: $(cat "$T/defaults.txt")"
 fi
 # The ridge is not kept in the model: its default is read from the options struct.
-ridge=$(sed -nE 's/^ *double ridge = ([0-9.e-]+);.*/\1/p' "$AAM_SOURCE_ROOT/src/aam/fitter_training.h")
-[ -n "$ridge" ] || fail "no ridge default found in src/aam/fitter_training.h"
+ridge=$(sed -nE 's/^ *double ridge = ([0-9.e-]+);.*/\1/p' "$AAM_SOURCE_ROOT/src/training/aam/fitter_training.h")
+[ -n "$ridge" ] || fail "no ridge default found in src/training/aam/fitter_training.h"
 [ "$(help_default ridge)" = "$ridge" ] || fail "train --help states ridge $(help_default ridge), the code uses $ridge"
 # Face detectors: each one asked for gets a calibration; track can insist on one.
 run 0 "detector: +lbpcascade_frontalface_improved.xml found the face in [0-9]+ of 20" -- \

@@ -89,8 +89,8 @@ TEST(Detection, AModelCalibratedForTheCnnFitsFromItsBoxes) {
   fo.detectors = {kHaarCascade, kCnnDetector};
   const std::vector<TrainingImage> train(helen().begin(), helen().begin() + 200);
   const auto model = std::make_shared<const Model>(train_tracking_model(scheme_by_name("ibug68"), train, fo, 0, true));
-  ASSERT_EQ(model->fitting->detectors.size(), 2u);
-  for (const auto& c : model->fitting->detectors)
+  ASSERT_EQ(model->fitting->calibrations.size(), 2u);
+  for (const auto& c : model->fitting->calibrations)
     std::printf("[ figure ] calibration of %s: found %d of %d training faces; scale sd %.3f, offset sd %.3f, "
                 "rotation sd %.3f\n",
                 c.detector.c_str(), c.calibration_images, c.training_images, c.scale_sd, c.offset_sd, c.rotation_sd);

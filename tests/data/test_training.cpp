@@ -37,8 +37,8 @@ HeldOutError held_out_error(const Model& m, const std::vector<TrainingImage>& im
     const Shape aligned = p.pose.apply(im.shape);
     Eigen::VectorXf g(3 * m.pixel_count());
     sample_rgb(*m.texture_frame, im.shape, img, PixelLayout::bgr(), g.data());
-    const Shape s_hat = m.shape_instance(p.appearance);
-    const Eigen::VectorXf g_hat = m.texture_instance(p.appearance);
+    const Shape s_hat = m.shape_instance(p.rho);
+    const Eigen::VectorXf g_hat = m.texture_instance(p.rho);
     e.shape_residual += (flat(aligned) - flat(s_hat)).squaredNorm() / (flat(aligned) - m.shape.mean).squaredNorm();
     e.texture_residual += (g - g_hat).squaredNorm() / (g - m.texture.mean).squaredNorm();
     e.point_error += normalised_error(*m.scheme, p.pose.inverse().apply(s_hat), im.shape);
@@ -98,7 +98,7 @@ TEST(DataTraining, FullHelenSetTrainingTimeAndSize) {
   const Model loaded = load_model(tmp.file("helen.aam"));
   std::printf("[ figure ] loading it: %.1f ms\n",
               std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count());
-  EXPECT_EQ(loaded.frame.id(), m.frame.id());
+  EXPECT_EQ(loaded.reference_frame.id(), m.reference_frame.id());
 }
 
 int main(int argc, char** argv) {

@@ -29,7 +29,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   // Outside the try: any exception here is a finding.
   const std::vector<uint8_t> again = aam::serialise_model(model);
   const aam::Model reread = aam::parse_model(again.data(), again.size(), "again.aam");
-  if (reread.frame.id() != model.frame.id() || reread.pixel_count() != model.pixel_count() ||
+  if (reread.reference_frame.id() != model.reference_frame.id() || reread.pixel_count() != model.pixel_count() ||
       reread.appearance_modes() != model.appearance_modes() || reread.fitting.has_value() != model.fitting.has_value())
     __builtin_trap();
   return 0;

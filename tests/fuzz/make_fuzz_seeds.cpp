@@ -57,9 +57,9 @@ aam::FittingData small_fitting(const aam::Model& model, const aam::FittingData& 
   std::normal_distribution<float> normal(0.0f, 0.01f);
   const int rows = 4 + model.shape.modes();
   for (double width : {8.0, 10.0}) {
-    const int features = aam::feature_frame(model.frame.reference_shape, *model.scheme, width, fd.outline_margin)->pixel_count();
+    const int features = aam::feature_frame(model.reference_frame.reference_shape, *model.scheme, width, fd.outline_margin)->pixel_count();
     aam::RegressionStage s;
-    s.frame_width = width;
+    s.feature_width = width;
     s.weights.resize(rows, features + 1);
     for (int r = 0; r < rows; ++r)
       for (int c = 0; c <= features; ++c)
@@ -69,8 +69,8 @@ aam::FittingData small_fitting(const aam::Model& model, const aam::FittingData& 
     fd.stages.push_back(std::move(s));
   }
   aam::QualityModel& q = fd.quality;
-  const int features = aam::feature_frame(model.frame.reference_shape, *model.scheme, 8, fd.outline_margin)->pixel_count();
-  q.frame_width = 8;
+  const int features = aam::feature_frame(model.reference_frame.reference_shape, *model.scheme, 8, fd.outline_margin)->pixel_count();
+  q.feature_width = 8;
   Eigen::MatrixXf basis = Eigen::MatrixXf::NullaryExpr(features, 2, [&]() { return normal(gen); });
   q.basis = orthonormal_columns(basis, 2);
   q.mean = like.quality.mean.size() >= features ? Eigen::VectorXf(like.quality.mean.head(features))
@@ -83,9 +83,9 @@ aam::FittingData small_fitting(const aam::Model& model, const aam::FittingData& 
 aam::Model shrink(const aam::Model& big) {
   aam::Model m;
   m.scheme = big.scheme;
-  m.frame = big.frame;
-  m.frame.texture_width = 16;  // a new frame: serialise_model writes its id
-  m.texture_frame = std::make_shared<aam::TextureFrame>(m.frame.reference_shape, m.frame.triangles, 16);
+  m.reference_frame = big.reference_frame;
+  m.reference_frame.texture_width = 16;  // a new frame: serialise_model writes its id
+  m.texture_frame = std::make_shared<aam::TextureFrame>(m.reference_frame.reference_shape, m.reference_frame.triangles, 16);
   m.info = big.info;
   const int ks = std::min(3, big.shape.modes()), kt = std::min(2, big.texture.modes());
   m.shape = big.shape;
@@ -142,11 +142,11 @@ void model_seeds(const fs::path& dir) {
   aam::DetectorCalibration d;
   d.detector = aam::kHaarCascade;
   d.scale_ratio = 1.1, d.offset_y = 0.05, d.scale_sd = 0.1, d.offset_sd = 0.05, d.rotation_sd = 0.05;
-  synthetic.fitting->detectors = {d};
+  synthetic.fitting->calibrations = {d};
   const auto bytes = aam::serialise_model(synthetic);
   aam::parse_model(bytes.data(), bytes.size(), "synthetic");
   write_bytes(dir / "synthetic.aam", bytes);
-  aam::save_frame(synthetic.frame, (dir / "synthetic.aamframe").string());
+  aam::save_frame(synthetic.reference_frame, (dir / "synthetic.aamframe").string());
 }
 
 void pts_seeds(const fs::path& dir) {

@@ -106,7 +106,7 @@ std::vector<cv::Rect> KnownFaceDetector::detect(const cv::Mat& frame, const Pixe
 }
 
 cv::Rect box_for(const Model& m, const FitState& face) {
-  const DetectorCalibration& c = m.fitting->detectors.front();
+  const DetectorCalibration& c = m.fitting->calibrations.front();
   const double w = face.pose.scale / c.scale_ratio;
   const double cx = face.pose.translation.x() - w * c.offset_x, cy = face.pose.translation.y() - w * c.offset_y;
   return {static_cast<int>(std::lround(cx - 0.5 * w)), static_cast<int>(std::lround(cy - 0.5 * w)),

@@ -29,12 +29,12 @@ int main(int argc, char** argv) {
     const std::string kind = argv[1];
     aam::Model m = aam::load_model(argc > 3 ? argv[3] : testing_support::shipped_model_path("generic-ibug68.aam"));
     if (kind == "stretched") {
-      aam::Shape s = m.frame.reference_shape;
+      aam::Shape s = m.reference_frame.reference_shape;
       s.col(1) *= 1e6;
       s.rowwise() -= s.colwise().mean();
-      m.frame.reference_shape = s / std::sqrt(s.rowwise().squaredNorm().mean());
+      m.reference_frame.reference_shape = s / std::sqrt(s.rowwise().squaredNorm().mean());
     } else if (kind == "wide-frame") {
-      m.frame.texture_width = 2048;
+      m.reference_frame.texture_width = 2048;
     } else {
       std::fprintf(stderr, "unknown kind '%s'\n", kind.c_str());
       return 2;

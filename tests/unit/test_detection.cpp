@@ -339,14 +339,14 @@ class NamedDetector : public FaceDetector {
 
 TEST(DetectorCalibrations, TrainingKeepsOnePerDetectorAndStartsAsWideAsTheWidest) {
   const FittingData& fd = *calibrated_model().fitting;
-  ASSERT_EQ(fd.detectors.size(), 2u);
-  EXPECT_EQ(fd.detectors[0].detector, kHaarCascade);
-  EXPECT_EQ(fd.detectors[1].detector, kCnnDetector);
-  EXPECT_EQ(fd.detectors[1].training_images, 12);
+  ASSERT_EQ(fd.calibrations.size(), 2u);
+  EXPECT_EQ(fd.calibrations[0].detector, kHaarCascade);
+  EXPECT_EQ(fd.calibrations[1].detector, kCnnDetector);
+  EXPECT_EQ(fd.calibrations[1].training_images, 12);
   ASSERT_NE(fd.calibration_for(kCnnDetector), nullptr);
   EXPECT_EQ(fd.calibration_for(kCnnDetector)->scale_ratio, 0.35);
   EXPECT_EQ(fd.calibration_for(kLbpCascade), nullptr);
-  const DetectorCalibration w = widest_spread(fd.detectors);
+  const DetectorCalibration w = widest_spread(fd.calibrations);
   EXPECT_EQ(w.scale_sd, 0.07);
   EXPECT_EQ(w.offset_sd, 0.04);
   EXPECT_EQ(w.rotation_sd, 0.1);
@@ -387,7 +387,7 @@ TEST(DetectorCalibrations, TheTrackerFallsBackToTheCascadeWithoutTheNetwork) {
     }
     // A model calibrated for the CNN alone cannot track here, and says why.
     Model cnn_only = *model;
-    cnn_only.fitting->detectors.erase(cnn_only.fitting->detectors.begin());
+    cnn_only.fitting->calibrations.erase(cnn_only.fitting->calibrations.begin());
     try {
       make_detector_for(*cnn_only.fitting);
       FAIL();
@@ -489,8 +489,8 @@ TEST(DetectorCalibrations, ModelFilesHoldTheListAndStillReadVersionOne) {
   Container c = split(bytes);
   EXPECT_EQ(c.version, kModelFormatVersion);
   const Model r = load_bytes(bytes);
-  ASSERT_EQ(r.fitting->detectors.size(), 2u);
-  const DetectorCalibration &a = m.fitting->detectors[1], &b = r.fitting->detectors[1];
+  ASSERT_EQ(r.fitting->calibrations.size(), 2u);
+  const DetectorCalibration &a = m.fitting->calibrations[1], &b = r.fitting->calibrations[1];
   EXPECT_EQ(b.detector, a.detector);
   EXPECT_EQ(b.score_threshold, a.score_threshold);
   EXPECT_EQ(b.overlap_threshold, a.overlap_threshold);
@@ -501,9 +501,9 @@ TEST(DetectorCalibrations, ModelFilesHoldTheListAndStillReadVersionOne) {
 
   // A version-1 file, as written before the list: one cascade calibration at
   // the end of FITD, without the CNN's settings.
-  const DetectorCalibration& haar = m.fitting->detectors[0];
+  const DetectorCalibration& haar = m.fitting->calibrations[0];
   std::vector<uint8_t>& f = fitd(c);
-  f.resize(f.size() - list_size(m.fitting->detectors));
+  f.resize(f.size() - list_size(m.fitting->calibrations));
   ByteWriter v1;
   v1.str(haar.detector);
   v1.f64(haar.detection_width);
@@ -516,11 +516,11 @@ TEST(DetectorCalibrations, ModelFilesHoldTheListAndStillReadVersionOne) {
   f.insert(f.end(), v1.bytes().begin(), v1.bytes().end());
   c.version = 1;
   const Model old = load_bytes(join(c));
-  ASSERT_EQ(old.fitting->detectors.size(), 1u);
-  EXPECT_EQ(old.fitting->detectors[0].detector, kHaarCascade);
-  EXPECT_EQ(old.fitting->detectors[0].scale_ratio, haar.scale_ratio);
-  EXPECT_EQ(old.fitting->detectors[0].rotation_sd, haar.rotation_sd);
-  EXPECT_EQ(old.fitting->detectors[0].tiles, 1);
+  ASSERT_EQ(old.fitting->calibrations.size(), 1u);
+  EXPECT_EQ(old.fitting->calibrations[0].detector, kHaarCascade);
+  EXPECT_EQ(old.fitting->calibrations[0].scale_ratio, haar.scale_ratio);
+  EXPECT_EQ(old.fitting->calibrations[0].rotation_sd, haar.rotation_sd);
+  EXPECT_EQ(old.fitting->calibrations[0].tiles, 1);
   EXPECT_EQ(old.fitting->stages[0].weights, m.fitting->stages[0].weights);
   // The same bytes claiming version 2 do not parse as a list.
   c.version = 2;
@@ -538,18 +538,18 @@ TEST(DetectorCalibrations, ABadListIsRefusedNamingTheProblem) {
     }
   };
   Model bad = calibrated_model();
-  bad.fitting->detectors[1].detector = kHaarCascade;
+  bad.fitting->calibrations[1].detector = kHaarCascade;
   expect_rejected(bad, "two calibrations of " + std::string(kHaarCascade));
   bad = calibrated_model();
-  bad.fitting->detectors.clear();
+  bad.fitting->calibrations.clear();
   expect_rejected(bad, "number of detector calibrations 0");
   bad = calibrated_model();
-  bad.fitting->detectors[1].tiles = 0;
+  bad.fitting->calibrations[1].tiles = 0;
   expect_rejected(bad, "tile count");
   bad = calibrated_model();
-  bad.fitting->detectors[1].overlap_threshold = 1.5;
+  bad.fitting->calibrations[1].overlap_threshold = 1.5;
   expect_rejected(bad, "overlap threshold");
   bad = calibrated_model();
-  bad.fitting->detectors[1].scale_ratio = std::nan("");
+  bad.fitting->calibrations[1].scale_ratio = std::nan("");
   expect_rejected(bad, "NaN");
 }

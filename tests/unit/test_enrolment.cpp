@@ -135,7 +135,7 @@ TEST(Enrolment, PersonOptionsAreThoseOfTheShippedPersonModels) {
   const auto generic = testing_support::shipped_model("generic-ibug68.aam");
   const ModelTrainingOptions o = person_training_options(*generic);
   ASSERT_TRUE(o.appearance.reference.has_value());
-  EXPECT_EQ(o.appearance.reference->id(), generic->frame.id());
+  EXPECT_EQ(o.appearance.reference->id(), generic->reference_frame.id());
   EXPECT_EQ(o.appearance.texture_modes.max_modes, 40);
   EXPECT_DOUBLE_EQ(o.appearance.combined_modes.variance_fraction, 1.0);
   EXPECT_DOUBLE_EQ(o.fitter.outline_margin, 0.0);
@@ -155,10 +155,10 @@ TEST(Enrolment, TrainsFromPicturesInMemoryInTheGivenFrame) {
   o.choose_shape_modes = false;
   o.appearance.texture_width = 60;
   const TrainedModel from_files = train_model(scheme_by_name("ibug68"), files, o);
-  o.appearance.reference = from_files.model.frame;
+  o.appearance.reference = from_files.model.reference_frame;
   const TrainedModel in_memory = train_model(scheme_by_name("ibug68"), pictures, o, scratch.path().string());
   EXPECT_EQ(in_memory.model.info.image_count, 12);
-  EXPECT_EQ(in_memory.model.frame.id(), from_files.model.frame.id());
+  EXPECT_EQ(in_memory.model.reference_frame.id(), from_files.model.reference_frame.id());
   EXPECT_TRUE(compatible(in_memory.model, from_files.model));
   // PNG is lossless: the same pictures give the same texture model.
   ASSERT_EQ(in_memory.model.texture.modes(), from_files.model.texture.modes());

@@ -97,8 +97,8 @@ TEST(FittingTrainingSet, ReadsTheImagesWithoutRunningAnyDetector) {
   const FittingTrainingSet set(m, images, fo);
   EXPECT_EQ(set.image_count(), 4);
   ASSERT_EQ(set.crops().size(), 16u) << "each image, shrunk, and both mirrored";
-  EXPECT_EQ(set.crops()[4].origin, 0);
-  EXPECT_EQ(set.crops()[15].origin, 3);
+  EXPECT_EQ(set.crops()[4].image_index, 0);
+  EXPECT_EQ(set.crops()[15].image_index, 3);
   EXPECT_THROW(calibrate_detectors(m, images, fo), std::invalid_argument);
 
   // Calibrations given are taken as they are, for this many images.

@@ -42,14 +42,14 @@ double training_reconstruction_error(const SyntheticModel& s) {
     Eigen::VectorXf texture(3 * m.pixel_count());
     sample_rgb(*m.texture_frame, im.shape, img, PixelLayout::bgr(), texture.data());
     const Eigen::VectorXd y = m.appearance_vector(p.pose.apply(im.shape), texture);
-    const Eigen::VectorXd y_hat = m.appearance_vector(m.shape_instance(p.appearance), m.texture_instance(p.appearance));
+    const Eigen::VectorXd y_hat = m.appearance_vector(m.shape_instance(p.rho), m.texture_instance(p.rho));
     sum += (y - y_hat).squaredNorm();
   }
   return sum / static_cast<double>(s.images.size() - 1);
 }
 
 double dropped_variance(const Model& m) {
-  const double w2 = m.frame.shape_weight * m.frame.shape_weight;
+  const double w2 = m.reference_frame.shape_weight * m.reference_frame.shape_weight;
   return w2 * (m.shape.total_variance - m.shape.variances.sum()) +
          (m.texture.total_variance - m.texture.variances.sum()) +
          (m.combined.total_variance - m.combined.variances.sum());
@@ -82,7 +82,7 @@ TEST(ModelBuilder, KeepingEveryModeReconstructsTrainingImagesExactly) {
   SyntheticModel s(24, options_with(ModeSelection::fraction(1.0), ModeSelection::fraction(1.0),
                                     ModeSelection::fraction(1.0)));
   EXPECT_EQ(s.model.texture.modes(), 23);
-  const double total = s.model.frame.shape_weight * s.model.frame.shape_weight * s.model.shape.total_variance +
+  const double total = s.model.reference_frame.shape_weight * s.model.reference_frame.shape_weight * s.model.shape.total_variance +
                        s.model.texture.total_variance;
   EXPECT_LT(training_reconstruction_error(s), 1e-6 * total);
 }
@@ -101,7 +101,7 @@ TEST(ModelBuilder, RoundTripErrorEqualsTheDroppedVariance) {
 TEST(ModelBuilder, ShapeAndTextureCarryEqualVarianceAfterWeighting) {
   SyntheticModel s(20, TrainingOptions{});
   const Model& m = s.model;
-  const double w = m.frame.shape_weight;
+  const double w = m.reference_frame.shape_weight;
   EXPECT_NEAR(w * w * m.shape.total_variance, m.texture.total_variance, 1e-9 * m.texture.total_variance);
 }
 
@@ -125,17 +125,17 @@ TEST(ModelBuilder, AppearanceBasisIsOrthonormalAndSynthesisIsConsistent) {
 TEST(ModelBuilder, ModelsTrainedInAGivenFrameShareIt) {
   SyntheticModel first(16, TrainingOptions{}, 5);
   TrainingOptions in_frame;
-  in_frame.reference = first.model.frame;
+  in_frame.reference = first.model.reference_frame;
   SyntheticModel second(16, in_frame, 6);
   SyntheticModel stranger(16, TrainingOptions{}, 7);
-  EXPECT_EQ(second.model.frame.id(), first.model.frame.id());
+  EXPECT_EQ(second.model.reference_frame.id(), first.model.reference_frame.id());
   std::string why;
   EXPECT_TRUE(compatible(first.model, second.model, &why));
   EXPECT_FALSE(compatible(first.model, stranger.model, &why));
   EXPECT_NE(why.find("different reference frames"), std::string::npos) << why;
   // A frame of another scheme is refused.
   TrainingOptions wrong;
-  wrong.reference = first.model.frame;
+  wrong.reference = first.model.reference_frame;
   wrong.reference->scheme_name = "fgnet68";
   EXPECT_THROW(build_model(scheme_by_name("ibug68"), first.images, wrong), std::invalid_argument);
 }

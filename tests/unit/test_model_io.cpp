@@ -96,9 +96,9 @@ TEST(ModelFile, SaveAndLoadReturnTheSameModel) {
   save_model(m, tmp.file("m.aam"));
   const Model r = load_model(tmp.file("m.aam"));
   EXPECT_EQ(r.scheme, m.scheme);
-  EXPECT_EQ(r.frame.id(), m.frame.id());
-  EXPECT_EQ(r.frame.reference_shape, m.frame.reference_shape);
-  EXPECT_EQ(r.frame.triangles, m.frame.triangles);
+  EXPECT_EQ(r.reference_frame.id(), m.reference_frame.id());
+  EXPECT_EQ(r.reference_frame.reference_shape, m.reference_frame.reference_shape);
+  EXPECT_EQ(r.reference_frame.triangles, m.reference_frame.triangles);
   EXPECT_EQ(r.texture_frame->pixel_count(), m.texture_frame->pixel_count());
   EXPECT_EQ(r.shape.mean, m.shape.mean);
   EXPECT_EQ(r.shape.basis, m.shape.basis);
@@ -206,12 +206,12 @@ TEST(ModelFile, NaNAndInconsistentDimensionsAreRefused) {
   }
   {
     Model m = small_model();
-    m.frame.triangles[0][1] = 99;
+    m.reference_frame.triangles[0][1] = 99;
     expect_rejected(serialise_model(m), "triangle index 99 out of range");
   }
   {
     Model m = small_model();
-    m.frame.scheme_name = "ibug69";
+    m.reference_frame.scheme_name = "ibug69";
     expect_rejected(serialise_model(m), "unknown landmark scheme 'ibug69'");
   }
 }
@@ -243,10 +243,10 @@ TEST(ModelFile, UnknownSectionsAreSkippedOnlyWhenOptional) {
 TEST(ModelFile, FrameFilesHoldTheFrameAndAreNotModels) {
   TempDir tmp;
   const Model& m = small_model();
-  save_frame(m.frame, tmp.file("f.aamframe"));
+  save_frame(m.reference_frame, tmp.file("f.aamframe"));
   save_model(m, tmp.file("m.aam"));
-  EXPECT_EQ(load_frame(tmp.file("f.aamframe")).id(), m.frame.id());
-  EXPECT_EQ(load_frame(tmp.file("m.aam")).id(), m.frame.id());
+  EXPECT_EQ(load_frame(tmp.file("f.aamframe")).id(), m.reference_frame.id());
+  EXPECT_EQ(load_frame(tmp.file("m.aam")).id(), m.reference_frame.id());
   try {
     load_model(tmp.file("f.aamframe"));
     FAIL();
@@ -295,19 +295,19 @@ void expect_rejected_in_bounded_memory(const std::vector<uint8_t>& bytes, const 
 TEST(ModelFile, AStretchedReferenceShapeIsRefusedBeforeItsFrameIsBuilt) {
   for (double stretch : {4.0, 1e6, 1e100}) {
     Model m = small_model();
-    Shape tall = m.frame.reference_shape;
+    Shape tall = m.reference_frame.reference_shape;
     tall.col(1) *= stretch;
-    m.frame.reference_shape = normalised(tall);
+    m.reference_frame.reference_shape = normalised(tall);
     const auto bytes = serialise_model(m);  // checksums and frame id of the stretched frame
     expect_rejected_in_bounded_memory(bytes, "section FRAM: implausible reference shape: its height is");
   }
   // Not renormalised: refused as not of unit radius.
   Model m = small_model();
-  m.frame.reference_shape.col(1) *= 1e6;
+  m.reference_frame.reference_shape.col(1) *= 1e6;
   expect_rejected_in_bounded_memory(serialise_model(m), "not centred with unit RMS radius");
   // Frame files are checked the same way.
   TempDir tmp;
-  save_frame(m.frame, tmp.file("f.aamframe"));
+  save_frame(m.reference_frame, tmp.file("f.aamframe"));
   try {
     load_frame(tmp.file("f.aamframe"));
     ADD_FAILURE() << "accepted a stretched frame file";
@@ -319,29 +319,29 @@ TEST(ModelFile, AStretchedReferenceShapeIsRefusedBeforeItsFrameIsBuilt) {
 TEST(ModelFile, ImplausibleTriangulationsAreRefused) {
   {
     Model m = small_model();
-    std::swap(m.frame.triangles[5][1], m.frame.triangles[5][2]);
+    std::swap(m.reference_frame.triangles[5][1], m.reference_frame.triangles[5][2]);
     expect_rejected_in_bounded_memory(serialise_model(m), "triangle 5 is clockwise or has no area");
   }
   {
     Model m = small_model();
-    m.frame.triangles[7] = {1, 1, 2};
+    m.reference_frame.triangles[7] = {1, 1, 2};
     expect_rejected_in_bounded_memory(serialise_model(m), "triangle 7 is clockwise or has no area");
   }
   {
     // Every triangle twice: they overlap and cover the face twice.
     Model m = small_model();
-    const auto once = m.frame.triangles;
-    m.frame.triangles.insert(m.frame.triangles.end(), once.begin(), once.end());
+    const auto once = m.reference_frame.triangles;
+    m.reference_frame.triangles.insert(m.reference_frame.triangles.end(), once.begin(), once.end());
     expect_rejected_in_bounded_memory(serialise_model(m), "of its bounding box");
   }
   {
     Model m = small_model();
-    m.frame.triangles.resize(3);
+    m.reference_frame.triangles.resize(3);
     expect_rejected_in_bounded_memory(serialise_model(m), "of its bounding box");
   }
   {
     Model m = small_model();
-    m.frame.reference_shape.col(0).array() += 0.5;
+    m.reference_frame.reference_shape.col(0).array() += 0.5;
     expect_rejected_in_bounded_memory(serialise_model(m), "not centred");
   }
 }
@@ -417,14 +417,14 @@ TEST(ModelFile, LargeFilesAreRefusedBeforeTheyAreRead) {
 // built, so that a small file cannot cost a large one's memory.
 TEST(ModelFile, FramesLargerThanTheirSectionsAreRefusedBeforeTheyAreBuilt) {
   Model m = small_model();
-  m.frame.texture_width = 2048;  // a 2048-pixel-wide frame, a 40-pixel-wide texture model
+  m.reference_frame.texture_width = 2048;  // a 2048-pixel-wide frame, a 40-pixel-wide texture model
   expect_rejected_in_bounded_memory(serialise_model(m), "more than section TEXT holds");
   Model fitted = *testing_support::shipped_model("generic-ibug68.aam");
-  fitted.fitting->stages[2].frame_width = 512;
+  fitted.fitting->stages[2].feature_width = 512;
   const long features = static_cast<long>(fitted.fitting->stages[2].weights.cols()) - 1;
   expect_rejected_in_bounded_memory(serialise_model(fitted),
                                     "section FITD: fitting stage 2 has " + std::to_string(features) + " features");
   fitted = *testing_support::shipped_model("generic-ibug68.aam");
-  fitted.fitting->quality.frame_width = 500;
+  fitted.fitting->quality.feature_width = 500;
   expect_rejected_in_bounded_memory(serialise_model(fitted), "section FITD: fit-quality model has");
 }

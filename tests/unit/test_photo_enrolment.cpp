@@ -31,7 +31,7 @@ TEST(PhotoEnrolment, OnePersonPooledAloneKeepsItsOwnVariation) {
   EXPECT_NEAR(twice.variances[0], one.variances[0], 1e-6 * one.variances[0]);
   EXPECT_EQ((twice.variances.array() > 1e-9 * one.variances[0]).count(), one.modes());
   // A mode at one sd: its appearance vector's squared length is its variance.
-  const double w = cap12->frame.shape_weight;
+  const double w = cap12->reference_frame.shape_weight;
   const double length2 = (w * one.shape.col(0)).squaredNorm() + one.texture.col(0).cast<double>().squaredNorm();
   EXPECT_NEAR(length2, one.variances[0], 1e-6 * one.variances[0]);
 }
@@ -72,7 +72,7 @@ TEST(PhotoEnrolment, RenderingsAreThePhotoFaceMakingTheSpacesExpressions) {
   ASSERT_EQ(pictures.size(), 8u);
   // The first is the photo's face itself; the others differ from it.
   EXPECT_LT((pictures[0].shape - face).cwiseAbs().maxCoeff(), 1e-9);
-  const Similarity2 to_reference = alignment_to_reference(generic->frame, face);
+  const Similarity2 to_reference = alignment_to_reference(generic->reference_frame, face);
   const Eigen::MatrixXd basis = space.shape.householderQr().householderQ() * Eigen::MatrixXd::Identity(
                                     space.shape.rows(), space.modes());
   for (size_t i = 1; i < pictures.size(); ++i) {
@@ -118,7 +118,7 @@ TEST(PhotoEnrolment, PhotoOptionsFixTheShapeModes) {
   EXPECT_FALSE(o.choose_shape_modes);
   EXPECT_TRUE(o.fitting);
   ASSERT_TRUE(o.appearance.reference.has_value());
-  EXPECT_EQ(o.appearance.reference->id(), generic->frame.id());
+  EXPECT_EQ(o.appearance.reference->id(), generic->reference_frame.id());
 }
 
 }  // namespace

@@ -257,7 +257,7 @@ TEST(Tracker, ComputesAppearanceParametersOnRequest) {
   const TrackResult& r = tracker.track(render_frame(m, truth, {240, 220}, 11), PixelLayout::bgr());
   ASSERT_TRUE(r.tracked);
   EXPECT_EQ(r.texture_params.size(), m.texture.modes());
-  EXPECT_EQ(r.appearance.size(), m.appearance_modes());
+  EXPECT_EQ(r.rho.size(), m.appearance_modes());
   // The mean texture was drawn: its parameters are near zero.
   EXPECT_LT(r.texture_params.norm(), 0.35 * std::sqrt(m.texture.variances.sum()));
 }
@@ -277,9 +277,9 @@ TEST(FittingFile, FittingDataRoundTripsAndIsValidated) {
   ASSERT_EQ(r.fitting->stages.size(), m.fitting->stages.size());
   for (size_t s = 0; s < m.fitting->stages.size(); ++s) EXPECT_EQ(r.fitting->stages[s].weights, m.fitting->stages[s].weights);
   EXPECT_EQ(r.fitting->quality.threshold, m.fitting->quality.threshold);
-  ASSERT_EQ(r.fitting->detectors.size(), m.fitting->detectors.size());
-  EXPECT_EQ(r.fitting->detectors[0].detector, m.fitting->detectors[0].detector);
-  EXPECT_EQ(r.fitting->detectors[0].scale_ratio, m.fitting->detectors[0].scale_ratio);
+  ASSERT_EQ(r.fitting->calibrations.size(), m.fitting->calibrations.size());
+  EXPECT_EQ(r.fitting->calibrations[0].detector, m.fitting->calibrations[0].detector);
+  EXPECT_EQ(r.fitting->calibrations[0].scale_ratio, m.fitting->calibrations[0].scale_ratio);
   EXPECT_NO_THROW(Fitter(std::make_shared<const Model>(r)));
 
   auto expect_rejected = [&](Model bad, const std::string& words) {
@@ -302,10 +302,10 @@ TEST(FittingFile, FittingDataRoundTripsAndIsValidated) {
   bad.fitting->quality.threshold = 1.5;
   expect_rejected(bad, "fit-quality threshold is out of range");
   bad = m;
-  bad.fitting->detectors[0].scale_ratio = -1;
+  bad.fitting->calibrations[0].scale_ratio = -1;
   expect_rejected(bad, "scale is not positive");
   bad = m;
-  bad.fitting->detectors[0].detector.clear();
+  bad.fitting->calibrations[0].detector.clear();
   expect_rejected(bad, "no face detector named");
 }
 
@@ -328,8 +328,8 @@ TEST(Tracker, StartsBesideAnOffCentreBoxFindTheFace) {
   const Model& m = *model;
   const FitState truth = state_at(m, 62, 0.03, 120, 110, {});
   const cv::Mat frame = render_frame(m, truth, {240, 220}, 77);
-  const DetectorCalibration& c = m.fitting->detectors.front();
-  const Shape& ref = m.frame.reference_shape;
+  const DetectorCalibration& c = m.fitting->calibrations.front();
+  const Shape& ref = m.reference_frame.reference_shape;
   const double spread = c.offset_sd * truth.pose.scale * (ref.col(0).maxCoeff() - ref.col(0).minCoeff());
   // Four spreads off: too far for one start (error 0.07 when written), not
   // for the start one spread back towards the face.

@@ -28,7 +28,7 @@ struct SmallModels {
     o.combined_modes = ModeSelection::fraction(1.0);
     auto s = std::make_shared<Model>(
         build_model(scheme_by_name("ibug68"), testing_support::write_synthetic_dataset(dir.path() / "s", 24, 1), o));
-    o.reference = s->frame;
+    o.reference = s->reference_frame;
     o.shape_modes = ModeSelection::count(6);
     o.texture_modes = ModeSelection::count(7);
     auto t = std::make_shared<Model>(
@@ -153,7 +153,7 @@ TEST(Transfer, SynthesisIsTheTargetMeanPlusTheTransferredVector) {
   t.synthesise(rho, shape, texture);
   const Eigen::VectorXd y = m.target->appearance_mean() + transferred(t, rho);
   const int n2 = 2 * m.target->point_count();
-  EXPECT_LT((flat(shape) - y.head(n2) / m.target->frame.shape_weight).norm(), 1e-4);
+  EXPECT_LT((flat(shape) - y.head(n2) / m.target->reference_frame.shape_weight).norm(), 1e-4);
   EXPECT_LT((texture.cast<double>() - y.tail(y.size() - n2)).norm(), 1e-4);
   // Zero source parameters (the source's mean expression) give the target's mean face.
   t.synthesise(Eigen::VectorXd::Zero(m.source->appearance_modes()), shape, texture);
@@ -170,7 +170,7 @@ TEST(Transfer, ModelsOfAnotherFrameOrSchemeAreRefused) {
     EXPECT_NE(std::string(e.what()).find("different reference frames"), std::string::npos) << e.what();
   }
   auto other_scheme = std::make_shared<Model>(*m.target);
-  other_scheme->frame.scheme_name = "fgnet68";
+  other_scheme->reference_frame.scheme_name = "fgnet68";
   try {
     TransferMatrix t(m.source, other_scheme, 0.6);
     FAIL();

@@ -14,13 +14,13 @@ using namespace aam;
 
 namespace {
 
-struct FrameFixture {
+struct TextureFrameFixture {
   Shape reference;
-  TextureFrame frame;
+  TextureFrame texture_frame;
 
-  explicit FrameFixture(double width = 90)
+  explicit TextureFrameFixture(double width = 90)
       : reference(testing_support::synthetic_ibug68_shape() / 50.0),
-        frame(reference, delaunay_triangulation(reference), width) {}
+        texture_frame(reference, delaunay_triangulation(reference), width) {}
 };
 
 // A smooth colour image: bilinear interpolation of it is nearly exact.
@@ -61,8 +61,8 @@ TEST(Triangulation, CoversTheShapeWithoutDegenerateTriangles) {
 }
 
 TEST(TextureFrame, PixelsHaveValidBarycentricWeights) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   EXPECT_NEAR(tf.vertices().col(0).maxCoeff() - tf.vertices().col(0).minCoeff(), 90, 1e-9);
   EXPECT_GT(tf.pixel_count(), 4000);
   for (const auto& p : tf.pixels()) {
@@ -128,8 +128,8 @@ TEST(TextureFrame, AStretchedShapeIsRefusedBeforeTheFrameIsAllocated) {
 }
 
 TEST(Warp, SamplingAtTheFramesOwnShapeIsTheIdentity) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   const cv::Mat img = smooth_image(tf.width(), tf.height());
   std::vector<float> tex(3 * tf.pixel_count());
   sample_rgb(tf, tf.vertices(), img, PixelLayout::bgr(), tex.data());
@@ -148,8 +148,8 @@ TEST(Warp, SamplingAtTheFramesOwnShapeIsTheIdentity) {
 }
 
 TEST(Warp, AWarpAndItsInverseAgree) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   // A texture: the smooth image sampled at the frame's own shape.
   const cv::Mat source = smooth_image(tf.width(), tf.height());
   std::vector<float> tex(3 * tf.pixel_count()), back(tex.size());
@@ -183,8 +183,8 @@ TEST(Warp, AWarpAndItsInverseAgree) {
 }
 
 TEST(Warp, RenderingTouchesOnlyTheFaceAndBlendsEachPixelOnce) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   std::vector<float> grey(3 * tf.pixel_count(), 1.0f);
   cv::Mat alpha(tf.height(), tf.width(), CV_32FC1, cv::Scalar(0.5));
   cv::Mat frame_image;
@@ -213,8 +213,8 @@ TEST(Warp, RenderingTouchesOnlyTheFaceAndBlendsEachPixelOnce) {
 }
 
 TEST(Warp, ShapesPartlyOutsideTheImageAreClampedNotCrashing) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   const Shape placed = transformed(tf.vertices(), 3, 0, -120, -80);
   cv::Mat img = smooth_image(64, 48);
   std::vector<float> tex(3 * tf.pixel_count());
@@ -227,8 +227,8 @@ TEST(Warp, ShapesPartlyOutsideTheImageAreClampedNotCrashing) {
 }
 
 TEST(Warp, ColourTransformIsAppliedToRenderedPixels) {
-  FrameFixture f;
-  const TextureFrame& tf = f.frame;
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
   std::vector<float> tex(3 * tf.pixel_count());
   for (size_t k = 0; k < tex.size(); k += 3) tex[k] = 0.2f, tex[k + 1] = 0.4f, tex[k + 2] = 0.6f;
   cv::Mat frame_image;

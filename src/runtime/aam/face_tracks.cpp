@@ -113,13 +113,13 @@ void MultiFaceTracker::follow(const ImageView& frame, TrackedFace& face) {
 void MultiFaceTracker::use_detections(const ImageView& frame) {
   const std::vector<cv::Rect>& boxes = detections_.boxes;
   for (TrackedFace& face : faces_) {
-    if (!face.fit.tracked || face.check_requested < 0 || face.check_requested > detections_.frame) continue;
+    if (!face.fit.tracked || face.check_requested < 0 || face.check_requested > detections_.frame_index) continue;
     const cv::Rect* box = box_of_face(boxes, face.fit.landmarks);
     if (!box) {
       lose(face);
       continue;
     }
-    face.confirmed_frame = detections_.frame;
+    face.confirmed_frame = detections_.frame_index;
     face.check_requested = -1;
     if (face.start_in_doubt) {
       // Started where the starts disagreed: the box is tried afresh, and a
@@ -192,7 +192,7 @@ void MultiFaceTracker::start_faces(const ImageView& frame) {
     face.frames_lost = 0;
     face.region = face.previous_region = region;
     face.check_requested = face.below_since = -1;
-    face.confirmed_frame = detections_.frame;
+    face.confirmed_frame = detections_.frame_index;
     face.frames_since_verification = 0;
     face.start_in_doubt = !trial_.starts_agree;
     // Taken up under the threshold: confirmed by this detection.

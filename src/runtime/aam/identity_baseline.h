@@ -9,7 +9,8 @@
 
 namespace aam {
 
-// The per-parameter median of a track's first `frames` appearance vectors.
+// ρ̄_s, the per-parameter median of a track's first `frames` appearance
+// parameter vectors ρ_s.
 // A median and not a mean: people do not start a recording neutral on cue
 // (the Talking Face man laughs through frames 30 to 90 of his first 100),
 // and a mean holds a share of every such expression, which subtraction then
@@ -26,7 +27,7 @@ class IdentityBaseline {
   explicit IdentityBaseline(int frames = 1);
 
   // Learns from one more frame while the window lasts; afterwards a no-op.
-  void add(const Eigen::VectorXd& appearance);
+  void add(const Eigen::VectorXd& rho);
   // The baseline so far (empty before the first frame).
   const Eigen::VectorXd& value() const { return median_; }
   // Frames learnt from so far (at most `frames`).

@@ -75,7 +75,7 @@ std::vector<int> select_diverse(const std::vector<Eigen::VectorXd>& points, int 
 
 ModelTrainingOptions person_training_options(const Model& generic) {
   ModelTrainingOptions o;
-  o.appearance.reference = generic.frame;
+  o.appearance.reference = generic.reference_frame;
   o.appearance.texture_modes = ModeSelection::count(40);
   o.appearance.combined_modes = ModeSelection::fraction(1.0);
   o.fitting = true;

@@ -1,4 +1,4 @@
-#include "aam/render.h"
+#include "render.h"
 
 #include <opencv2/imgproc.hpp>
 

@@ -37,7 +37,7 @@ std::string utc_now() {
 
 }  // namespace
 
-Shape procrustes_mean(const std::vector<Shape>& shapes, int level_a, int level_b, int iterations) {
+Shape procrustes_mean(const std::vector<Shape>& shapes, int normalising_a, int normalising_b, int iterations) {
   if (shapes.size() < 2) throw std::runtime_error("Procrustes alignment needs at least two shapes");
   Shape mean = centred_unit(shapes[0]);
   for (int it = 0; it < iterations; ++it) {
@@ -52,7 +52,7 @@ Shape procrustes_mean(const std::vector<Shape>& shapes, int level_a, int level_b
     if (change < 1e-12) break;
   }
   // Upright: the normalising points (eye corners or pupils) on a horizontal line.
-  const Eigen::Vector2d d = mean.row(level_b) - mean.row(level_a);
+  const Eigen::Vector2d d = mean.row(normalising_b) - mean.row(normalising_a);
   const double angle = -std::atan2(d.y(), d.x());
   Eigen::Matrix2d R;
   R << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
@@ -106,23 +106,23 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
     if (options.reference->scheme_name != scheme.name)
       throw std::invalid_argument("the reference frame is for scheme " + options.reference->scheme_name +
                                   ", not " + scheme.name);
-    model.frame = *options.reference;
+    model.reference_frame = *options.reference;
   } else {
     if (!(options.texture_width >= 16 && options.texture_width <= 1024))
       throw std::invalid_argument("texture width must be between 16 and 1024 pixels");
-    model.frame.scheme_name = scheme.name;
-    model.frame.reference_shape = procrustes_mean(shapes, scheme.normalising_a, scheme.normalising_b);
-    model.frame.triangles = delaunay_triangulation(model.frame.reference_shape);
-    model.frame.texture_width = options.texture_width;
+    model.reference_frame.scheme_name = scheme.name;
+    model.reference_frame.reference_shape = procrustes_mean(shapes, scheme.normalising_a, scheme.normalising_b);
+    model.reference_frame.triangles = delaunay_triangulation(model.reference_frame.reference_shape);
+    model.reference_frame.texture_width = options.texture_width;
   }
-  model.texture_frame = std::make_shared<TextureFrame>(model.frame.reference_shape, model.frame.triangles,
-                                                       model.frame.texture_width);
+  model.texture_frame = std::make_shared<TextureFrame>(model.reference_frame.reference_shape, model.reference_frame.triangles,
+                                                       model.reference_frame.texture_width);
   const TextureFrame& tf = *model.texture_frame;
 
   // Shape model.
   const int n_samples = static_cast<int>(shapes.size());
   Eigen::MatrixXd shape_samples(n_samples, 2 * scheme.point_count);
-  for (int i = 0; i < n_samples; ++i) shape_samples.row(i) = flat(align_to_frame(model.frame, shapes[i])).transpose();
+  for (int i = 0; i < n_samples; ++i) shape_samples.row(i) = flat(align_to_frame(model.reference_frame, shapes[i])).transpose();
   PcaResult sp = pca(shape_samples, options.shape_modes);
   model.shape = {sp.mean, sp.basis, sp.variances, sp.total_variance};
 
@@ -154,14 +154,14 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
   // Shape weight: shape and texture carry equal total variance (Cootes et al.).
   if (!options.reference) {
     if (!(model.shape.total_variance > 0)) throw std::runtime_error("the training shapes do not vary");
-    model.frame.shape_weight = std::sqrt(model.texture.total_variance / model.shape.total_variance);
-    if (!(model.frame.shape_weight > 0)) model.frame.shape_weight = 1.0;
+    model.reference_frame.shape_weight = std::sqrt(model.texture.total_variance / model.shape.total_variance);
+    if (!(model.reference_frame.shape_weight > 0)) model.reference_frame.shape_weight = 1.0;
   }
 
   // Combined model over b = [w·p_s; p_t].
   const int ks = model.shape.modes(), kt = model.texture.modes();
   Eigen::MatrixXd b(n_samples, ks + kt);
-  b.leftCols(ks) = model.frame.shape_weight * (shape_samples.rowwise() - sp.mean.transpose()) * sp.basis;
+  b.leftCols(ks) = model.reference_frame.shape_weight * (shape_samples.rowwise() - sp.mean.transpose()) * sp.basis;
   b.rightCols(kt) = (texture_samples.rowwise() - tp.mean.transpose()) * tp.basis;
   PcaResult cp = pca_zero_mean(b, options.combined_modes);
   model.combined = {cp.basis, cp.variances, cp.total_variance};

@@ -40,7 +40,7 @@ struct TrainingOptions {
 // Generalised Procrustes alignment: the mean of `shapes` after aligning them
 // to each other, centred at the origin, scaled to unit RMS radius, and turned
 // so that the scheme's normalising points lie on a horizontal line.
-Shape procrustes_mean(const std::vector<Shape>& shapes, int level_a, int level_b, int iterations = 30);
+Shape procrustes_mean(const std::vector<Shape>& shapes, int normalising_a, int normalising_b, int iterations = 30);
 
 // The shape expressed in the reference frame (similarity removed).
 Shape align_to_frame(const ReferenceFrame& frame, const Shape& shape);

@@ -73,7 +73,8 @@ struct TrackResult {
   // For a fit from a detector box: another start ended on the same face
   // (TrackerOptions::start_agreement).
   bool starts_agree = true;
-  Eigen::VectorXd texture_params, appearance;  // when compute_appearance is set
+  // Texture parameters and appearance parameters ρ, when compute_appearance is set.
+  Eigen::VectorXd texture_params, rho;
   double fit_ms = 0;         // fitting, pre-processing included
   double detect_ms = 0;      // detection (0 when it did not run)
 };

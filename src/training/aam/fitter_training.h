@@ -77,7 +77,7 @@ class FittingTrainingSet {
   struct Crop {
     cv::Mat grey;
     Shape shape;      // landmarks in crop coordinates
-    int origin = 0;   // training image it comes from (mirrored copies share it)
+    int image_index = 0;  // training image it comes from (mirrored copies share it)
   };
   const std::vector<Crop>& crops() const { return crops_; }
 

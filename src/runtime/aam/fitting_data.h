@@ -10,13 +10,13 @@
 
 namespace aam {
 
-// One stage of the cascade: features are grey values sampled in a texture
-// frame of `frame_width` pixels at the current shape, normalised to zero mean
-// and unit variance; the update is Δ = W [f; 1], with Δ = [a, b, tx, ty, δp]:
+// One stage of the cascade: features are grey values sampled in a feature
+// frame (fitter.h, feature_frame) `feature_width` pixels wide at the current
+// shape, normalised to zero mean and unit variance; the update is Δ = W [f; 1], with Δ = [a, b, tx, ty, δp]:
 // a similarity (linear parameters, reference-frame units) composed onto the
 // current pose, and a shape-parameter step.
 struct RegressionStage {
-  double frame_width = 0;
+  double feature_width = 0;
   Eigen::MatrixXf weights;  // (4 + k_s) × (features + 1); the last column is the bias
 };
 
@@ -24,7 +24,7 @@ struct RegressionStage {
 // features at a fit, 1 − ‖residual‖² / ‖f‖², in [0, 1]. A fit is trusted when
 // its quality is at least `threshold`, learnt from good and bad fits.
 struct QualityModel {
-  double frame_width = 0;
+  double feature_width = 0;
   Eigen::VectorXf mean;
   Eigen::MatrixXf basis;  // orthonormal
   double threshold = 0;
@@ -68,7 +68,7 @@ struct FittingData {
   QualityModel quality;
   // One calibration per detector the model was trained with (at least one);
   // the tracker picks among them (detector.h, make_detector_for).
-  std::vector<DetectorCalibration> detectors;
+  std::vector<DetectorCalibration> calibrations;
   // How far (in shape standard deviations) fitted shape parameters may go.
   double shape_limit = 3.0;
   // Training facts, for `aamtool inspect`.
@@ -78,7 +78,7 @@ struct FittingData {
 
   // The calibration of the detector of this name, or null.
   const DetectorCalibration* calibration_for(const std::string& detector) const {
-    for (const auto& c : detectors)
+    for (const auto& c : calibrations)
       if (c.detector == detector) return &c;
     return nullptr;
   }

@@ -108,7 +108,7 @@ ChosenDetector make_detector_for(const FittingData& fitting, const std::string& 
     const DetectorCalibration* c = fitting.calibration_for(wanted);
     if (!c) {
       std::string known;
-      for (const auto& d : fitting.detectors) known += (known.empty() ? "" : ", ") + d.detector;
+      for (const auto& d : fitting.calibrations) known += (known.empty() ? "" : ", ") + d.detector;
       throw DetectorUnavailable("the model has no calibration for the face detector " + wanted + " (it has: " + known +
                                 "; train it with aamtool train --detector " + wanted + ")");
     }
@@ -116,7 +116,7 @@ ChosenDetector make_detector_for(const FittingData& fitting, const std::string& 
   } else {
     for (const auto& name : detector_preference())
       if (const DetectorCalibration* c = fitting.calibration_for(name)) candidates.push_back(c);
-    for (const auto& c : fitting.detectors)
+    for (const auto& c : fitting.calibrations)
       if (std::find(candidates.begin(), candidates.end(), &c) == candidates.end()) candidates.push_back(&c);
   }
   if (candidates.empty()) throw DetectorUnavailable("the model has no face detector calibration");

@@ -96,7 +96,7 @@ void DetectionFeed::submit(const ImageView& frame, int64_t index) {
 
 void DetectionFeed::detect_now(bool background) {
   Detections found;
-  found.frame = input_index_;
+  found.frame_index = input_index_;
   std::string error;
   const auto t0 = std::chrono::steady_clock::now();
   try {

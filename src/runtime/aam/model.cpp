@@ -111,46 +111,46 @@ Eigen::VectorXf TextureModel::instance(const Eigen::VectorXd& params) const {
 
 Eigen::VectorXd Model::appearance_params(const Eigen::VectorXd& shape_params,
                                          const Eigen::VectorXd& texture_params) const {
-  Eigen::VectorXd b, c;
-  appearance_params(shape_params, texture_params, b, c);
-  return c;
+  Eigen::VectorXd b, rho;
+  appearance_params(shape_params, texture_params, b, rho);
+  return rho;
 }
 
 void Model::appearance_params(const Eigen::VectorXd& shape_params, const Eigen::VectorXd& texture_params,
-                              Eigen::VectorXd& b, Eigen::VectorXd& c) const {
+                              Eigen::VectorXd& b, Eigen::VectorXd& rho) const {
   b.resize(shape_params.size() + texture_params.size());
-  b << frame.shape_weight * shape_params, texture_params;
-  c.noalias() = combined.basis.transpose() * b;
+  b << reference_frame.shape_weight * shape_params, texture_params;
+  rho.noalias() = combined.basis.transpose() * b;
 }
 
-void Model::split_appearance(const Eigen::VectorXd& c, Eigen::VectorXd& shape_params,
+void Model::split_appearance(const Eigen::VectorXd& rho, Eigen::VectorXd& shape_params,
                              Eigen::VectorXd& texture_params) const {
-  const Eigen::VectorXd b = combined.basis * c;
-  shape_params = b.head(shape.modes()) / frame.shape_weight;
+  const Eigen::VectorXd b = combined.basis * rho;
+  shape_params = b.head(shape.modes()) / reference_frame.shape_weight;
   texture_params = b.tail(texture.modes());
 }
 
-Shape Model::shape_instance(const Eigen::VectorXd& c) const {
+Shape Model::shape_instance(const Eigen::VectorXd& rho) const {
   Eigen::VectorXd ps, pt;
-  split_appearance(c, ps, pt);
+  split_appearance(rho, ps, pt);
   return shape.instance(ps);
 }
 
-Eigen::VectorXf Model::texture_instance(const Eigen::VectorXd& c) const {
+Eigen::VectorXf Model::texture_instance(const Eigen::VectorXd& rho) const {
   Eigen::VectorXd ps, pt;
-  split_appearance(c, ps, pt);
+  split_appearance(rho, ps, pt);
   return texture.instance(pt);
 }
 
 Eigen::VectorXd Model::appearance_vector(const Shape& aligned_shape, const Eigen::VectorXf& tex) const {
   Eigen::VectorXd y(appearance_dimension());
-  y << frame.shape_weight * flat(aligned_shape), tex.cast<double>();
+  y << reference_frame.shape_weight * flat(aligned_shape), tex.cast<double>();
   return y;
 }
 
 Eigen::VectorXd Model::appearance_mean() const {
   Eigen::VectorXd y(appearance_dimension());
-  y << frame.shape_weight * shape.mean, texture.mean.cast<double>();
+  y << reference_frame.shape_weight * shape.mean, texture.mean.cast<double>();
   return y;
 }
 
@@ -168,12 +168,12 @@ Similarity2 alignment_to_reference(const ReferenceFrame& frame, const Shape& sha
 FaceProjection project_face(const Model& model, const cv::Mat& image, const PixelLayout& layout,
                             const Shape& shape) {
   FaceProjection p;
-  p.pose = alignment_to_reference(model.frame, shape);
+  p.pose = alignment_to_reference(model.reference_frame, shape);
   p.shape_params = model.shape.project(p.pose.apply(shape));
   Eigen::VectorXf texture(3 * model.pixel_count());
   sample_rgb(*model.texture_frame, shape, image, layout, texture.data());
   p.texture_params = model.texture.project(texture);
-  p.appearance = model.appearance_params(p.shape_params, p.texture_params);
+  p.rho = model.appearance_params(p.shape_params, p.texture_params);
   return p;
 }
 
@@ -182,19 +182,19 @@ bool compatible(const Model& a, const Model& b, std::string* why) {
     if (why) *why = reason;
     return false;
   };
-  if (a.frame.scheme_name != b.frame.scheme_name)
-    return refuse("the models use different landmark schemes (" + a.frame.scheme_name + " and " +
-                  b.frame.scheme_name + ")");
-  if (a.frame.id() != b.frame.id()) {
+  if (a.reference_frame.scheme_name != b.reference_frame.scheme_name)
+    return refuse("the models use different landmark schemes (" + a.reference_frame.scheme_name + " and " +
+                  b.reference_frame.scheme_name + ")");
+  if (a.reference_frame.id() != b.reference_frame.id()) {
     std::string detail;
-    if (a.frame.texture_width != b.frame.texture_width)
+    if (a.reference_frame.texture_width != b.reference_frame.texture_width)
       detail = "texture frames of different sizes";
-    else if (a.frame.shape_weight != b.frame.shape_weight)
+    else if (a.reference_frame.shape_weight != b.reference_frame.shape_weight)
       detail = "different shape weights";
     else
       detail = "different reference shapes or triangulations";
-    return refuse("the models were built in different reference frames (" + a.frame.id_string() + " and " +
-                  b.frame.id_string() + ": " + detail +
+    return refuse("the models were built in different reference frames (" + a.reference_frame.id_string() + " and " +
+                  b.reference_frame.id_string() + ": " + detail +
                   "); train one with 'aamtool train --reference' on the other so they share a frame");
   }
   return true;

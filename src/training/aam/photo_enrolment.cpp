@@ -50,7 +50,7 @@ ExpressionSpace pooled_expression_space(const std::vector<std::shared_ptr<const 
   // F v is the direction at one standard deviation (‖F v‖² = λ).
   const Eigen::MatrixXd modes = F * V.leftCols(k);
   const int n2 = 2 * first.point_count();
-  space.shape = modes.topRows(n2) / first.frame.shape_weight;  // y's shape part is w·s
+  space.shape = modes.topRows(n2) / first.reference_frame.shape_weight;  // y's shape part is w·s
   space.texture = modes.bottomRows(modes.rows() - n2).cast<float>();
   space.variances = lambda.head(k);
   space.total_variance = total;
@@ -80,7 +80,7 @@ std::vector<LabelledImage> expression_renderings(const Model& frame_model, const
   if (space.shape.rows() != 2 * frame_model.point_count() || space.texture.rows() != 3 * frame.pixel_count())
     throw std::invalid_argument("expression_renderings: the expression space is not in the model's frame");
   if (photo_bgr.type() != CV_8UC3) throw std::invalid_argument("expression_renderings: the photo must be 8-bit BGR");
-  const Similarity2 to_reference = alignment_to_reference(frame_model.frame, face);
+  const Similarity2 to_reference = alignment_to_reference(frame_model.reference_frame, face);
   const Similarity2 to_photo = to_reference.inverse();
   const Eigen::VectorXd shape0 = flat(to_reference.apply(face));
   Eigen::VectorXf texture0(3 * frame.pixel_count());

@@ -209,7 +209,7 @@ class FaceSwapper {
   std::vector<FaceState> states_;
   int tracks_started_ = 0;  // for assigning targets in turn
   std::vector<FaceReport> reports_;
-  Eigen::VectorXd expression_;
+  Eigen::VectorXd rho_s_;  // what is transferred: ρ_s − ρ̄_s (docs/method.md, section 2)
   Shape synth_shape_;
   Eigen::VectorXf synth_texture_;
   Concealer concealer_;

@@ -37,7 +37,7 @@ TrainedModel train_model(const LandmarkScheme& scheme, const std::vector<Trainin
     out.shape_mode_choice = choose_shape_modes(out.model, set, calibrations, fo, candidates, options.validation_every);
     // The final model keeps the chosen modes, in the same frame.
     appearance.shape_modes = ModeSelection::count(out.shape_mode_choice.modes);
-    appearance.reference = out.model.frame;
+    appearance.reference = out.model.reference_frame;
     out.model = build_model(scheme, images, appearance);
   }
   out.model.fitting = train_fitting(out.model, set, calibrations, fo, {}, {}, &out.fitting_report);

@@ -99,8 +99,8 @@ struct TrainingInfo {
 
 struct Model {
   const LandmarkScheme* scheme = nullptr;
-  ReferenceFrame frame;
-  std::shared_ptr<const TextureFrame> texture_frame;  // derived from `frame`
+  ReferenceFrame reference_frame;
+  std::shared_ptr<const TextureFrame> texture_frame;  // derived from `reference_frame`
   ShapeModel shape;
   TextureModel texture;
   CombinedModel combined;
@@ -113,18 +113,18 @@ struct Model {
   // Dimension of an appearance vector, 2n + 3m.
   int appearance_dimension() const { return 2 * point_count() + 3 * pixel_count(); }
 
-  // Appearance parameters c of (shape, texture) parameters, and back.
+  // Appearance parameters ρ = Φ_cᵀ b of (shape, texture) parameters, and back.
   Eigen::VectorXd appearance_params(const Eigen::VectorXd& shape_params,
                                     const Eigen::VectorXd& texture_params) const;
-  // The same into `c`, with `b` as a buffer.
+  // The same into `rho`, with `b` as a buffer.
   void appearance_params(const Eigen::VectorXd& shape_params, const Eigen::VectorXd& texture_params,
-                         Eigen::VectorXd& b, Eigen::VectorXd& c) const;
-  void split_appearance(const Eigen::VectorXd& c, Eigen::VectorXd& shape_params,
+                         Eigen::VectorXd& b, Eigen::VectorXd& rho) const;
+  void split_appearance(const Eigen::VectorXd& rho, Eigen::VectorXd& shape_params,
                         Eigen::VectorXd& texture_params) const;
 
   // Synthesis: the shape (reference frame) and texture of appearance parameters.
-  Shape shape_instance(const Eigen::VectorXd& c) const;
-  Eigen::VectorXf texture_instance(const Eigen::VectorXd& c) const;
+  Shape shape_instance(const Eigen::VectorXd& rho) const;
+  Eigen::VectorXf texture_instance(const Eigen::VectorXd& rho) const;
 
   // The full appearance vector y = [w·s; g] and its model: mean ȳ and the
   // orthonormal basis Y. Dense and large: for tests and small models.
@@ -142,7 +142,7 @@ struct FaceProjection {
   Similarity2 pose;            // image → reference frame
   Eigen::VectorXd shape_params;
   Eigen::VectorXd texture_params;
-  Eigen::VectorXd appearance;  // c
+  Eigen::VectorXd rho;         // appearance parameters ρ (docs/method.md, section 1)
 };
 FaceProjection project_face(const Model& model, const cv::Mat& image, const PixelLayout& layout,
                             const Shape& shape);

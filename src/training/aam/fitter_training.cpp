@@ -151,7 +151,7 @@ double robust_sd(const std::vector<double>& v) {
 }
 
 double reference_width(const Model& model) {
-  const Shape& ref = model.frame.reference_shape;
+  const Shape& ref = model.reference_frame.reference_shape;
   return ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
@@ -377,8 +377,8 @@ CropSplit split_crops(const FittingTrainingSet& set, const std::vector<int>& tra
   const auto& crops = set.crops();
   CropSplit split;
   for (size_t c = 0; c < crops.size(); ++c) {
-    if (in_train[crops[c].origin]) split.train.push_back(static_cast<int>(c));
-    if (in_validation[crops[c].origin] && crops[c].origin == static_cast<int>(c))
+    if (in_train[crops[c].image_index]) split.train.push_back(static_cast<int>(c));
+    if (in_validation[crops[c].image_index] && crops[c].image_index == static_cast<int>(c))
       split.validation.push_back(static_cast<int>(c));
   }
   return split;
@@ -430,7 +430,7 @@ RegressionStage learn_stage(const FittingProblem& problem, std::vector<Sample>& 
       options.threads);
   report_progress(options, "learning fitting stage", stage_number, static_cast<int>(options.stage_widths.size()));
   RegressionStage stage;
-  stage.frame_width = width;
+  stage.feature_width = width;
   stage.weights = ridge_regression(X, Y, options.ridge);
   parallel_for(
       n_samples,
@@ -478,7 +478,7 @@ Eigen::MatrixXd features_at_truth(const FittingProblem& problem, const std::vect
 QualityModel quality_pca(const Eigen::MatrixXd& features, int modes, double width) {
   const PcaResult p = pca(features, ModeSelection::count(modes));
   QualityModel q;
-  q.frame_width = width;
+  q.feature_width = width;
   q.mean = p.mean.cast<float>();
   q.basis = p.basis.cast<float>();
   return q;
@@ -492,15 +492,15 @@ class HeldOutQuality {
   HeldOutQuality(const FittingProblem& problem, const Eigen::MatrixXd& truth_features,
                  const std::vector<int>& train_crops, const FitterTrainingOptions& options)
       : problem_(problem), width_(options.quality_width) {
-    std::vector<int> origins;
-    for (int c : train_crops) origins.push_back(problem.crops[c].origin);
-    std::vector<int> sorted_origins = origins;
-    std::sort(sorted_origins.begin(), sorted_origins.end());
-    split_ = sorted_origins[sorted_origins.size() / 2];
+    std::vector<int> image_indices;
+    for (int c : train_crops) image_indices.push_back(problem.crops[c].image_index);
+    std::vector<int> sorted_images = image_indices;
+    std::sort(sorted_images.begin(), sorted_images.end());
+    split_ = sorted_images[sorted_images.size() / 2];
     for (int half = 0; half < 2; ++half) {
       std::vector<int> rows;
-      for (size_t i = 0; i < origins.size(); ++i)
-        if ((origins[i] < split_) == (half == 0)) rows.push_back(static_cast<int>(i));
+      for (size_t i = 0; i < image_indices.size(); ++i)
+        if ((image_indices[i] < split_) == (half == 0)) rows.push_back(static_cast<int>(i));
       const Eigen::MatrixXd part = truth_features(rows, Eigen::all);
       half_model_[half] =
           quality_pca(part, std::min<int>(options.quality_modes, static_cast<int>(part.rows()) - 1), width_);
@@ -510,7 +510,7 @@ class HeldOutQuality {
   double operator()(Sample& s) const {
     Eigen::VectorXf v(problem_.sampler.count(width_));
     problem_.sampler.sample(s.wi, s.state, width_, v.data());
-    return quality_of_features(half_model_[problem_.crops[s.crop].origin < split_ ? 1 : 0], v);
+    return quality_of_features(half_model_[problem_.crops[s.crop].image_index < split_ ? 1 : 0], v);
   }
 
  private:
@@ -710,7 +710,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
         c.shape = images[i].shape;
         c.shape.col(0).array() -= roi.x;
         c.shape.col(1).array() -= roi.y;
-        c.origin = i;
+        c.image_index = i;
         report_progress(options, "reading fitting images", ++done, image_count_);
       },
       options.threads);
@@ -723,7 +723,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
       r.shape = crops_[i].shape;
       r.shape.col(0) = (r.shape.col(0).array() + 0.5) * sx - 0.5;
       r.shape.col(1) = (r.shape.col(1).array() + 0.5) * sy - 0.5;
-      r.origin = i;
+      r.image_index = i;
       crops_.push_back(std::move(r));
     }
   }
@@ -733,7 +733,7 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
       Crop m;
       cv::flip(crops_[i].grey, m.grey, 1);
       m.shape = mirror_shape(scheme, crops_[i].shape, m.grey.cols);
-      m.origin = crops_[i].origin;
+      m.image_index = crops_[i].image_index;
       crops_.push_back(std::move(m));
     }
   }
@@ -785,10 +785,10 @@ FittingData train_fitting(const Model& model, const FittingTrainingSet& set,
   fd.outline_margin = options.outline_margin;
   fd.shape_limit = options.shape_limit;
   fd.samples_per_image = options.samples_per_image;
-  fd.quality.frame_width = options.quality_width;
-  fd.detectors = calibrations;
+  fd.quality.feature_width = options.quality_width;
+  fd.calibrations = calibrations;
   // Detection-like starts are as far off as the loosest detector leaves them.
-  const DetectorCalibration spread = widest_spread(fd.detectors);
+  const DetectorCalibration spread = widest_spread(fd.calibrations);
 
   const CropSplit crops = split_crops(set, train, validation);
   if (crops.train.size() < 2) throw std::runtime_error("fitting needs at least two training images");
@@ -825,7 +825,7 @@ Model with_shape_modes(const Model& model, int modes) {
                                 std::to_string(modes));
   Model m;
   m.scheme = model.scheme;
-  m.frame = model.frame;
+  m.reference_frame = model.reference_frame;
   m.texture_frame = model.texture_frame;
   m.shape = model.shape;
   m.shape.basis = model.shape.basis.leftCols(modes);

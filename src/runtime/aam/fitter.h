@@ -45,7 +45,7 @@ std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const Landma
 // mean and unit variance.
 class FeatureSampler {
  public:
-  FeatureSampler(const Model& model, const std::vector<double>& frame_widths, double working_face_width,
+  FeatureSampler(const Model& model, const std::vector<double>& feature_widths, double working_face_width,
                  double outline_margin);
 
   // The working image for a fit starting at `start`: the region around the
@@ -56,15 +56,16 @@ class FeatureSampler {
   bool prepare(const ImageView& frame, const FitState& start, WorkingImage& wi) const;
 
   // Features at `state`; false (and zeros) where the image is flat.
-  bool sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const;
-  int count(double frame_width) const { return frame(frame_width).pixel_count(); }
+  bool sample(WorkingImage& wi, const FitState& state, double feature_width, float* out) const;
+  int count(double feature_width) const { return feature_frame(feature_width).pixel_count(); }
   int max_count() const { return max_count_; }
-  const TextureFrame& frame(double width) const;
+  // The feature frame of a stage (or the quality model) of this width.
+  const TextureFrame& feature_frame(double width) const;
   double reference_width() const { return reference_width_; }
 
  private:
   const Model& model_;
-  std::map<double, std::unique_ptr<TextureFrame>> frames_;
+  std::map<double, std::unique_ptr<TextureFrame>> feature_frames_;
   double reference_width_ = 1;
   double working_face_width_ = 80;
   double outline_margin_ = 0;

@@ -10,16 +10,16 @@ IdentityBaseline::IdentityBaseline(int frames) : frames_(frames) {
   stride_ = (frames + kMaxSamples - 1) / kMaxSamples;
 }
 
-void IdentityBaseline::add(const Eigen::VectorXd& appearance) {
+void IdentityBaseline::add(const Eigen::VectorXd& rho) {
   if (!learning()) return;
-  if (seen_ > 0 && appearance.size() != median_.size())
-    throw std::invalid_argument("identity baseline: appearance vectors of different sizes");
+  if (seen_ > 0 && rho.size() != median_.size())
+    throw std::invalid_argument("identity baseline: appearance parameter vectors ρ of different sizes");
   const bool kept = seen_ % stride_ == 0;
   ++seen_;
   if (!kept) return;
-  if (samples_.cols() == 0) samples_.resize(appearance.size(), std::min(frames_, kMaxSamples));
-  samples_.col(kept_++) = appearance;
-  median_.resize(appearance.size());
+  if (samples_.cols() == 0) samples_.resize(rho.size(), std::min(frames_, kMaxSamples));
+  samples_.col(kept_++) = rho;
+  median_.resize(rho.size());
   scratch_.resize(kept_);
   const size_t half = kept_ / 2;
   for (Eigen::Index i = 0; i < samples_.rows(); ++i) {

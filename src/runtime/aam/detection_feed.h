@@ -20,7 +20,7 @@ namespace aam {
 
 // What one detection found.
 struct Detections {
-  int64_t frame = -1;            // index of the frame it was run on
+  int64_t frame_index = -1;      // index of the video frame it was run on
   std::vector<cv::Rect> boxes;   // in that frame's coordinates, largest first
   double ms = 0;                 // the detector's own time
 };

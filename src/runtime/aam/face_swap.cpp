@@ -251,14 +251,14 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   const auto t0 = std::chrono::steady_clock::now();
   const TrackResult& r = face.fit;
   if (options_.identity_frames > 0) {
-    state.identity.add(r.appearance);
-    expression_ = r.appearance - state.identity.value();
+    state.identity.add(r.rho);
+    rho_s_ = r.rho - state.identity.value();
   } else {
-    expression_ = r.appearance;
+    rho_s_ = r.rho;
   }
   const bool onto_scene = options_.mode == SwapMode::ExpressionTransfer;
   Target& target = targets_[onto_scene ? 0 : state.target];
-  target.transfer.synthesise(expression_, synth_shape_, synth_texture_);
+  target.transfer.synthesise(rho_s_, synth_shape_, synth_texture_);
   timings_.transfer_ms += ms_since(t0);
   const Shape& head = onto_scene ? scaled_shape_ : r.landmarks;
   CompositeState& composite = onto_scene ? scene_composite_ : state.composite;

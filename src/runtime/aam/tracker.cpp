@@ -8,7 +8,7 @@ namespace {
 
 const FittingData& fitting_of(const std::shared_ptr<const Model>& model) {
   if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
-  if (model->fitting->detectors.empty()) throw std::invalid_argument("the model has no face detector calibration");
+  if (model->fitting->calibrations.empty()) throw std::invalid_argument("the model has no face detector calibration");
   return *model->fitting;
 }
 
@@ -19,7 +19,7 @@ ChosenDetector detector_for(const std::shared_ptr<const Model>& model, std::uniq
   const FittingData& fd = fitting_of(model);
   if (!detector) return make_detector_for(fd, wanted);
   const DetectorCalibration* c = fd.calibration_for(detector->name());
-  return {std::move(detector), c ? *c : fd.detectors.front()};
+  return {std::move(detector), c ? *c : fd.calibrations.front()};
 }
 
 double tracking_threshold(const Model& model, const TrackerOptions& options) {
@@ -38,7 +38,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       confident_agreement_(options.confident_agreement),
       fitter_(model) {
   texture_.resize(3 * model_->pixel_count());
-  const Shape& ref = model_->frame.reference_shape;
+  const Shape& ref = model_->reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
@@ -115,16 +115,16 @@ void FaceFitting::finish(const ImageView& frame, bool with_appearance, TrackResu
   if (!r.tracked) {
     r.landmarks.resize(0, 2);
     r.texture_params.resize(0);
-    r.appearance.resize(0);
+    r.rho.resize(0);
     return;
   }
   if (with_appearance) {
     sample_rgb(*model_->texture_frame, r.landmarks, frame, texture_.data());
     model_->texture.project(texture_, centred_texture_, texture_projection_, r.texture_params);
-    model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.appearance);
+    model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.rho);
   } else {
     r.texture_params.resize(0);
-    r.appearance.resize(0);
+    r.rho.resize(0);
   }
 }
 

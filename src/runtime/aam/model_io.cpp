@@ -253,17 +253,17 @@ void write_fitting(ByteWriter& w, const FittingData& fd) {
   w.f64(fd.validation_error);
   w.u32(static_cast<uint32_t>(fd.stages.size()));
   for (const auto& s : fd.stages) {
-    w.f64(s.frame_width);
+    w.f64(s.feature_width);
     w.matrix(s.weights);
   }
   const QualityModel& q = fd.quality;
-  w.f64(q.frame_width);
+  w.f64(q.feature_width);
   w.matrix(q.mean);
   w.matrix(q.basis);
   w.f64(q.threshold);
   w.f64(q.good_median);
   w.f64(q.bad_median);
-  write_detector_calibrations(w, fd.detectors);
+  write_detector_calibrations(w, fd.calibrations);
 }
 
 void check_range(double v, double lo, double hi, const std::string& what) {
@@ -310,10 +310,10 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
   };
   for (uint32_t k = 0; k < n_stages; ++k) {
     RegressionStage s;
-    s.frame_width = r.f64();
+    s.feature_width = r.f64();
     s.weights = r.matrix<float>();
-    check_feature_count(frame, s.frame_width, std::max<Eigen::Index>(0, s.weights.cols() - 1), "fitting stage " + std::to_string(k));
-    const int n = pixels(s.frame_width);
+    check_feature_count(frame, s.feature_width, std::max<Eigen::Index>(0, s.weights.cols() - 1), "fitting stage " + std::to_string(k));
+    const int n = pixels(s.feature_width);
     if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
       throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
                         std::to_string(s.weights.cols()) + ", expected " + std::to_string(4 + shape_modes) + "x" +
@@ -322,11 +322,11 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
     fd.stages.push_back(std::move(s));
   }
   QualityModel& q = fd.quality;
-  q.frame_width = r.f64();
+  q.feature_width = r.f64();
   q.mean = r.vector<float>();
   q.basis = r.matrix<float>();
-  check_feature_count(frame, q.frame_width, q.mean.size(), "fit-quality model");
-  const int nq = pixels(q.frame_width);
+  check_feature_count(frame, q.feature_width, q.mean.size(), "fit-quality model");
+  const int nq = pixels(q.feature_width);
   if (q.mean.size() != nq || q.basis.rows() != nq || q.basis.cols() < 1)
     throw FormatError("fit-quality model does not match its frame of " + std::to_string(nq) + " pixels");
   require_finite(q.mean, "fit-quality mean");
@@ -335,7 +335,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
   check_range(q.threshold, 0, 1, "fit-quality threshold");
   q.good_median = r.f64();
   q.bad_median = r.f64();
-  fd.detectors = read_detector_calibrations(r, version);
+  fd.calibrations = read_detector_calibrations(r, version);
   return fd;
 }
 
@@ -394,19 +394,19 @@ Model parse_sections(const Sections& sections, uint32_t version, const std::stri
     Model m;
     current = "FRAM";
     ByteReader fr = section("FRAM");
-    m.frame = read_frame(fr);
-    m.scheme = &scheme_by_name(m.frame.scheme_name);
+    m.reference_frame = read_frame(fr);
+    m.scheme = &scheme_by_name(m.reference_frame.scheme_name);
     // The texture frame is built before the texture model is checked against
     // it: refuse first a frame far larger than section TEXT could describe
     // (its mean alone holds 3 floats a pixel), so that building costs no more
     // than the file's size warrants.
     if (sections.count("TEXT") &&
-        0.5 * triangulated_area(m.frame, m.frame.texture_width) * 12 > static_cast<double>(sections.at("TEXT").size()))
+        0.5 * triangulated_area(m.reference_frame, m.reference_frame.texture_width) * 12 > static_cast<double>(sections.at("TEXT").size()))
       throw FormatError("texture frame of about " +
-                        std::to_string(static_cast<long>(triangulated_area(m.frame, m.frame.texture_width))) +
+                        std::to_string(static_cast<long>(triangulated_area(m.reference_frame, m.reference_frame.texture_width))) +
                         " pixels, more than section TEXT holds");
     try {
-      m.texture_frame = std::make_shared<TextureFrame>(m.frame.reference_shape, m.frame.triangles, m.frame.texture_width);
+      m.texture_frame = std::make_shared<TextureFrame>(m.reference_frame.reference_shape, m.reference_frame.triangles, m.reference_frame.texture_width);
     } catch (const std::invalid_argument& e) {
       throw FormatError(e.what());
     }
@@ -444,7 +444,7 @@ Model parse_sections(const Sections& sections, uint32_t version, const std::stri
     if (sections.count("FITD")) {
       current = "FITD";
       ByteReader dr = section("FITD");
-      m.fitting = read_fitting(dr, m.frame, *m.scheme, m.shape.modes(), version);
+      m.fitting = read_fitting(dr, m.reference_frame, *m.scheme, m.shape.modes(), version);
       if (dr.remaining() != 0) throw FormatError("unexpected trailing bytes");
     }
     for (const auto& [tag, bytes] : sections) {
@@ -537,7 +537,7 @@ void write_pca_part(ByteWriter& w, const Basis& basis, const Eigen::VectorXd& va
 std::vector<uint8_t> serialise_model(const Model& model) {
   std::vector<std::pair<std::string, ByteWriter>> sections(5);
   sections[0].first = "FRAM";
-  write_frame(sections[0].second, model.frame);
+  write_frame(sections[0].second, model.reference_frame);
   sections[1].first = "INFO";
   write_info(sections[1].second, model.info);
   sections[2].first = "SHAP";
@@ -582,7 +582,7 @@ ReferenceFrame load_frame(const std::string& path) {
   bool is_model = false;
   uint32_t version = 0;
   const Sections sections = read_container(data.data(), data.size(), path, is_model, version);
-  if (is_model) return parse_sections(sections, version, path).frame;
+  if (is_model) return parse_sections(sections, version, path).reference_frame;
   auto it = sections.find("FRAM");
   if (it == sections.end()) throw ModelFileError(path, "missing section FRAM");
   try {

@@ -5,6 +5,9 @@
 //   M = α Y_s + (1 − α) Y_t (Y_tᵀ Y_s),
 // precomputed once per (source, target, α). The n × n projectors are never
 // formed. The synthesised target appearance is ȳ_t + y*.
+// Here the subscripts s and t are the source and the target, as in the paper;
+// in model.h, Φ_s and Φ_t are a model's shape and texture bases. The code
+// spells the models out (`source`, `target`) and keeps `shape`/`texture`.
 #pragma once
 
 #include <memory>
@@ -24,17 +27,18 @@ class TransferMatrix {
  public:
   // Throws IncompatibleModels when the models do not share scheme and frame,
   // std::invalid_argument when α is outside [0, 1].
-  TransferMatrix(std::shared_ptr<const Model> source, std::shared_ptr<const Model> target, double alpha);
+  TransferMatrix(std::shared_ptr<const Model> source_model, std::shared_ptr<const Model> target_model, double alpha);
 
   // Recomputes M by mixing the stored Y_s and Y_t (Y_tᵀ Y_s): no products.
   void set_alpha(double alpha);
   double alpha() const { return alpha_; }
 
-  // y* = M ρ_s (dimension 2n + 3m).
-  void transfer(const Eigen::VectorXd& source_params, Eigen::VectorXf& y) const;
+  // y* = M ρ_s (dimension 2n + 3m), ρ_s the source's appearance parameters
+  // (less its identity baseline, when it has one: FaceSwapper).
+  void transfer(const Eigen::VectorXd& rho_s, Eigen::VectorXf& y) const;
   // The synthesised target: ȳ_t + y*, split into the shape (reference frame)
   // and the texture (3m values).
-  void synthesise(const Eigen::VectorXd& source_params, Shape& shape, Eigen::VectorXf& texture) const;
+  void synthesise(const Eigen::VectorXd& rho_s, Shape& shape, Eigen::VectorXf& texture) const;
 
   const Model& source() const { return *source_; }
   const Model& target() const { return *target_; }

@@ -13,8 +13,8 @@ constexpr double kRegionMargin = 0.35;
 
 std::vector<double> widths_of(const FittingData& fd) {
   std::vector<double> w;
-  for (const auto& s : fd.stages) w.push_back(s.frame_width);
-  w.push_back(fd.quality.frame_width);
+  for (const auto& s : fd.stages) w.push_back(s.feature_width);
+  w.push_back(fd.quality.feature_width);
   return w;
 }
 
@@ -25,7 +25,7 @@ Shape shape_in_image(const Model& model, const FitState& state) {
 }
 
 FitState state_of_shape(const Model& model, const Shape& image_shape) {
-  const Similarity2 to_ref = alignment_to_reference(model.frame, image_shape);
+  const Similarity2 to_ref = alignment_to_reference(model.reference_frame, image_shape);
   FitState s;
   s.pose = to_ref.inverse();
   s.params = model.shape.project(to_ref.apply(image_shape));
@@ -56,20 +56,20 @@ std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const Landma
   return std::make_unique<TextureFrame>(extended, delaunay_triangulation(extended), face_width * extended_width / ref_width);
 }
 
-FeatureSampler::FeatureSampler(const Model& model, const std::vector<double>& frame_widths, double working_face_width,
+FeatureSampler::FeatureSampler(const Model& model, const std::vector<double>& feature_widths, double working_face_width,
                                double outline_margin)
     : model_(model), working_face_width_(working_face_width), outline_margin_(outline_margin) {
-  const Shape& ref = model.frame.reference_shape;
+  const Shape& ref = model.reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
-  for (double w : frame_widths) {
-    if (!frames_.count(w)) frames_[w] = feature_frame(ref, *model.scheme, w, outline_margin_);
-    max_count_ = std::max(max_count_, frames_[w]->pixel_count());
+  for (double w : feature_widths) {
+    if (!feature_frames_.count(w)) feature_frames_[w] = aam::feature_frame(ref, *model.scheme, w, outline_margin_);
+    max_count_ = std::max(max_count_, feature_frames_[w]->pixel_count());
   }
 }
 
-const TextureFrame& FeatureSampler::frame(double width) const {
-  auto it = frames_.find(width);
-  if (it == frames_.end()) throw std::logic_error("no feature frame of that width");
+const TextureFrame& FeatureSampler::feature_frame(double width) const {
+  auto it = feature_frames_.find(width);
+  if (it == feature_frames_.end()) throw std::logic_error("no feature frame of that width");
   return *it->second;
 }
 
@@ -88,10 +88,10 @@ bool FeatureSampler::prepare(const ImageView& frame, const FitState& start, Work
   return prepare(grey, layout, start, wi);
 }
 
-bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double frame_width, float* out) const {
-  const TextureFrame& tf = frame(frame_width);
+bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double feature_width, float* out) const {
+  const TextureFrame& tf = feature_frame(feature_width);
   const double face = state.pose.scale * reference_width_ / wi.factor();
-  const int wanted = face > 0 ? std::max(0, static_cast<int>(std::lround(std::log2(face / frame_width)))) : 0;
+  const int wanted = face > 0 ? std::max(0, static_cast<int>(std::lround(std::log2(face / feature_width)))) : 0;
   const int level = wi.prepare(wanted);
   const Shape at = extend_outline(shape_in_image(model_, state), model_.scheme->outline, outline_margin_);
   sample_grey(tf, wi.to_level(at, level), wi.level(level), out);
@@ -135,9 +135,9 @@ Fitter::Fitter(std::shared_ptr<const Model> model)
                model_->fitting->working_face_width, model_->fitting->outline_margin) {
   const FittingData& fd = *model_->fitting;
   for (const auto& s : fd.stages)
-    if (s.weights.rows() != 4 + model_->shape.modes() || s.weights.cols() != sampler_.count(s.frame_width) + 1)
+    if (s.weights.rows() != 4 + model_->shape.modes() || s.weights.cols() != sampler_.count(s.feature_width) + 1)
       throw std::invalid_argument("a fitting stage does not match the model's shape modes or its frame");
-  if (fd.quality.mean.size() != sampler_.count(fd.quality.frame_width) ||
+  if (fd.quality.mean.size() != sampler_.count(fd.quality.feature_width) ||
       fd.quality.basis.rows() != fd.quality.mean.size())
     throw std::invalid_argument("the fit-quality model does not match its frame");
   feature_.resize(sampler_.max_count());
@@ -156,7 +156,7 @@ void run_stages(const FeatureSampler& sampler, const std::vector<RegressionStage
                 Eigen::VectorXf& delta, int first, int last) {
   if (last < 0 || last > static_cast<int>(stages.size())) last = static_cast<int>(stages.size());
   for (int s = first; s < last; ++s) {
-    sampler.sample(wi, state, stages[s].frame_width, features.data());
+    sampler.sample(wi, state, stages[s].feature_width, features.data());
     regression_update(stages[s], features, delta);
     apply_update(delta, limits, state);
   }
@@ -168,8 +168,8 @@ void Fitter::run(WorkingImage& wi, FitState& state, int first, int last) {
 
 double Fitter::quality(WorkingImage& wi, const FitState& state) {
   const QualityModel& q = model_->fitting->quality;
-  const int n = sampler_.count(q.frame_width);
-  if (!sampler_.sample(wi, state, q.frame_width, feature_.data())) return 0.0;
+  const int n = sampler_.count(q.feature_width);
+  if (!sampler_.sample(wi, state, q.feature_width, feature_.data())) return 0.0;
   return quality_of_features(q, feature_.head(n), quality_buffers_);
 }
 
