@@ -11,6 +11,7 @@
 
 #include "aam/fitter.h"
 #include "aam/model_io.h"
+#include "aam/warp.h"
 #include "test_support.h"
 
 namespace gsttest {

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "aam/model.h"
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
 
 namespace gsttest {
 

@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "aam/model_builder.h"
+#include "aam/warp.h"
 
 namespace synthetic {
 

@@ -7,6 +7,7 @@
 
 #include "aam/compositor.h"
 #include "aam/model_builder.h"
+#include "aam/warp.h"
 #include "test_support.h"
 
 using namespace aam;

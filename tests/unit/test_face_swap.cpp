@@ -9,6 +9,7 @@
 
 #include "aam/face_swap.h"
 #include "aam/model_io.h"
+#include "aam/warp.h"
 #include "synthetic_world.h"
 #include "test_support.h"
 

@@ -10,6 +10,7 @@
 #include "aam/fitter.h"
 #include "aam/image_view.h"
 #include "aam/transfer.h"
+#include "aam/warp.h"
 #include "test_support.h"
 
 using namespace aam;

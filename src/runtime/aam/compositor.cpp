@@ -1,5 +1,6 @@
 #include "aam/compositor.h"
 #include "aam/timing.h"
+#include "aam/warp.h"
 
 #include <algorithm>
 #include <chrono>
@@ -9,33 +10,6 @@
 #include <Eigen/Geometry>
 
 namespace aam {
-
-Eigen::VectorXd checked_weights(const LandmarkScheme& scheme, const std::vector<double>& weights) {
-  if (static_cast<int>(weights.size()) != scheme.point_count)
-    throw std::invalid_argument("landmark weights: " + std::to_string(weights.size()) + " values given, scheme " +
-                                scheme.name + " has " + std::to_string(scheme.point_count) + " landmarks");
-  int positive = 0;
-  double largest = 0;
-  for (size_t i = 0; i < weights.size(); ++i) {
-    if (!std::isfinite(weights[i])) throw std::invalid_argument("landmark weights: value " + std::to_string(i) + " is not a number");
-    if (weights[i] < 0)
-      throw std::invalid_argument("landmark weights: value " + std::to_string(i) + " (" + scheme.point_names[i] +
-                                  ") is negative");
-    positive += weights[i] > 0;
-    largest = std::max(largest, weights[i]);
-  }
-  if (positive == 0) throw std::invalid_argument("landmark weights: all are zero");
-  if (positive < 2) throw std::invalid_argument("landmark weights: at least two landmarks need a weight above zero");
-  // Scaled by the largest weight first, so that the sum is at most the
-  // number of landmarks: weights near the largest double would overflow it.
-  Eigen::VectorXd w(weights.size());
-  for (size_t i = 0; i < weights.size(); ++i) w[static_cast<Eigen::Index>(i)] = weights[i] / largest;
-  // Weights below about 1e-308 of the largest become 0 (or subnormal) here.
-  if ((w.array() > 0).count() < 2)
-    throw std::invalid_argument("landmark weights: at least two landmarks need a weight above zero (the others are "
-                                "too small beside the largest to count)");
-  return w / w.sum();
-}
 
 Similarity2 place_face(const Shape& face, const Shape& head, const Eigen::VectorXd& weights) {
   return umeyama<2>(face, head, weights);

@@ -10,13 +10,9 @@
 #include "aam/image_view.h"
 #include "aam/model.h"
 #include "aam/similarity.h"
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
 
 namespace aam {
-
-// Per-point weights for placement, ≥ 0 and not all zero; normalised here.
-// Throws std::invalid_argument naming the problem otherwise.
-Eigen::VectorXd checked_weights(const LandmarkScheme& scheme, const std::vector<double>& weights);
 
 // The similarity placing `face` (reference frame) onto `head` (image), by
 // weighted Umeyama. Throws DegenerateAlignment for unusable weights or points.

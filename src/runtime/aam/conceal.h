@@ -8,7 +8,7 @@
 #include <string>
 
 #include "aam/image_view.h"
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
 
 namespace aam {
 

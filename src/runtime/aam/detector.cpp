@@ -270,12 +270,4 @@ const cv::Rect* box_of_face(const std::vector<cv::Rect>& boxes, const Shape& sha
   return best;
 }
 
-FitState state_from_box(const Model& model, const DetectorCalibration& c, const cv::Rect& box) {
-  FitState s;
-  s.pose.scale = box.width * c.scale_ratio;
-  s.pose.translation << box.x + 0.5 * box.width + box.width * c.offset_x, box.y + 0.5 * box.height + box.width * c.offset_y;
-  s.params = Eigen::VectorXd::Zero(model.shape.modes());
-  return s;
-}
-
 }  // namespace aam

@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
-#include "aam/fitter.h"
 #include "aam/fitting_data.h"
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
+#include "aam/shape.h"
 
 namespace aam {
 
@@ -135,9 +135,5 @@ std::vector<Detection> suppress_overlaps(const std::vector<Detection>& detection
 // The detector box that belongs to an annotated face (centre within a third
 // of the face size, width between 0.4 and 2 face sizes), or null.
 const cv::Rect* box_of_face(const std::vector<cv::Rect>& boxes, const Shape& face);
-
-// The starting state the calibration predicts for a detector box: the mean
-// shape, upright, scaled and placed relative to the box.
-FitState state_from_box(const Model& model, const DetectorCalibration& calibration, const cv::Rect& box);
 
 }  // namespace aam

@@ -1,4 +1,5 @@
 #include "aam/fitter.h"
+#include "aam/warp.h"
 
 #include <algorithm>
 #include <cmath>

@@ -19,7 +19,7 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
 
 namespace aam {
 

@@ -2,6 +2,7 @@
 // landmark mark-up (iBUG 68, FGNet Talking Face 68, IMM 58).
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
@@ -63,5 +64,10 @@ struct LandmarkScheme {
 // std::invalid_argument naming the known schemes otherwise.
 const LandmarkScheme& scheme_by_name(const std::string& name);
 const std::vector<std::string>& scheme_names();
+
+// A scheme's landmark weights for placement (docs/method.md, section 3),
+// checked and normalised to sum 1: one per point, ≥ 0, at least two above
+// zero. Throws std::invalid_argument naming the problem otherwise.
+Eigen::VectorXd checked_weights(const LandmarkScheme& scheme, const std::vector<double>& weights);
 
 }  // namespace aam

@@ -1,5 +1,6 @@
 #include "aam/tracker.h"
 #include "aam/timing.h"
+#include "aam/warp.h"
 
 #include <chrono>
 
@@ -10,6 +11,17 @@ const FittingData& fitting_of(const std::shared_ptr<const Model>& model) {
   if (!model || !model->fitting) throw std::invalid_argument("the model has no fitting data (train it with aamtool train)");
   if (model->fitting->calibrations.empty()) throw std::invalid_argument("the model has no face detector calibration");
   return *model->fitting;
+}
+
+// The starting state the calibration predicts for a detector box: the mean
+// shape, upright, scaled and placed relative to the box (the calibration's
+// learnt scale ratio and centre offset, fitting_data.h).
+FitState state_from_box(const Model& model, const DetectorCalibration& c, const cv::Rect& box) {
+  FitState s;
+  s.pose.scale = box.width * c.scale_ratio;
+  s.pose.translation << box.x + 0.5 * box.width + box.width * c.offset_x, box.y + 0.5 * box.height + box.width * c.offset_y;
+  s.params = Eigen::VectorXd::Zero(model.shape.modes());
+  return s;
 }
 
 }  // namespace

@@ -5,27 +5,12 @@
 
 #include <opencv2/core.hpp>
 
+#include "aam/pixel_layout.h"
 #include "aam/shape.h"
 #include "aam/similarity.h"
 #include "aam/texture_frame.h"
 
 namespace aam {
-
-// Byte layout of a packed 8-bit colour pixel: channel count (3 or 4) and the
-// byte offsets of red, green and blue. Other bytes (alpha, padding) are never
-// written.
-struct PixelLayout {
-  int channels = 3;
-  int r = 2, g = 1, b = 0;
-
-  static PixelLayout bgr() { return {3, 2, 1, 0}; }
-  static PixelLayout rgb() { return {3, 0, 1, 2}; }
-  // One grey byte per pixel, read as r = g = b (training works on grey images).
-  static PixelLayout grey() { return {1, 0, 0, 0}; }
-  bool operator==(const PixelLayout& o) const {
-    return channels == o.channels && r == o.r && g == o.g && b == o.b;
-  }
-};
 
 // Samples the RGB texture (values in [0, 1], r g b per pixel) of `image`
 // (CV_8UC3 / CV_8UC4 in `layout`) at `shape`. Positions outside the image take

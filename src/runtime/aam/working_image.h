@@ -6,7 +6,7 @@
 #include <opencv2/core.hpp>
 
 #include "aam/shape.h"
-#include "aam/warp.h"
+#include "aam/pixel_layout.h"
 
 namespace aam {
 

@@ -13,6 +13,7 @@
 
 #include "aam/parallel.h"
 #include "aam/pca.h"
+#include "aam/statistics.h"
 
 namespace aam {
 namespace {
@@ -136,12 +137,6 @@ struct Sample {
 struct BoxRelation {
   double ratio, offset_x, offset_y, rotation;
 };
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 
 double robust_sd(const std::vector<double>& v) {
   const double m = median(v);
