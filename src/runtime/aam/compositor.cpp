@@ -15,19 +15,20 @@ Similarity2 place_face(const Shape& face, const Shape& head, const Eigen::Vector
   return umeyama<2>(face, head, weights);
 }
 
-cv::Mat feathered_mask(const TextureFrame& frame, const LandmarkScheme& scheme, double feather) {
+cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& scheme, double feather) {
   // Drawn 4× finer and shrunk, so that the outline is smooth.
   const int up = 4;
-  cv::Mat fine(frame.height() * up, frame.width() * up, CV_8UC1, cv::Scalar(0));
+  cv::Mat fine(texture_frame.height() * up, texture_frame.width() * up, CV_8UC1, cv::Scalar(0));
   std::vector<cv::Point> polygon;
   for (int i : scheme.outline)
-    polygon.emplace_back(cvRound((frame.vertices()(i, 0) + 0.5) * up), cvRound((frame.vertices()(i, 1) + 0.5) * up));
+    polygon.emplace_back(cvRound((texture_frame.vertices()(i, 0) + 0.5) * up),
+                         cvRound((texture_frame.vertices()(i, 1) + 0.5) * up));
   cv::fillPoly(fine, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255), cv::LINE_AA);
   cv::Mat inside;
-  cv::resize(fine, inside, frame.region_mask().size(), 0, 0, cv::INTER_AREA);
+  cv::resize(fine, inside, texture_frame.region_mask().size(), 0, 0, cv::INTER_AREA);
   cv::Mat mask;
   inside.convertTo(mask, CV_32F, 1.0 / 255.0);
-  const double face_width = frame.vertices().col(0).maxCoeff() - frame.vertices().col(0).minCoeff();
+  const double face_width = texture_frame.vertices().col(0).maxCoeff() - texture_frame.vertices().col(0).minCoeff();
   const double sigma = std::max(0.0, feather) * face_width;
   if (sigma > 0.05) {
     // Shrink by two standard deviations so that the blurred edge reaches 0 at the outline.
@@ -36,7 +37,7 @@ cv::Mat feathered_mask(const TextureFrame& frame, const LandmarkScheme& scheme, 
     cv::GaussianBlur(mask, mask, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
   }
   cv::Mat region;
-  frame.region_mask().convertTo(region, CV_32F, 1.0 / 255.0);
+  texture_frame.region_mask().convertTo(region, CV_32F, 1.0 / 255.0);
   return mask.mul(region);
 }
 

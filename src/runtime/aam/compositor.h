@@ -21,7 +21,7 @@ Similarity2 place_face(const Shape& face, const Shape& head, const Eigen::Vector
 // The feathered blending mask of a scheme's face outline in a texture frame:
 // 1 inside, falling to 0 at the outline through a Gaussian of standard
 // deviation `feather` × the frame's face width (so it scales with the face).
-cv::Mat feathered_mask(const TextureFrame& frame, const LandmarkScheme& scheme, double feather);
+cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& scheme, double feather);
 
 // How far a colour transform may go (docs/method.md, "Colour"): skin seen
 // under any light is turned only a little in RGB, and brightened or darkened

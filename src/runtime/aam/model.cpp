@@ -35,8 +35,8 @@ uint64_t ReferenceFrame::id() const {
   return f.h;
 }
 
-void check_plausible(const ReferenceFrame& frame) {
-  const Shape& ref = frame.reference_shape;
+void check_plausible(const ReferenceFrame& reference_frame) {
+  const Shape& ref = reference_frame.reference_shape;
   auto refuse = [](const std::string& why) { throw std::invalid_argument("implausible reference shape: " + why); };
   if (ref.rows() < 3 || ref.cols() != 2) refuse("needs at least three 2-D points");
   if (!ref.allFinite()) refuse("holds NaN or infinite values");
@@ -52,8 +52,8 @@ void check_plausible(const ReferenceFrame& frame) {
     refuse("its height is " + std::to_string(height / width) + " times its width (a face is 1/3 to 3)");
   const double box = width * height;
   double covered = 0;
-  for (size_t t = 0; t < frame.triangles.size(); ++t) {
-    const Triangle& tri = frame.triangles[t];
+  for (size_t t = 0; t < reference_frame.triangles.size(); ++t) {
+    const Triangle& tri = reference_frame.triangles[t];
     for (int k : tri)
       if (k < 0 || k >= ref.rows()) refuse("triangle " + std::to_string(t) + " has an index out of range");
     const Eigen::Vector2d a = ref.row(tri[0]), b = ref.row(tri[1]), c = ref.row(tri[2]);
@@ -66,11 +66,11 @@ void check_plausible(const ReferenceFrame& frame) {
            " of its bounding box (a triangulation of a face covers a quarter to all of it)");
 }
 
-double triangulated_area(const ReferenceFrame& frame, double width_px) {
-  const Shape& ref = frame.reference_shape;
+double triangulated_area(const ReferenceFrame& reference_frame, double width_px) {
+  const Shape& ref = reference_frame.reference_shape;
   const double width = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
   double area = 0;
-  for (const Triangle& tri : frame.triangles) {
+  for (const Triangle& tri : reference_frame.triangles) {
     const Eigen::Vector2d a = ref.row(tri[0]), b = ref.row(tri[1]), c = ref.row(tri[2]);
     area += 0.5 * std::abs((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
   }
@@ -161,8 +161,8 @@ Eigen::MatrixXd Model::appearance_basis() const {
   return Y;
 }
 
-Similarity2 alignment_to_reference(const ReferenceFrame& frame, const Shape& shape) {
-  return umeyama<2>(shape, frame.reference_shape);
+Similarity2 alignment_to_reference(const ReferenceFrame& reference_frame, const Shape& shape) {
+  return umeyama<2>(shape, reference_frame.reference_shape);
 }
 
 FaceProjection project_face(const Model& model, const cv::Mat& image, const PixelLayout& layout,

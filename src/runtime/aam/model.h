@@ -43,14 +43,14 @@ struct ReferenceFrame {
 // positive area that together cover between a quarter and all of the
 // shape's bounding box. Checked before the texture frame is derived, so that
 // a crafted file cannot make that frame huge.
-void check_plausible(const ReferenceFrame& frame);
+void check_plausible(const ReferenceFrame& reference_frame);
 
 // The area, in pixels, that the frame's triangles cover once the reference
 // shape is scaled to `width_px` pixels wide: about the pixel count of the
 // texture frame at that width, and a lower bound of a feature frame's (whose
 // triangulation covers the face and more). Lets a reader check a frame
 // against the sizes a file declares before building it.
-double triangulated_area(const ReferenceFrame& frame, double width_px);
+double triangulated_area(const ReferenceFrame& reference_frame, double width_px);
 
 struct ShapeModel {
   Eigen::VectorXd mean;       // 2n, in the reference frame
@@ -149,7 +149,7 @@ FaceProjection project_face(const Model& model, const cv::Mat& image, const Pixe
 
 // The similarity that maps `shape` (image coordinates) onto the frame's
 // reference shape, least squares with uniform weights.
-Similarity2 alignment_to_reference(const ReferenceFrame& frame, const Shape& shape);
+Similarity2 alignment_to_reference(const ReferenceFrame& reference_frame, const Shape& shape);
 
 // Whether models `a` and `b` can exchange appearance vectors; if not, `why`
 // says what differs.

@@ -273,16 +273,17 @@ void check_range(double v, double lo, double hi, const std::string& what) {
 // A feature frame is built before the matrices that use it are checked
 // against it: refuse first a frame far larger than the features stored for
 // it, so that building costs no more than the file's size warrants.
-void check_feature_count(const ReferenceFrame& frame, double width, Eigen::Index features, const std::string& what) {
+void check_feature_count(const ReferenceFrame& reference_frame, double width, Eigen::Index features,
+                         const std::string& what) {
   check_range(width, 8, 512, "feature frame width");
-  const double least = 0.5 * triangulated_area(frame, width);
+  const double least = 0.5 * triangulated_area(reference_frame, width);
   if (static_cast<double>(features) < least)
     throw FormatError(what + " has " + std::to_string(features) + " features, its frame of width " +
                       std::to_string(width) + " has about " + std::to_string(static_cast<long>(2 * least)) + " pixels");
 }
 
-FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const LandmarkScheme& scheme, int shape_modes,
-                         uint32_t version) {
+FittingData read_fitting(ByteReader& r, const ReferenceFrame& reference_frame, const LandmarkScheme& scheme,
+                         int shape_modes, uint32_t version) {
   FittingData fd;
   fd.working_face_width = r.f64();
   check_range(fd.working_face_width, 8, 1024, "working face width");
@@ -301,7 +302,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
     auto it = pixels_of_width.find(width);
     if (it != pixels_of_width.end()) return it->second;
     try {
-      const int n = feature_frame(frame.reference_shape, scheme, width, fd.outline_margin)->pixel_count();
+      const int n = feature_frame(reference_frame.reference_shape, scheme, width, fd.outline_margin)->pixel_count();
       pixels_of_width[width] = n;
       return n;
     } catch (const std::invalid_argument& e) {
@@ -312,7 +313,8 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
     RegressionStage s;
     s.feature_width = r.f64();
     s.weights = r.matrix<float>();
-    check_feature_count(frame, s.feature_width, std::max<Eigen::Index>(0, s.weights.cols() - 1), "fitting stage " + std::to_string(k));
+    check_feature_count(reference_frame, s.feature_width, std::max<Eigen::Index>(0, s.weights.cols() - 1),
+                        "fitting stage " + std::to_string(k));
     const int n = pixels(s.feature_width);
     if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
       throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
@@ -325,7 +327,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& frame, const Landm
   q.feature_width = r.f64();
   q.mean = r.vector<float>();
   q.basis = r.matrix<float>();
-  check_feature_count(frame, q.feature_width, q.mean.size(), "fit-quality model");
+  check_feature_count(reference_frame, q.feature_width, q.mean.size(), "fit-quality model");
   const int nq = pixels(q.feature_width);
   if (q.mean.size() != nq || q.basis.rows() != nq || q.basis.cols() < 1)
     throw FormatError("fit-quality model does not match its frame of " + std::to_string(nq) + " pixels");
@@ -570,10 +572,10 @@ Model load_model(const std::string& path) {
   return parse_model(data.data(), data.size(), path);
 }
 
-void save_frame(const ReferenceFrame& frame, const std::string& path) {
+void save_frame(const ReferenceFrame& reference_frame, const std::string& path) {
   std::vector<std::pair<std::string, ByteWriter>> sections(1);
   sections[0].first = "FRAM";
-  write_frame(sections[0].second, frame);
+  write_frame(sections[0].second, reference_frame);
   write_file_atomically(container(kFrameMagic, sections), path);
 }
 

@@ -34,7 +34,7 @@ Model load_model(const std::string& path);
 
 // A frame file holds only a reference frame, for training models that must
 // share it. load_frame also accepts a model file and returns its frame.
-void save_frame(const ReferenceFrame& frame, const std::string& path);
+void save_frame(const ReferenceFrame& reference_frame, const std::string& path);
 ReferenceFrame load_frame(const std::string& path);
 
 // The folder of the shipped models that the environment names

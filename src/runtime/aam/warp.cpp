@@ -43,13 +43,13 @@ void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
 
 }  // namespace
 
-void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
                 float* texture) {
   check_colour_image(image, layout);
   const int c = layout.channels;
   const float inv = 1.0f / 255.0f;
-  for (const auto& p : frame.pixels()) {
-    const Eigen::Vector2d at = frame.position_at(p, shape);
+  for (const auto& p : texture_frame.pixels()) {
+    const Eigen::Vector2d at = texture_frame.position_at(p, shape);
     const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), image.cols, image.rows);
     const uint8_t* r0 = image.ptr<uint8_t>(b.y0);
     const uint8_t* r1 = image.ptr<uint8_t>(b.y1);
@@ -73,17 +73,17 @@ inline float bilinear_sample(const ComponentView& c, float x, float y, int w, in
 
 }  // namespace
 
-void sample_rgb(const TextureFrame& frame, const Shape& shape, const ImageView& view, float* texture) {
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture) {
   if (!view.is_yuv()) {
-    sample_rgb(frame, shape, view.packed_mat(), view.layout, texture);
+    sample_rgb(texture_frame, shape, view.packed_mat(), view.layout, texture);
     return;
   }
   const int xs = view.cb.x_shift, ys = view.cb.y_shift;
   const int cw = (view.width + (1 << xs) - 1) >> xs, ch = (view.height + (1 << ys) - 1) >> ys;
   const float sx = 1.0f / static_cast<float>(1 << xs), sy = 1.0f / static_cast<float>(1 << ys);
   const float inv = 1.0f / 255.0f;
-  for (const auto& p : frame.pixels()) {
-    const Eigen::Vector2d at = frame.position_at(p, shape);
+  for (const auto& p : texture_frame.pixels()) {
+    const Eigen::Vector2d at = texture_frame.position_at(p, shape);
     const float x = static_cast<float>(at.x()), y = static_cast<float>(at.y());
     // A chroma sample's centre is at the centre of the pixels it covers.
     const float luma = bilinear_sample(view.y, x, y, view.width, view.height);
@@ -95,12 +95,12 @@ void sample_rgb(const TextureFrame& frame, const Shape& shape, const ImageView& 
   }
 }
 
-void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture) {
+void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& grey, float* texture) {
   if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
     throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
   const bool is_float = grey.depth() == CV_32F;
-  for (const auto& p : frame.pixels()) {
-    const Eigen::Vector2d at = frame.position_at(p, shape);
+  for (const auto& p : texture_frame.pixels()) {
+    const Eigen::Vector2d at = texture_frame.position_at(p, shape);
     const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), grey.cols, grey.rows);
     float v00, v01, v10, v11;
     if (is_float) {
@@ -116,13 +116,14 @@ void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& g
   }
 }
 
-void texture_to_frame_image(const TextureFrame& frame, const float* texture, const cv::Mat& alpha,
+void texture_to_frame_image(const TextureFrame& texture_frame, const float* texture, const cv::Mat& alpha,
                             cv::Mat& frame_image) {
-  if (!alpha.empty() && (alpha.type() != CV_32FC1 || alpha.rows != frame.height() || alpha.cols != frame.width()))
+  if (!alpha.empty() &&
+      (alpha.type() != CV_32FC1 || alpha.rows != texture_frame.height() || alpha.cols != texture_frame.width()))
     throw std::invalid_argument("alpha must be a frame-sized CV_32FC1 image");
-  frame_image.create(frame.height(), frame.width(), CV_32FC4);
+  frame_image.create(texture_frame.height(), texture_frame.width(), CV_32FC4);
   frame_image.setTo(cv::Scalar::all(0));
-  const auto& pixels = frame.pixels();
+  const auto& pixels = texture_frame.pixels();
   for (size_t k = 0; k < pixels.size(); ++k) {
     float* out = frame_image.ptr<float>(pixels[k].y) + 4 * pixels[k].x;
     out[0] = texture[3 * k];
@@ -130,7 +131,7 @@ void texture_to_frame_image(const TextureFrame& frame, const float* texture, con
     out[2] = texture[3 * k + 2];
     out[3] = alpha.empty() ? 1.0f : alpha.at<float>(pixels[k].y, pixels[k].x);
   }
-  for (const auto& f : frame.border_fill()) {
+  for (const auto& f : texture_frame.border_fill()) {
     const auto& src = pixels[f.source_pixel];
     const float* in = frame_image.ptr<float>(src.y) + 4 * src.x;
     float* out = frame_image.ptr<float>(f.y) + 4 * f.x;
@@ -157,14 +158,15 @@ namespace {
 // `clip` where the interpolated frame image s (r, g, b in [0, 1], alpha) has
 // alpha > 0. Returns the bounding box of those pixels.
 template <typename Put>
-cv::Rect rasterise(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
+cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
                    const Put& put) {
-  if (frame_image.type() != CV_32FC4 || frame_image.rows != frame.height() || frame_image.cols != frame.width())
+  if (frame_image.type() != CV_32FC4 || frame_image.rows != texture_frame.height() ||
+      frame_image.cols != texture_frame.width())
     throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
   const int fw = frame_image.cols, fh = frame_image.rows;
   int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
-  const Shape& uv = frame.vertices();
-  for (const Triangle& tri : frame.triangles()) {
+  const Shape& uv = texture_frame.vertices();
+  for (const Triangle& tri : texture_frame.triangles()) {
     int i0 = tri[0], i1 = tri[1], i2 = tri[2];
     Eigen::Vector2d p0 = shape.row(i0), p1 = shape.row(i1), p2 = shape.row(i2);
     double area2 = (p1 - p0).x() * (p2 - p0).y() - (p1 - p0).y() * (p2 - p0).x();
@@ -258,13 +260,13 @@ cv::Rect rasterise(const TextureFrame& frame, const cv::Mat& frame_image, const 
 
 }  // namespace
 
-cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             cv::Mat& image, const PixelLayout& layout, cv::Rect clip) {
   check_colour_image(image, layout);
   const cv::Rect whole(0, 0, image.cols, image.rows);
   clip = clip.area() > 0 ? (clip & whole) : whole;
   const int c = layout.channels;
-  return rasterise(frame, frame_image, shape, clip, [&](int x, int y, const float* rgba) {
+  return rasterise(texture_frame, frame_image, shape, clip, [&](int x, int y, const float* rgba) {
     uint8_t* px = image.ptr<uint8_t>(y) + static_cast<size_t>(x) * c;
     const float a = rgba[3];
 #if defined(__SSE2__)
@@ -286,11 +288,11 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
   });
 }
 
-cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             ImageView& view, cv::Rect clip) {
   if (!view.is_yuv()) {
     cv::Mat image = view.packed_mat();
-    return render_frame_image(frame, frame_image, shape, image, view.layout, clip);
+    return render_frame_image(texture_frame, frame_image, shape, image, view.layout, clip);
   }
   const cv::Rect whole = view.bounds();
   clip = clip.area() > 0 ? (clip & whole) : whole;
@@ -307,7 +309,7 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
   thread_local cv::Mat patch;  // grows to the largest face, then reused
   patch.create(box.size(), CV_32FC4);
   patch.setTo(cv::Scalar::all(0));
-  const cv::Rect drawn = rasterise(frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
+  const cv::Rect drawn = rasterise(texture_frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
     float* p = patch.ptr<float>(y - box.y) + 4 * (x - box.x);
     const float gain = rgba[3] * 255.0f;
     p[0] = gain * rgba[0], p[1] = gain * rgba[1], p[2] = gain * rgba[2], p[3] = rgba[3];
@@ -317,11 +319,11 @@ cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_imag
   return drawn;
 }
 
-cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,
+cv::Rect render_texture(const TextureFrame& texture_frame, const float* texture, const Shape& shape, cv::Mat& image,
                         const PixelLayout& layout) {
   cv::Mat frame_image;
-  texture_to_frame_image(frame, texture, cv::Mat(), frame_image);
-  return render_frame_image(frame, frame_image, shape, image, layout);
+  texture_to_frame_image(texture_frame, texture, cv::Mat(), frame_image);
+  return render_frame_image(texture_frame, frame_image, shape, image, layout);
 }
 
 }  // namespace aam

@@ -15,21 +15,21 @@ namespace aam {
 // Samples the RGB texture (values in [0, 1], r g b per pixel) of `image`
 // (CV_8UC3 / CV_8UC4 in `layout`) at `shape`. Positions outside the image take
 // the nearest edge pixel.
-void sample_rgb(const TextureFrame& frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
                 float* texture);
 
 struct ImageView;
 // The same of a frame of any format (on Y'CbCr, luma and chroma sampled each
 // on its own grid and turned into RGB).
-void sample_rgb(const TextureFrame& frame, const Shape& shape, const ImageView& view, float* texture);
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture);
 
 // Samples a single-channel image (CV_8UC1 or CV_32FC1) at `shape`.
-void sample_grey(const TextureFrame& frame, const Shape& shape, const cv::Mat& grey, float* texture);
+void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& grey, float* texture);
 
 // A texture vector laid out as a frame-sized CV_32FC4 image (r, g, b, alpha),
 // extended two pixels beyond the region so that bilinear lookups at the edge
 // are clean. `alpha` (frame-sized CV_32FC1) may be empty for an opaque face.
-void texture_to_frame_image(const TextureFrame& frame, const float* texture, const cv::Mat& alpha,
+void texture_to_frame_image(const TextureFrame& texture_frame, const float* texture, const cv::Mat& alpha,
                             cv::Mat& frame_image);
 
 // Maps the colours of a frame image (from texture_to_frame_image) through
@@ -41,17 +41,17 @@ void map_colours(cv::Mat& frame_image, const ColourTransform& colour);
 // blending each pixel with the interpolated alpha. Only pixels inside the
 // shape's triangles and inside `clip` are touched; every other byte of
 // `image` is left as it was. Returns the bounding box of the touched pixels.
-cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             cv::Mat& image, const PixelLayout& layout, cv::Rect clip = cv::Rect());
 
 // The same into a frame of any format. On Y'CbCr the face is drawn into a
 // patch first and blended with blend_patch (image_view.h): each chroma
 // sample by the mask averaged over the pixels it covers.
-cv::Rect render_frame_image(const TextureFrame& frame, const cv::Mat& frame_image, const Shape& shape,
+cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             ImageView& view, cv::Rect clip = cv::Rect());
 
 // Convenience: texture_to_frame_image + render_frame_image, opaque.
-cv::Rect render_texture(const TextureFrame& frame, const float* texture, const Shape& shape, cv::Mat& image,
+cv::Rect render_texture(const TextureFrame& texture_frame, const float* texture, const Shape& shape, cv::Mat& image,
                         const PixelLayout& layout);
 
 }  // namespace aam

@@ -59,8 +59,8 @@ Shape procrustes_mean(const std::vector<Shape>& shapes, int normalising_a, int n
   return mean * R.transpose();
 }
 
-Shape align_to_frame(const ReferenceFrame& frame, const Shape& shape) {
-  return alignment_to_reference(frame, shape).apply(shape);
+Shape align_to_frame(const ReferenceFrame& reference_frame, const Shape& shape) {
+  return alignment_to_reference(reference_frame, shape).apply(shape);
 }
 
 Shape mirror_shape(const LandmarkScheme& scheme, const Shape& shape, int image_width) {

@@ -43,7 +43,7 @@ struct TrainingOptions {
 Shape procrustes_mean(const std::vector<Shape>& shapes, int normalising_a, int normalising_b, int iterations = 30);
 
 // The shape expressed in the reference frame (similarity removed).
-Shape align_to_frame(const ReferenceFrame& frame, const Shape& shape);
+Shape align_to_frame(const ReferenceFrame& reference_frame, const Shape& shape);
 
 // Trains a model. Throws std::runtime_error for unreadable images or too few
 // samples, and std::invalid_argument for inconsistent options.

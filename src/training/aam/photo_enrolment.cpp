@@ -76,15 +76,15 @@ PhotoFace fit_photo(std::shared_ptr<const Model> generic, const cv::Mat& photo_b
 std::vector<LabelledImage> expression_renderings(const Model& frame_model, const ExpressionSpace& space,
                                                  const cv::Mat& photo_bgr, const Shape& face,
                                                  const PhotoRenderingOptions& options) {
-  const TextureFrame& frame = *frame_model.texture_frame;
-  if (space.shape.rows() != 2 * frame_model.point_count() || space.texture.rows() != 3 * frame.pixel_count())
+  const TextureFrame& texture_frame = *frame_model.texture_frame;
+  if (space.shape.rows() != 2 * frame_model.point_count() || space.texture.rows() != 3 * texture_frame.pixel_count())
     throw std::invalid_argument("expression_renderings: the expression space is not in the model's frame");
   if (photo_bgr.type() != CV_8UC3) throw std::invalid_argument("expression_renderings: the photo must be 8-bit BGR");
   const Similarity2 to_reference = alignment_to_reference(frame_model.reference_frame, face);
   const Similarity2 to_photo = to_reference.inverse();
   const Eigen::VectorXd shape0 = flat(to_reference.apply(face));
-  Eigen::VectorXf texture0(3 * frame.pixel_count());
-  sample_rgb(frame, face, photo_bgr, PixelLayout::bgr(), texture0.data());
+  Eigen::VectorXf texture0(3 * texture_frame.pixel_count());
+  sample_rgb(texture_frame, face, photo_bgr, PixelLayout::bgr(), texture0.data());
 
   std::mt19937 random(options.seed);
   std::normal_distribution<double> normal;
@@ -100,7 +100,7 @@ std::vector<LabelledImage> expression_renderings(const Model& frame_model, const
     // The photo's own face is drawn too (i = 0): every picture has been
     // through the same warps, so that the model does not learn the first
     // picture's sharpness as a mode.
-    render_texture(frame, texture.data(), shape, picture.image, PixelLayout::bgr());
+    render_texture(texture_frame, texture.data(), shape, picture.image, PixelLayout::bgr());
     out.push_back(std::move(picture));
   }
   return out;
