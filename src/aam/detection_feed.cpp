@@ -71,6 +71,11 @@ bool DetectionFeed::idle() const {
   return !busy_;
 }
 
+void DetectionFeed::wait_until_idle() const {
+  std::unique_lock<std::mutex> lock(mutex_);
+  done_.wait(lock, [this] { return !busy_; });
+}
+
 void DetectionFeed::submit(const ImageView& frame, int64_t index) {
   {
     std::lock_guard<std::mutex> lock(mutex_);

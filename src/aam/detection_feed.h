@@ -39,6 +39,9 @@ class DetectionFeed {
   void set_background(bool background);
   // Whether a detection can start now (always, on the caller's thread).
   bool idle() const;
+  // Waits until the detection in progress, if any, has finished (its boxes
+  // are then ready for take()). Returns at once when idle.
+  void wait_until_idle() const;
   // Starts a detection of `frame` (index `index`): a copy, shrunk to about
   // the detector's working size, is made here, and the detector runs on it
   // now (caller's thread) or in the background. Ignored when not idle.
@@ -68,7 +71,8 @@ class DetectionFeed {
   int input_factor_ = 1;
   int64_t input_index_ = -1;
   mutable std::mutex mutex_;
-  std::condition_variable wake_, done_;
+  std::condition_variable wake_;
+  mutable std::condition_variable done_;  // a detection finished (busy_ went false)
   bool busy_ = false, stopping_ = false;
   uint64_t generation_ = 0, input_generation_ = 0;
   bool ready_ = false;

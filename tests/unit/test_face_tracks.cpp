@@ -306,9 +306,7 @@ TEST(MultiFaceTracker, FitsInDoubtAreVouchedForOnlyWhenADetectionConfirmsThem) {
   auto d = std::make_unique<KnownFaceDetector>();
   d->boxes = {box_for(m, truth)};
   MultiFaceTracker tracker(model, std::move(d), bg);
-  auto finish_detection = [&] {
-    while (!tracker.detection().idle()) std::this_thread::yield();
-  };
+  auto finish_detection = [&] { tracker.detection().wait_until_idle(); };
   EXPECT_TRUE(tracker.track(clean, PixelLayout::bgr()).empty()) << "nothing known before the first detection";
   finish_detection();
   const auto& started = tracker.track(clean, PixelLayout::bgr());
@@ -374,7 +372,7 @@ TEST(MultiFaceTracker, ABackgroundDetectionNeverHoldsAFrameUp) {
     EXPECT_FALSE(tracker.detection().idle());
   }
   det.release();
-  while (!tracker.detection().idle()) std::this_thread::yield();
+  tracker.detection().wait_until_idle();
   const auto& faces = tracker.track(frame, PixelLayout::bgr());
   ASSERT_EQ(tracked_count(faces), 1) << "the boxes are taken up by the next frame";
   EXPECT_TRUE(faces[0].started);
@@ -382,4 +380,42 @@ TEST(MultiFaceTracker, ABackgroundDetectionNeverHoldsAFrameUp) {
   // After a reset the boxes of a detection already running are dropped.
   tracker.reset();
   EXPECT_TRUE(tracker.track(frame, PixelLayout::bgr()).empty());
+}
+
+// wait_until_idle() returns once the detection in progress has finished, its
+// boxes then ready to take; with nothing in progress (and on the caller's
+// thread, where a detection never is) it returns at once.
+TEST(DetectionFeed, WaitUntilIdleWaitsForTheDetectionInProgress) {
+  const cv::Mat frame(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+  const std::vector<cv::Rect> boxes{{40, 30, 50, 50}};
+
+  auto gated = std::make_unique<GatedDetector>();
+  GatedDetector& det = *gated;
+  det.boxes = boxes;
+  DetectionFeed feed(std::move(gated), true);
+  feed.wait_until_idle();  // nothing in progress
+  feed.submit(frame, PixelLayout::bgr(), 7);
+  det.wait_until_detecting();
+  EXPECT_FALSE(feed.idle());
+  std::atomic<bool> released{false};
+  std::thread releaser([&] {
+    released = true;
+    det.release();
+  });
+  feed.wait_until_idle();
+  EXPECT_TRUE(released) << "returned while the detector was held";
+  EXPECT_TRUE(feed.idle());
+  Detections found;
+  ASSERT_TRUE(feed.take(found)) << "the boxes are ready once idle";
+  EXPECT_EQ(found.frame, 7);
+  EXPECT_EQ(found.boxes, boxes);
+  releaser.join();
+
+  auto known = std::make_unique<KnownFaceDetector>();
+  known->boxes = boxes;
+  DetectionFeed here(std::move(known), false);
+  here.submit(frame, PixelLayout::bgr(), 3);
+  here.wait_until_idle();
+  ASSERT_TRUE(here.take(found));
+  EXPECT_EQ(found.frame, 3);
 }
