@@ -63,6 +63,18 @@
  * * `alpha` (#gdouble): the alpha this frame was made with
  * * `width`, `height` (#gint): of the frame
  *
+ * When new models, loaded in the background after a change of source-model,
+ * target-model(s), target-scene, identity-frames or quality-threshold while
+ * playing, are ready, the element posts an element message named
+ * "aamfaceswap-models-ready" (whatever #GstAamFaceSwap:post-messages says):
+ * they take over at the next frame. Its fields say what they were built
+ * from: `source-model` (#gchararray), `target-models` (#GstValueArray of
+ * #gchararray, the target models in the order faces get them),
+ * `target-scene` (#gchararray, %NULL if none), `identity-frames` (#gint) and
+ * `quality-threshold` (#gdouble). Models that cannot be built post a warning
+ * instead. (The models loaded when the element starts are in use when the
+ * state change returns: no message.)
+ *
  * Each buffer carries a #GstVideoRegionOfInterestMeta of type "face" for
  * every face tracked or detected in it, and for every region concealed,
  * whose id is the face's id (0 for a detected face without a track), with a parameter structure
@@ -577,6 +589,36 @@ try_build (GstAamFaceSwap * self, const Settings & s, aam::ModelCache & models,
   return swapper;
 }
 
+/* Tells the application that new models, built in the background after a
+ * change of a build setting, are ready and take over at the next frame: an
+ * element message "aamfaceswap-models-ready" naming the files they were
+ * built from. Posted whatever post-messages says. */
+static void
+post_models_ready (GstAamFaceSwap * self, const Settings & s)
+{
+  const aam::SwapFiles files = s.files ();
+  GValue targets = G_VALUE_INIT;
+  gst_value_array_init (&targets, files.target_models.size ());
+  for (const std::string & path:files.target_models) {
+    GValue item = G_VALUE_INIT;
+    g_value_init (&item, G_TYPE_STRING);
+    g_value_set_string (&item, path.c_str ());
+    gst_value_array_append_and_take_value (&targets, &item);
+  }
+  GstStructure *m = gst_structure_new ("aamfaceswap-models-ready",
+      "source-model", G_TYPE_STRING, files.source_model.c_str (), NULL);
+  gst_structure_take_value (m, "target-models", &targets);
+  gst_structure_set (m, "target-scene", G_TYPE_STRING,
+      files.target_scene.empty ()? NULL : files.target_scene.c_str (),
+      "identity-frames", G_TYPE_INT, s.options.identity_frames,
+      "quality-threshold", G_TYPE_DOUBLE, s.options.tracker.quality_threshold,
+      NULL);
+  GST_INFO_OBJECT (self, "new models ready (%zu target model(s)): they take "
+      "over at the next frame", files.target_models.size ());
+  gst_element_post_message (GST_ELEMENT (self),
+      gst_message_new_element (GST_OBJECT (self), m));
+}
+
 /* Build workers still running, in every element: a process that exits
  * while one is loading a model waits for it (up to 5 s), so that the
  * libraries it uses are not torn down under it. */
@@ -633,6 +675,7 @@ build_worker (GstAamFaceSwap * self)
       POST_RESOURCE_PROBLEM (self, GST_MESSAGE_WARNING, failure.code,
           failure.text, "keeping the models and settings in use");
     std::unique_ptr<aam::FaceSwapper> replaced;        /* freed outside the mutex */
+    bool ready = false;
     if (swapper) {
       std::lock_guard<std::mutex> lock (st->mutex);
       if (st->started && st->run == run) {
@@ -640,11 +683,15 @@ build_worker (GstAamFaceSwap * self)
         st->scheme = swapper->transfer ().target ().scheme;
         replaced = std::move (st->pending);
         st->pending = std::move (swapper);
+        ready = true;
       } else {
         GST_DEBUG_OBJECT (self, "dropping a build the element no longer wants");
         replaced = std::move (swapper);
       }
     }
+    /* Outside the mutex: a bus sync handler may set a property. */
+    if (ready)
+      post_models_ready (self, settings);
   }
   gst_object_unref (self);
   std::lock_guard<std::mutex> lock (running_workers_mutex);

@@ -317,6 +317,30 @@ bool parse_frame_message(GstMessage* message, FrameMessage& out) {
   return true;
 }
 
+bool parse_models_ready(GstMessage* message, ModelsReady& out) {
+  if (GST_MESSAGE_TYPE(message) != GST_MESSAGE_ELEMENT) return false;
+  const GstStructure* s = gst_message_get_structure(message);
+  if (!s || !gst_structure_has_name(s, "aamfaceswap-models-ready")) return false;
+  out = ModelsReady();
+  const gchar* source = gst_structure_get_string(s, "source-model");
+  EXPECT_NE(source, nullptr) << "no source-model in " << gst_structure_to_string(s);
+  if (source) out.source_model = source;
+  EXPECT_TRUE(gst_structure_has_field_typed(s, "target-scene", G_TYPE_STRING)) << gst_structure_to_string(s);
+  if (const gchar* scene = gst_structure_get_string(s, "target-scene")) out.target_scene = scene;
+  EXPECT_TRUE(gst_structure_get_int(s, "identity-frames", &out.identity_frames)) << gst_structure_to_string(s);
+  EXPECT_TRUE(gst_structure_get_double(s, "quality-threshold", &out.quality_threshold)) << gst_structure_to_string(s);
+  const GValue* targets = gst_structure_get_value(s, "target-models");
+  EXPECT_TRUE(targets && GST_VALUE_HOLDS_ARRAY(targets)) << "target-models is not a GstValueArray";
+  if (targets && GST_VALUE_HOLDS_ARRAY(targets)) {
+    for (guint i = 0; i < gst_value_array_get_size(targets); ++i) {
+      const GValue* v = gst_value_array_get_value(targets, i);
+      EXPECT_TRUE(G_VALUE_HOLDS_STRING(v));
+      out.target_models.push_back(G_VALUE_HOLDS_STRING(v) && g_value_get_string(v) ? g_value_get_string(v) : "");
+    }
+  }
+  return true;
+}
+
 Problem problem_of(GstMessage* message) {
   Problem p;
   GError* error = nullptr;
@@ -340,8 +364,11 @@ namespace {
 
 void sort_message(GstMessage* m, BusMessages& all) {
   FrameMessage f;
+  ModelsReady ready;
   if (parse_frame_message(m, f))
     all.frames.push_back(f);
+  else if (parse_models_ready(m, ready))
+    all.models_ready.push_back(ready);
   else if (GST_MESSAGE_TYPE(m) == GST_MESSAGE_WARNING)
     all.warnings.push_back(problem_of(m));
   else if (GST_MESSAGE_TYPE(m) == GST_MESSAGE_ERROR)
@@ -435,7 +462,29 @@ std::vector<FrameMessage> Harness::collect() {
   BusMessages m = pop_messages(bus);
   warnings.insert(warnings.end(), m.warnings.begin(), m.warnings.end());
   errors.insert(errors.end(), m.errors.begin(), m.errors.end());
-  return m.frames;
+  std::vector<FrameMessage> frames;
+  frames.swap(held_frames_);
+  frames.insert(frames.end(), m.frames.begin(), m.frames.end());
+  return frames;
+}
+
+bool Harness::wait_for_models_ready(GstClockTime timeout, ModelsReady* ready) {
+  const GstClockTime deadline = gst_util_get_timestamp() + timeout;
+  for (;;) {
+    const GstClockTime now = gst_util_get_timestamp();
+    GstMessage* m = gst_bus_timed_pop(bus, now < deadline ? deadline - now : 0);
+    if (!m) return false;
+    BusMessages one;
+    sort_message(m, one);  // unrefs it
+    held_frames_.insert(held_frames_.end(), one.frames.begin(), one.frames.end());
+    warnings.insert(warnings.end(), one.warnings.begin(), one.warnings.end());
+    errors.insert(errors.end(), one.errors.begin(), one.errors.end());
+    if (!one.models_ready.empty()) {
+      if (ready) *ready = one.models_ready.back();
+      return true;
+    }
+    if (!one.warnings.empty() || !one.errors.empty()) return false;
+  }
 }
 
 std::vector<std::string> Harness::take_warnings() {

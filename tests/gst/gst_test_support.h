@@ -8,6 +8,7 @@
 #include <gst/video/video.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <string>
 #include <utility>
@@ -105,6 +106,16 @@ struct FrameMessage {
 };
 // Parses a message; false if it is not an "aamfaceswap" element message.
 bool parse_frame_message(GstMessage* message, FrameMessage& out);
+// An "aamfaceswap-models-ready" element message: new models, built in the
+// background, take over at the next frame.
+struct ModelsReady {
+  std::string source_model, target_scene;  // target_scene: "" for none
+  std::vector<std::string> target_models;
+  int identity_frames = -1;
+  double quality_threshold = NAN;
+};
+// Parses a message; false if it is not an "aamfaceswap-models-ready" message.
+bool parse_models_ready(GstMessage* message, ModelsReady& out);
 // A warning or error message.
 struct Problem {
   std::string text, debug;
@@ -116,6 +127,7 @@ struct Problem {
 struct BusMessages {
   std::vector<FrameMessage> frames;
   std::vector<Problem> warnings, errors;
+  std::vector<ModelsReady> models_ready;
   bool eos = false;
 };
 BusMessages pop_messages(GstBus* bus);
@@ -147,6 +159,12 @@ class Harness {
   std::vector<guint8> process_bytes(const TestFrame& frame, FrameMessage* message = nullptr);
   // Pops the bus: returns the frame messages, keeps warnings and errors.
   std::vector<FrameMessage> collect();
+  // Waits up to `timeout` for the element to say that new models (built in
+  // the background after a property change) are ready: true, with the
+  // message in `ready`. False on time-out, or when a warning comes first
+  // (they could not be built; it is kept in `warnings`). Frame messages
+  // popped meanwhile are kept for collect().
+  bool wait_for_models_ready(GstClockTime timeout, ModelsReady* ready = nullptr);
   // The texts of the warnings collected so far, which are then forgotten.
   std::vector<std::string> take_warnings();
   void set(const std::string& property, const std::string& value);
@@ -156,6 +174,9 @@ class Harness {
   GstBus* bus = nullptr;
   int frame_number = 0;
   std::vector<Problem> warnings, errors;
+
+ private:
+  std::vector<FrameMessage> held_frames_;  // popped by wait_for_models_ready
 };
 
 // One run of a pipeline to EOS, for the benchmarks: the element named "el"

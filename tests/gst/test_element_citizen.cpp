@@ -4,9 +4,7 @@
 // in a copy, leaving the shared original as it was; and its debug log says
 // what became of each face, why tracking restarted and when new models took
 // over, with per-frame timings at level LOG.
-#include <chrono>
 #include <mutex>
-#include <thread>
 
 #include "gst_test_support.h"
 
@@ -215,14 +213,13 @@ TEST_F(ElementTest, TheDebugLogSaysWhatBecameOfEachFace) {
 
   // New models, built in the background, take over at a frame.
   h.set("target-model", model_path("cap12-ibug68.aam"));
-  bool swapped_models = false;
-  for (int i = 0; i < 200 && !swapped_models; ++i) {
-    gst_buffer_unref(h.process(smaller));
-    lines = log.take();
-    swapped_models = logged(lines, "INFO", {"new models and settings take over"});
-    if (!swapped_models) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  EXPECT_TRUE(swapped_models) << "no log of the new models taking over";
+  ASSERT_TRUE(h.wait_for_models_ready(10 * GST_SECOND)) << "the new models were not built";
+  lines = log.take();
+  EXPECT_TRUE(logged(lines, "INFO", {"new models ready (1 target model(s))", "take over at the next frame"}))
+      << joined(lines);
+  gst_buffer_unref(h.process(smaller));
+  lines = log.take();
+  EXPECT_TRUE(logged(lines, "INFO", {"new models and settings take over"})) << joined(lines);
 }
 
 // mode=track with draw-landmarks=false writes nothing: a shared frame with a

@@ -4,9 +4,6 @@
 // changed while playing; and repeated state changes.
 #include <opencv2/imgcodecs.hpp>
 
-#include <chrono>
-#include <thread>
-
 #include "gst_test_support.h"
 #include "test_support.h"
 
@@ -34,17 +31,16 @@ std::vector<bool> detected_flags(Harness& h, const TestFrame& frame, int frames)
   return detected;
 }
 
-// Pushes frames until one is made by newly built models (its face is detected
-// afresh) or `seconds` pass; returns that frame's output, empty on time-out.
-std::vector<guint8> wait_for_new_models(Harness& h, const TestFrame& frame, double seconds) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < until) {
-    FrameMessage m;
-    std::vector<guint8> out = h.process_bytes(frame, &m);
-    if (m.detected) return out;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return {};
+// Waits for the element to say that newly built models are ready, then
+// pushes `frame`, which they make (its face is detected afresh: tracking
+// restarts); returns that frame's output, empty when no models became ready
+// within 10 s (`ready`: the message).
+std::vector<guint8> after_new_models(Harness& h, const TestFrame& frame, ModelsReady* ready = nullptr) {
+  if (!h.wait_for_models_ready(10 * GST_SECOND, ready)) return {};
+  FrameMessage m;
+  std::vector<guint8> out = h.process_bytes(frame, &m);
+  EXPECT_TRUE(m.detected) << "the new models take over at the next frame: tracking restarts";
+  return out;
 }
 
 std::string write_scene(const TempDir& dir, cv::Vec3b background) {
@@ -254,7 +250,9 @@ TEST_F(ElementTest, SceneAndModeChangedWhilePlaying) {
   h.set_caps(face.info);
   h.process_bytes(face);
   h.set("target-scene", scene_path);
-  ASSERT_FALSE(wait_for_new_models(h, face, 10).empty()) << "the scene was not taken up";
+  ModelsReady ready;
+  ASSERT_FALSE(after_new_models(h, face, &ready).empty()) << "the scene was not taken up";
+  EXPECT_EQ(ready.target_scene, scene_path);
   EXPECT_TRUE(h.take_warnings().empty());
   h.set("mode", "expression-transfer");
   const std::vector<guint8> out = h.process_bytes(face);
@@ -276,8 +274,19 @@ TEST_F(ElementTest, ModelsChangedWhilePlayingTakeOver) {
     for (Harness* h : {&changed, &started_with_it, &unchanged}) h->set_caps(face.info);
     for (int i = 0; i < 2; ++i) changed.process_bytes(face), unchanged.process_bytes(face);
     changed.set(property, value);
-    std::vector<std::vector<guint8>> after{wait_for_new_models(changed, face, 10)};
+    ModelsReady ready;
+    std::vector<std::vector<guint8>> after{after_new_models(changed, face, &ready)};
     ASSERT_FALSE(after[0].empty()) << property << " = " << value << " did not take over";
+    // The message says what they were built from.
+    if (property == "target-model") {
+      EXPECT_EQ(ready.target_models, std::vector<std::string>{value});
+    } else if (property == "source-model") {
+      EXPECT_EQ(ready.source_model, value);
+    } else if (property == "identity-frames") {
+      EXPECT_EQ(ready.identity_frames, std::stoi(value));
+    } else {
+      EXPECT_EQ(ready.quality_threshold, std::stod(value));
+    }
     for (int i = 0; i < 2; ++i) after.push_back(changed.process_bytes(face));
     bool differs = false;
     for (size_t i = 0; i < after.size(); ++i) {
