@@ -350,38 +350,46 @@ TEST_F(ElementTest, ControllerDrivesAlpha) {
 
 // Properties set from another thread while the streaming thread runs: every
 // frame comes out, and the weights read back are always one whole array.
+// The setter makes a fixed number of changes and the reader a fixed number
+// of reads, and frames flow until both are done (and at least 80 frames):
+// whatever the scheduling, none is made after the last frame.
 TEST_F(ElementTest, SettingPropertiesFromAnotherThreadWhileBuffersFlow) {
   const TestFrame frame = make_frame(GST_VIDEO_FORMAT_BGRA, 640, 480, 90);
   Harness h;
   h.set_caps(frame.info);
   const std::vector<double> a(68, 1.0), b = eyes_and_nose_weights();
-  std::atomic<bool> done{false};
-  std::atomic<int> sets{0}, torn{0};
+  const int changes = 2000;
+  std::atomic<bool> set_done{false}, read_done{false};
+  std::atomic<int> sets{0}, reads{0}, torn{0};
   std::thread setter([&] {
-    for (int i = 0; !done; ++i) {
+    for (int i = 0; i < changes; ++i) {
       g_object_set(h.element, "alpha", (i % 11) / 10.0, "feather", (i % 5) / 10.0, nullptr);
       set_weights(h.element, i % 2 ? a : b);
       ++sets;
     }
+    set_done = true;
   });
   std::thread reader([&] {
-    while (!done) {
+    for (int i = 0; i < changes; ++i) {
       const std::vector<double> w = get_weights(h.element);
       if (w != a && w != b && !w.empty()) ++torn;
+      ++reads;
     }
+    read_done = true;
   });
-  int tracked = 0;
-  for (int i = 0; i < 80; ++i) {
+  int frames = 0, tracked = 0;
+  while (!set_done || !read_done || frames < 80) {
     FrameMessage m;
     const auto out = h.process_bytes(frame, &m);
     EXPECT_EQ(out.size(), frame.bytes.size());
     tracked += m.tracked;
+    ++frames;
   }
-  done = true;
   setter.join();
   reader.join();
-  EXPECT_EQ(tracked, 80);
-  EXPECT_EQ(torn, 0);
-  EXPECT_GT(sets, 80) << "the setter ran while frames flowed";
+  EXPECT_EQ(sets, changes);
+  EXPECT_EQ(reads, changes);
+  EXPECT_EQ(tracked, frames) << "every frame out, and tracked";
+  EXPECT_EQ(torn, 0) << "of " << reads << " reads";
   EXPECT_TRUE(h.take_warnings().empty());
 }
