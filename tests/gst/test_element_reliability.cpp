@@ -5,8 +5,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <thread>
-
 #include "gst_test_support.h"
 #include "test_support.h"
 
@@ -74,13 +72,11 @@ TEST_F(ElementTest, StoppingNeverWaitsForALoadInProgress) {
   unchanged.set_caps(face.info);
   EXPECT_EQ(h.process_bytes(face), unchanged.process_bytes(face));
   h.set("target-scene", pipe);
-  // The load has begun once the pipe has a reader.
-  int writer = -1;
-  for (int i = 0; i < 2000000 && writer < 0; ++i) {
-    writer = open(pipe.c_str(), O_WRONLY | O_NONBLOCK);
-    if (writer < 0) std::this_thread::yield();
-  }
-  ASSERT_GE(writer, 0) << "the scene was never opened";
+  // The load has begun once the pipe has a reader: opening it for writing
+  // waits for that (if the scene were never opened, the test's timeout
+  // would end it).
+  const int writer = open(pipe.c_str(), O_WRONLY);
+  ASSERT_GE(writer, 0) << "the scene cannot be opened for writing";
   EXPECT_EQ(h.process_bytes(face), unchanged.process_bytes(face)) << "frames go on with the old settings while it loads";
   ASSERT_TRUE(gst_harness_push_event(h.h, gst_event_new_flush_start()));
   ASSERT_TRUE(gst_harness_push_event(h.h, gst_event_new_flush_stop(TRUE)));
