@@ -3,6 +3,7 @@
 // conceal hiding the faces that are not swapped; detection in the
 // background never holding a frame up.
 #include <algorithm>
+#include <chrono>
 #include <set>
 
 #include "gst_test_support.h"
@@ -123,16 +124,18 @@ TEST_F(ElementTest, BackgroundDetectionFindsTheFacesWithoutHoldingAFrame) {
   FrameMessage first;
   h.process_bytes(frame, &first);
   EXPECT_FALSE(first.tracked) << "nothing is known before the first detection";
-  // Frames keep coming; the faces are found once the detection is done
-  // (bounded, so a detector that never answers fails the test).
-  int frames = 1;
+  // Frames keep coming; the faces are found once the detection is done.
+  // Bounded by a generous time rather than a number of frames (which would
+  // bound how long the detector may take against how quickly frames go
+  // through): a detector that never answers fails the test.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  bool found = false;
   FrameMessage m;
-  while (frames < 2000) {
+  while (!found && std::chrono::steady_clock::now() < until) {
     h.process_bytes(frame, &m);
-    ++frames;
-    if (m.faces.size() == 2 && m.faces[0].swapped && m.faces[1].swapped) break;
+    found = m.faces.size() == 2 && m.faces[0].swapped && m.faces[1].swapped;
   }
-  EXPECT_LT(frames, 2000) << "the background detection never delivered";
+  EXPECT_TRUE(found) << "the background detection never delivered";
   EXPECT_EQ(m.faces.size(), 2u);
 }
 
