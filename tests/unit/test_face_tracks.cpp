@@ -407,7 +407,7 @@ TEST(DetectionFeed, WaitUntilIdleWaitsForTheDetectionInProgress) {
   EXPECT_TRUE(feed.idle());
   Detections found;
   ASSERT_TRUE(feed.take(found)) << "the boxes are ready once idle";
-  EXPECT_EQ(found.frame, 7);
+  EXPECT_EQ(found.frame_index, 7);
   EXPECT_EQ(found.boxes, boxes);
   releaser.join();
 
@@ -417,5 +417,5 @@ TEST(DetectionFeed, WaitUntilIdleWaitsForTheDetectionInProgress) {
   here.submit(frame, PixelLayout::bgr(), 3);
   here.wait_until_idle();
   ASSERT_TRUE(here.take(found));
-  EXPECT_EQ(found.frame, 3);
+  EXPECT_EQ(found.frame_index, 3);
 }
