@@ -149,7 +149,7 @@ int cmd_swap(int argc, char** argv) {
                                  number_text(defaults.compositor.placement_smoothing) + ")"},
           {"range", "A:B", "only frames A to B-1"},
           {"identity-frames", "N", "learn each source person's neutral face (the median) over a track's\n"
-                                   "                            first N frames and transfer only the expression (default " +
+                                   "first N frames and transfer only the expression (default " +
                                        std::to_string(defaults.identity_frames) + "; 0: everything)"},
           {"report", "FILE", "write a line per face and frame (id, outcome, quality, region, target) as CSV"},
       });

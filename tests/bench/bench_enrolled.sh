@@ -25,13 +25,7 @@ require_shared_data fgnet_talking_face webcam_cap12 ibug_300w_helen_testset imm_
 require_judge_networks
 labeller=$(expression_labeller) || labeller=
 
-if [ -n "${AAM_ENROLLED_KEEP:-}" ]; then
-  work=$AAM_ENROLLED_KEEP
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+work_folder AAM_ENROLLED_KEEP
 M=$AAM_SOURCE_ROOT/models
 talking=$D/fgnet_talking_face
 webcam=$D/webcam_cap12

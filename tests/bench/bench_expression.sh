@@ -17,13 +17,7 @@ source "$AAM_SOURCE_ROOT/tests/support/expression_judge.sh"
 require_shared_data webcam_cap12
 labeller=$(expression_labeller) ||
   { echo "SKIP: no dlib-label in this build (it needs Debian libdlib-dev and libdlib-data)"; exit 77; }
-if [ -n "${AAM_EXPRESSION_KEEP:-}" ]; then
-  work=$AAM_EXPRESSION_KEEP
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+work_folder AAM_EXPRESSION_KEEP
 M=$AAM_SOURCE_ROOT/models
 webcam=$D/webcam_cap12
 step=3  # every 3rd frame judged: consecutive frames add little

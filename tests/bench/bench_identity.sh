@@ -27,13 +27,7 @@ VARIANTS=(
 SWAP_OPTIONS=(--source-model "$AAM_SOURCE_ROOT/models/generic-ibug68.aam"
               --target-model "$AAM_SOURCE_ROOT/models/franck-ibug68.aam" --alpha 0.6)
 
-if [ -n "${AAM_IDENTITY_KEEP:-}" ]; then
-  work=$AAM_IDENTITY_KEEP
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+work_folder AAM_IDENTITY_KEEP
 judge() { nice "$IDENTITY_JUDGE" "$@"; }
 
 echo "Identity removal benchmark: source generic-ibug68, target franck-ibug68, alpha 0.6"

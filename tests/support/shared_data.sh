@@ -30,3 +30,17 @@ require_judge_networks() {
   done
   export IDENTITY_JUDGE_NETWORKS=$(dirname "$cached")
 }
+
+# work_folder VAR: sets `work` to the folder named by the environment
+# variable VAR (made if need be, and kept: a benchmark's outputs and reports
+# to look at), or to a temporary folder removed when the script exits.
+work_folder() {
+  local keep=${!1:-}
+  if [ -n "$keep" ]; then
+    work=$keep
+    mkdir -p "$work"
+  else
+    work=$(mktemp -d)
+    trap 'rm -rf "$work"' EXIT
+  fi
+}

@@ -168,6 +168,14 @@ cv::Mat synthetic_texture_image(int width, int height, unsigned seed) {
   return bytes;
 }
 
+aam::Model small_model_of(const std::vector<aam::TrainingImage>& images, int modes) {
+  aam::TrainingOptions o;
+  o.texture_width = 30;
+  o.shape_modes = aam::ModeSelection::count(modes);
+  o.texture_modes = aam::ModeSelection::count(modes);
+  return aam::build_model(aam::scheme_by_name("ibug68"), images, o);
+}
+
 std::vector<aam::TrainingImage> write_synthetic_dataset(const fs::path& dir, int count, unsigned seed,
                                                          int image_size) {
   fs::create_directories(dir);

@@ -77,4 +77,9 @@ cv::Mat synthetic_texture_image(int width, int height, unsigned seed);
 std::vector<aam::TrainingImage> write_synthetic_dataset(const fs::path& dir, int count, unsigned seed,
                                                          int image_size = 200);
 
+// A small appearance model (no fitting data) of `images` (such as
+// write_synthetic_dataset's), quick to build: a texture frame 30 pixels wide,
+// `modes` shape and `modes` texture modes.
+aam::Model small_model_of(const std::vector<aam::TrainingImage>& images, int modes);
+
 }  // namespace testing_support

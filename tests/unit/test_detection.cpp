@@ -303,11 +303,7 @@ const Model& calibrated_model() {
   static const Model model = [] {
     TempDir dir;
     const auto images = testing_support::write_synthetic_dataset(dir.path(), 12, 5);
-    TrainingOptions o;
-    o.texture_width = 30;
-    o.shape_modes = ModeSelection::count(4);
-    o.texture_modes = ModeSelection::count(4);
-    Model m = build_model(scheme_by_name("ibug68"), images, o);
+    Model m = testing_support::small_model_of(images, 4);
     FitterTrainingOptions fo;
     fo.stage_widths = {16};
     fo.samples_per_image = 2;

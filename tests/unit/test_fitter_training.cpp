@@ -85,11 +85,7 @@ TEST(QualityThreshold, WithoutEnoughWrongFitsSitsUnderNearlyAllGoodOnes) {
 TEST(FittingTrainingSet, ReadsTheImagesWithoutRunningAnyDetector) {
   TempDir dir;
   const auto images = testing_support::write_synthetic_dataset(dir.path(), 4, 11);
-  TrainingOptions o;
-  o.texture_width = 30;
-  o.shape_modes = ModeSelection::count(3);
-  o.texture_modes = ModeSelection::count(3);
-  const Model m = build_model(scheme_by_name("ibug68"), images, o);
+  const Model m = testing_support::small_model_of(images, 3);
   FitterTrainingOptions fo;
   fo.detectors = {"no such detector"};  // calibrate_detectors would refuse it
   fo.mirror = true;

@@ -120,12 +120,6 @@ std::vector<Detection> CnnFaceDetector::detect_scored(const cv::Mat& frame, cons
   return found;
 }
 
-std::vector<cv::Rect> CnnFaceDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
-  std::vector<cv::Rect> boxes;
-  for (const auto& d : detect_scored(frame, layout)) boxes.push_back(d.box);
-  return boxes;
-}
-
 std::vector<cv::Rect> CnnFaceDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout,
                                                    const cv::Rect& region, double face_width) {
   std::vector<cv::Rect> near;

@@ -14,7 +14,7 @@
 
 namespace aam {
 
-class CnnFaceDetector : public FaceDetector {
+class CnnFaceDetector : public ScoringFaceDetector {
  public:
   static constexpr int kInputWidth = 320, kInputHeight = 240;
 
@@ -22,7 +22,6 @@ class CnnFaceDetector : public FaceDetector {
   // Throws DetectorUnavailable naming the file if it cannot be read or is not
   // that network.
   CnnFaceDetector(const DetectorCalibration& settings, const std::string& path);
-  std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override;
   std::vector<Detection> detect_scored(const cv::Mat& frame, const PixelLayout& layout) override;
   // One pass of the network on the region only.
   std::vector<cv::Rect> detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,

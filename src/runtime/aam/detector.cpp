@@ -38,6 +38,12 @@ std::vector<Detection> FaceDetector::detect_scored(const cv::Mat& frame, const P
   return out;
 }
 
+std::vector<cv::Rect> ScoringFaceDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
+  std::vector<cv::Rect> boxes;
+  for (const auto& d : detect_scored(frame, layout)) boxes.push_back(d.box);
+  return boxes;
+}
+
 std::vector<cv::Rect> FaceDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,
                                                 double face_width) {
   std::vector<cv::Rect> near;
@@ -205,12 +211,6 @@ std::vector<Detection> CascadeDetector::detect_scored(const cv::Mat& frame, cons
   }
   sort_largest_first(out);
   return out;
-}
-
-std::vector<cv::Rect> CascadeDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
-  std::vector<cv::Rect> boxes;
-  for (const auto& d : detect_scored(frame, layout)) boxes.push_back(d.box);
-  return boxes;
 }
 
 std::vector<cv::Rect> CascadeDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout,

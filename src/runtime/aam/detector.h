@@ -46,6 +46,14 @@ class FaceDetector {
   virtual std::string name() const { return ""; }
 };
 
+// A detector whose boxes come with scores (the cascades, the CNN, dlib's HOG):
+// it implements detect_scored(), and detect() is those boxes.
+class ScoringFaceDetector : public FaceDetector {
+ public:
+  std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) final;
+  std::vector<Detection> detect_scored(const cv::Mat& frame, const PixelLayout& layout) override = 0;
+};
+
 // A detector that cannot be made here: its cascade or network file is
 // missing or unreadable, or this build lacks the library it needs. The
 // message says where it looked and how to get it.
@@ -108,11 +116,10 @@ std::vector<std::string> detector_search_path();
 // command that fetches the file.
 std::string find_detector_file(const std::string& name);
 
-class CascadeDetector : public FaceDetector {
+class CascadeDetector : public ScoringFaceDetector {
  public:
   // Throws DetectorUnavailable naming the file if the cascade cannot be loaded.
   explicit CascadeDetector(const DetectorCalibration& settings, const std::string& cascade_dir = default_cascade_dir());
-  std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override;
   std::vector<Detection> detect_scored(const cv::Mat& frame, const PixelLayout& layout) override;
   // Searches only the region, shrunk so the face is small, over a narrow
   // range of sizes: a fraction of the cost of a full detection.

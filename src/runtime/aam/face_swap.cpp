@@ -188,13 +188,12 @@ void FaceSwapper::set_scene(const cv::Mat& scene) {
     bgr = scene.clone();
   const auto& target = targets_.front().transfer.target_model();
   if (!target->fitting) throw std::runtime_error("the target model has no fitting data to find its face in the scene");
-  // The scene is fitted once, from a face the detector found in it: it can
-  // afford more starts than a video frame, and, like a tracked face the
+  // The scene is fitted once, from a face the detector found in it, as a
+  // still picture (still_picture_options), and, like a tracked face the
   // detector confirms, its fit is kept down to keep_margin below the learnt
   // threshold. (The generic model fits lenna.png at 0.70, under its
   // threshold of 0.715.)
-  TrackerOptions options;
-  options.box_starts = 7;
+  TrackerOptions options = still_picture_options();
   const double threshold = std::max(0.0, tracking_threshold(*target, options) - options.keep_margin);
   options.quality_threshold = threshold;
   Tracker finder(target, options);

@@ -43,12 +43,6 @@ std::vector<Detection> HogFaceDetector::detect_scored(const cv::Mat& frame, cons
   return run(all, factor);
 }
 
-std::vector<cv::Rect> HogFaceDetector::detect(const cv::Mat& frame, const PixelLayout& layout) {
-  std::vector<cv::Rect> boxes;
-  for (const auto& d : detect_scored(frame, layout)) boxes.push_back(d.box);
-  return boxes;
-}
-
 std::vector<cv::Rect> HogFaceDetector::detect_near(const cv::Mat& frame, const PixelLayout& layout,
                                                    const cv::Rect& region, double face_width) {
   std::vector<cv::Rect> near;

@@ -10,11 +10,10 @@
 
 namespace aam {
 
-class HogFaceDetector : public FaceDetector {
+class HogFaceDetector : public ScoringFaceDetector {
  public:
   explicit HogFaceDetector(const DetectorCalibration& settings);
   ~HogFaceDetector() override;
-  std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override;
   std::vector<Detection> detect_scored(const cv::Mat& frame, const PixelLayout& layout) override;
   // Searches only the region, shrunk so the face is about 100 pixels wide.
   std::vector<cv::Rect> detect_near(const cv::Mat& frame, const PixelLayout& layout, const cv::Rect& region,

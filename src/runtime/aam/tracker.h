@@ -64,6 +64,17 @@ struct TrackerOptions {
   std::string detector;
 };
 
+// Fitting a face in one still picture (the scene of an expression transfer,
+// a photo to enrol): one picture can afford more starts from the detector's
+// box than a video frame can, and a wrong fit there lasts (it is every
+// frame's scene, or a person's identity).
+inline constexpr int kStillPictureBoxStarts = 7;
+inline TrackerOptions still_picture_options() {
+  TrackerOptions options;
+  options.box_starts = kStillPictureBoxStarts;
+  return options;
+}
+
 struct TrackResult {
   bool tracked = false;      // a face is tracked in this frame
   bool detected = false;     // the detector ran and (re)started the track in this frame

@@ -58,12 +58,10 @@ ExpressionSpace pooled_expression_space(const std::vector<std::shared_ptr<const 
 }
 
 PhotoFace fit_photo(std::shared_ptr<const Model> generic, const cv::Mat& photo_bgr) {
-  // As the scene of an expression transfer is fitted (FaceSwapper::set_scene):
-  // one picture can afford more starts than a video frame. Unlike there, the
-  // fit must reach the learnt threshold itself: it becomes a person's identity.
-  TrackerOptions options;
-  options.box_starts = 7;
-  Tracker tracker(generic, options);
+  // A still picture, fitted as the scene of an expression transfer is
+  // (FaceSwapper::set_scene). Unlike there, the fit must reach the learnt
+  // threshold itself: it becomes a person's identity.
+  Tracker tracker(generic, still_picture_options());
   const TrackResult& r = tracker.detect_and_fit(photo_bgr, PixelLayout::bgr());
   PhotoFace face;
   face.threshold = tracker.threshold();

@@ -20,6 +20,10 @@ TrainedModel train_model(const LandmarkScheme& scheme, const std::vector<Trainin
     // Enough modes for the largest candidate; the choice then keeps fewer.
     appearance.shape_modes = ModeSelection{options.shape_mode_candidates.back(), 1.0};
   }
+  // Each step reads the images from their files itself (build_model for the
+  // textures, calibrate_detectors, FittingTrainingSet): the training sets
+  // hold thousands of photos, gigabytes decoded, and reading them again is a
+  // small share of a step's time.
   TrainedModel out;
   out.model = build_model(scheme, images, appearance);
   if (!options.fitting) return out;
