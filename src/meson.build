@@ -27,6 +27,7 @@ aamruntime_sources = files(
   'runtime/aam/image_view.cpp',
   'runtime/aam/model.cpp',
   'runtime/aam/model_io.cpp',
+  'runtime/aam/quantised_matrix.cpp',
   'runtime/aam/scheme.cpp',
   'runtime/aam/similarity.cpp',
   'runtime/aam/swap_setup.cpp',
@@ -47,9 +48,12 @@ aamruntime_inc = include_directories('runtime')
 
 # Static and position-independent: linked into the GStreamer plugin, aamtool
 # and the tests alike.
+# -fopenmp-simd: the `omp simd` loops of quantised_matrix.cpp (no OpenMP
+# runtime): a float sum the compiler may vectorise in any order.
 aamruntime = static_library('aamruntime', aamruntime_sources, version_h,
   include_directories : aamruntime_inc,
   dependencies : aamruntime_deps,
+  cpp_args : meson.get_compiler('cpp').get_supported_arguments('-fopenmp-simd'),
   pic : true)
 
 aamruntime_dep = declare_dependency(

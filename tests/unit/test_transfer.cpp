@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <limits>
 #include <random>
 
 #include "aam/model_builder.h"
@@ -154,7 +155,11 @@ TEST(Transfer, SynthesisIsTheTargetMeanPlusTheTransferredVector) {
   const Eigen::VectorXd y = m.target->appearance_mean() + transferred(t, rho);
   const int n2 = 2 * m.target->point_count();
   EXPECT_LT((flat(shape) - y.head(n2) / m.target->reference_frame.shape_weight).norm(), 1e-4);
-  EXPECT_LT((texture.cast<double>() - y.tail(y.size() - n2)).norm(), 1e-4);
+  // The texture from the 16-bit texture rows: within their bound of the
+  // exact product, and that bound far below an 8-bit level.
+  const double bound = t.texture_error_bound(rho);
+  EXPECT_LT(bound, 0.05 / 255);
+  EXPECT_LE((texture.cast<double>() - y.tail(y.size() - n2)).cwiseAbs().maxCoeff(), bound + 1e-5);
   // Zero source parameters (the source's mean expression) give the target's mean face.
   t.synthesise(Eigen::VectorXd::Zero(m.source->appearance_modes()), shape, texture);
   EXPECT_LT((flat(shape) - m.target->shape.mean).norm(), 1e-5);
@@ -178,4 +183,47 @@ TEST(Transfer, ModelsOfAnotherFrameOrSchemeAreRefused) {
     EXPECT_NE(std::string(e.what()).find("different landmark schemes"), std::string::npos) << e.what();
   }
   EXPECT_THROW(TransferMatrix(m.source, m.target, 2.0), std::invalid_argument);
+}
+
+TEST(QuantisedMatrix, ProductsAreWithinTheirBoundOfTheExactOnes) {
+  std::mt19937 gen(12);
+  std::normal_distribution<float> z(0, 1);
+  Eigen::MatrixXf m(1001, 7);
+  for (Eigen::Index j = 0; j < m.cols(); ++j)
+    for (Eigen::Index i = 0; i < m.rows(); ++i) m(i, j) = z(gen) * static_cast<float>(j + 1) * 0.01f;
+  m.col(5).setZero();  // a zero column stays zero
+  const QuantisedMatrix q(m);
+  ASSERT_EQ(q.rows(), m.rows());
+  ASSERT_EQ(q.cols(), m.cols());
+  for (Eigen::Index j = 0; j < m.cols(); ++j) {
+    const float step = m.col(j).cwiseAbs().maxCoeff() / 32767.0f;
+    for (Eigen::Index i = 0; i < m.rows(); ++i)
+      // Half a step, and the float round-off of dividing and multiplying by it.
+      ASSERT_LE(std::abs(q.at(i, j) - m(i, j)), 0.5f * step + 4 * std::numeric_limits<float>::epsilon() * std::abs(m(i, j)))
+          << i << ", " << j;
+  }
+  EXPECT_EQ(q.at(3, 5), 0.0f);
+
+  Eigen::VectorXf x(m.cols());
+  for (Eigen::Index j = 0; j < x.size(); ++j) x[j] = z(gen);
+  Eigen::VectorXf y = Eigen::VectorXf::Constant(m.rows(), 0.25f);
+  q.multiply_add(x.data(), y.data());
+  const Eigen::VectorXf exact = Eigen::VectorXf::Constant(m.rows(), 0.25f) + m * x;
+  const double bound = q.product_error_bound(x.data());
+  EXPECT_GT(bound, 0);
+  EXPECT_LE((y - exact).cwiseAbs().maxCoeff(), bound + 1e-5);
+  EXPECT_GT((y - exact).cwiseAbs().maxCoeff(), 0) << "stored as integers: not exact";
+
+  Eigen::VectorXf v(m.rows()), w(m.cols());
+  for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = z(gen);
+  q.transpose_multiply(v.data(), w.data());
+  const Eigen::VectorXf exact_t = m.transpose() * v;
+  for (Eigen::Index j = 0; j < m.cols(); ++j) {
+    const float step = m.col(j).cwiseAbs().maxCoeff() / 32767.0f;
+    EXPECT_LE(std::abs(w[j] - exact_t[j]), 0.5 * step * v.cwiseAbs().sum() + 1e-4) << "column " << j;
+  }
+  EXPECT_EQ(w[5], 0.0f);
+
+  m(7, 2) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(QuantisedMatrix{m}, std::invalid_argument);
 }

@@ -48,8 +48,10 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       start_agreement_(options.start_agreement),
       confident_quality_(options.confident_quality),
       confident_agreement_(options.confident_agreement),
-      fitter_(model) {
+      fitter_(model),
+      texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
+  texture_projection_.resize(model_->texture.modes());
   const Shape& ref = model_->reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
@@ -132,7 +134,9 @@ void FaceFitting::finish(const ImageView& frame, bool with_appearance, TrackResu
   }
   if (with_appearance) {
     sample_rgb(*model_->texture_frame, r.landmarks, frame, texture_.data());
-    model_->texture.project(texture_, centred_texture_, texture_projection_, r.texture_params);
+    centred_texture_ = texture_ - model_->texture.mean;
+    texture_basis_.transpose_multiply(centred_texture_.data(), texture_projection_.data());
+    r.texture_params = texture_projection_.cast<double>();
     model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.rho);
   } else {
     r.texture_params.resize(0);

@@ -7,6 +7,7 @@
 
 #include "aam/detector.h"
 #include "aam/fitter.h"
+#include "aam/quantised_matrix.h"
 
 namespace aam {
 
@@ -148,6 +149,9 @@ class FaceFitting {
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
+  // The model's texture basis as 16-bit integers: the tracked face's texture
+  // is projected onto it every frame (quantised_matrix.h says why).
+  QuantisedMatrix texture_basis_;
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
   TrackResult kept_, best_;  // fits kept while others are tried

@@ -40,6 +40,8 @@ void TransferMatrix::set_alpha(double alpha) {
   alpha_ = alpha;
   const float a = static_cast<float>(alpha);
   m_ = a * ys_ + (1.0f - a) * projected_;
+  const Eigen::Index m3 = 3 * target_->pixel_count();
+  texture_rows_ = QuantisedMatrix(m_.bottomRows(m3));
 }
 
 void TransferMatrix::transfer(const Eigen::VectorXd& rho_s, Eigen::VectorXf& y) const {
@@ -50,13 +52,21 @@ void TransferMatrix::transfer(const Eigen::VectorXd& rho_s, Eigen::VectorXf& y) 
 }
 
 void TransferMatrix::synthesise(const Eigen::VectorXd& rho_s, Shape& shape, Eigen::VectorXf& texture) const {
-  transfer(rho_s, y_);
+  if (rho_s.size() != m_.cols())
+    throw std::invalid_argument("the source parameters do not belong to the source model");
   const Model& target = *target_;
   const int n2 = 2 * target.point_count(), m3 = 3 * target.pixel_count();
+  rho_ = rho_s.cast<float>();
+  y_.noalias() = m_.topRows(n2) * rho_;
   shape.resize(target.point_count(), 2);
-  flat(shape) = ((target_mean_.head(n2) + y_.head(n2)) / static_cast<float>(target.reference_frame.shape_weight)).cast<double>();
-  texture.resize(m3);
-  texture.noalias() = target_mean_.tail(m3) + y_.tail(m3);
+  flat(shape) = ((target_mean_.head(n2) + y_) / static_cast<float>(target.reference_frame.shape_weight)).cast<double>();
+  texture = target_mean_.tail(m3);
+  texture_rows_.multiply_add(rho_.data(), texture.data());
+}
+
+double TransferMatrix::texture_error_bound(const Eigen::VectorXd& rho_s) const {
+  const Eigen::VectorXf rho = rho_s.cast<float>();
+  return texture_rows_.product_error_bound(rho.data());
 }
 
 }  // namespace aam

@@ -14,6 +14,7 @@
 #include <stdexcept>
 
 #include "aam/model.h"
+#include "aam/quantised_matrix.h"
 
 namespace aam {
 
@@ -37,13 +38,17 @@ class TransferMatrix {
   // (less its identity baseline, when it has one: FaceSwapper).
   void transfer(const Eigen::VectorXd& rho_s, Eigen::VectorXf& y) const;
   // The synthesised target: ȳ_t + y*, split into the shape (reference frame)
-  // and the texture (3m values).
+  // and the texture (3m values). The texture comes from M's texture rows held
+  // as 16-bit integers (QuantisedMatrix): it differs from transfer()'s by at
+  // most texture_error_bound(ρ_s), far below an 8-bit level.
   void synthesise(const Eigen::VectorXd& rho_s, Shape& shape, Eigen::VectorXf& texture) const;
 
   const Model& source() const { return *source_; }
   const Model& target() const { return *target_; }
   const std::shared_ptr<const Model>& target_model() const { return target_; }
   const Eigen::MatrixXf& matrix() const { return m_; }
+  // The largest difference synthesise()'s texture can have from ȳ_t + y*.
+  double texture_error_bound(const Eigen::VectorXd& rho_s) const;
 
  private:
   std::shared_ptr<const Model> source_, target_;
@@ -51,8 +56,9 @@ class TransferMatrix {
   Eigen::MatrixXf ys_;         // Y_s
   Eigen::MatrixXf projected_;  // Y_t (Y_tᵀ Y_s)
   Eigen::MatrixXf m_;          // M
+  QuantisedMatrix texture_rows_;  // M's last 3m rows, for synthesise()
   Eigen::VectorXf target_mean_;
-  mutable Eigen::VectorXf y_;
+  mutable Eigen::VectorXf y_, rho_;
 };
 
 }  // namespace aam
