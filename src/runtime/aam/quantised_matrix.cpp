@@ -1,6 +1,5 @@
 #include "aam/quantised_matrix.h"
 
-#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -24,9 +23,19 @@ QuantisedMatrix::QuantisedMatrix(const Eigen::Ref<const Eigen::MatrixXf>& m)
     // A zero column keeps step 0 and stores zeros.
     const float step = largest > 0 ? largest / 32767.0f : 0.0f;
     step_[static_cast<size_t>(j)] = step;
+    // Rounded half away from zero by hand rather than by std::lround, a
+    // library call per entry: set_alpha() quantises the transfer's 1.2
+    // million entries again at every change of alpha, which a controlled
+    // property may make on every frame. |m / step| <= 32767 by the choice
+    // of step, so the sum cannot leave int16's range.
+    const float inverse = step > 0 ? 1.0f / step : 0.0f;
+    const float* in = m.col(j).data();
     int16_t* out = values_.data() + j * rows_;
-    for (Eigen::Index i = 0; i < rows_; ++i)
-      out[i] = step > 0 ? static_cast<int16_t>(std::lround(std::clamp(m(i, j) / step, -32767.0f, 32767.0f))) : 0;
+#pragma omp simd
+    for (Eigen::Index i = 0; i < rows_; ++i) {
+      const float v = in[i] * inverse;
+      out[i] = static_cast<int16_t>(v + (v >= 0.0f ? 0.5f : -0.5f));
+    }
   }
 }
 
