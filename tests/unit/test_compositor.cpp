@@ -243,7 +243,18 @@ TEST(ColourBounds, ClampRotationScaleAndShiftOfTheMean) {
   EXPECT_NEAR((turn.axis() - Eigen::Vector3d(1, 1, 0).normalized()).norm(), 0, 1e-9) << "about the same axis";
   EXPECT_DOUBLE_EQ(b.scale, bounds.max_scale);
   const Eigen::Vector3d moved = b.apply(mean) - mean;
-  EXPECT_LE(moved.cwiseAbs().maxCoeff(), bounds.max_shift + 1e-12);
+  const Eigen::Vector3d tint = moved - Eigen::Vector3d::Constant(moved.mean());
+  EXPECT_LE(tint.cwiseAbs().maxCoeff(), bounds.max_tint_shift + 1e-12);
+  EXPECT_LE(std::abs(moved.mean()), bounds.max_brightness_shift + 1e-12);
+  // Darkening is allowed much further than tinting: a pale face onto dark skin.
+  ColourTransform darker;
+  darker.translation = Eigen::Vector3d::Constant(-0.45);
+  EXPECT_NEAR((bounded_colour(darker, mean, bounds).apply(mean) - (mean + darker.translation)).norm(), 0, 1e-12);
+  ColourTransform bluer;
+  bluer.translation << -0.3, -0.3, 0.6;  // brightness 0, tint (-0.3, -0.3, 0.6)
+  const Eigen::Vector3d bluer_moved = bounded_colour(bluer, mean, bounds).apply(mean) - mean;
+  EXPECT_NEAR(bluer_moved[2], bounds.max_tint_shift, 1e-12);
+  EXPECT_NEAR(bluer_moved.mean(), 0, 1e-12);
   // A large turn whose shift puts the mean colour in the right place: once
   // the turn is clamped the mean still goes there (not to a tint of its own).
   ColourTransform turned;
@@ -267,4 +278,113 @@ TEST(ColourBounds, ClampRotationScaleAndShiftOfTheMean) {
   const ColourTransform id = bounded_colour(nan, mean, bounds);
   EXPECT_DOUBLE_EQ(id.scale, 1.0);
   EXPECT_TRUE(id.translation.isZero());
+}
+
+namespace {
+
+// Colour pairs of a face-like set of colours: skin of varied shading, some
+// darker (brows) and redder (lips) pixels.
+ColourPairs skin_like_colours(int n, std::mt19937& gen) {
+  std::uniform_real_distribution<double> shade(0.7, 1.1), kind(0, 1);
+  ColourPairs c(n, 3);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d rgb(0.75, 0.55, 0.45);
+    const double k = kind(gen);
+    if (k < 0.1) rgb << 0.3, 0.22, 0.18;
+    else if (k < 0.2) rgb << 0.7, 0.35, 0.35;
+    c.row(i) = (shade(gen) * rgb).transpose();
+  }
+  return c;
+}
+
+ColourPairs greys_of(const ColourPairs& c) {
+  ColourPairs g(c.rows(), 3);
+  for (Eigen::Index i = 0; i < c.rows(); ++i) g.row(i).setConstant(c.row(i).mean());
+  return g;
+}
+
+double max_chroma(const ColourPairs& c) {
+  return (c.colwise() - c.rowwise().mean()).rowwise().norm().maxCoeff();
+}
+
+}  // namespace
+
+// A coloured face pasted onto a greyscale photo is turned grey: a similarity
+// alone keeps its colourfulness, the saturation gain removes it; in full and
+// cautious matching alike.
+TEST(ColourMatching, AGreyPhotoGetsAGreyFace) {
+  std::mt19937 gen(3);
+  const ColourPairs face = skin_like_colours(400, gen);
+  ColourPairs under = greys_of(skin_like_colours(400, gen));
+  under.array() *= 0.8;
+  ASSERT_GT(max_chroma(face), 0.1);
+  for (ColourMatch how : {ColourMatch::Full, ColourMatch::Cautious}) {
+    const ColourMap m = matched_colour(face, under, ColourBounds(), how);
+    ColourPairs mapped = (face * m.linear.transpose()).rowwise() + m.translation.transpose();
+    EXPECT_LT(max_chroma(mapped), 0.01) << "matching " << static_cast<int>(how);
+    EXPECT_NEAR(mapped.mean(), under.mean(), 0.02) << "brightness matched";
+  }
+  // On a colour photo of the same colourfulness the saturation stays.
+  const ColourMap same = matched_colour(face, face, ColourBounds(), ColourMatch::Full);
+  EXPECT_NEAR((same.linear - Eigen::Matrix3d::Identity()).norm(), 0, 1e-6);
+  EXPECT_NEAR(same.translation.norm(), 0, 1e-6);
+}
+
+// Cautious matching (a fit in doubt) takes brightness, contrast and no more
+// than the face's own saturation from what lies under it, never a tint: a
+// blue wall under the face leaves it skin-coloured, darker skin darkens it.
+TEST(ColourMatching, CautiousMatchingNeverTints) {
+  std::mt19937 gen(4);
+  const ColourPairs face = skin_like_colours(400, gen);
+  ColourPairs wall(400, 3);
+  std::uniform_real_distribution<double> noise(-0.03, 0.03);
+  for (int i = 0; i < 400; ++i) wall.row(i) << 0.2 + noise(gen), 0.35 + noise(gen), 0.8 + noise(gen);
+  const ColourMap m = matched_colour(face, wall, ColourBounds(), ColourMatch::Cautious);
+  const Eigen::Vector3d skin(0.75, 0.55, 0.45);
+  const Eigen::Vector3d painted = m.apply(skin);
+  EXPECT_GT(painted[0], painted[2]) << "still redder than blue: no tint taken from the wall";
+  // In full, the same wall would turn it, within the bounds.
+  const Eigen::Vector3d full = matched_colour(face, wall, ColourBounds(), ColourMatch::Full).apply(skin);
+  EXPECT_GT(full[2] - full[0], painted[2] - painted[0]);
+  // Dark skin under the face: the face darkens by as much.
+  ColourPairs dark = face;
+  dark.array() *= 0.4;
+  const ColourMap d = matched_colour(face, dark, ColourBounds(), ColourMatch::Cautious);
+  EXPECT_NEAR(d.apply(skin).mean(), 0.4 * skin.mean(), 0.02);
+  // Garbage in gives the identity.
+  ColourPairs nan = face;
+  nan(3, 1) = std::nan("");
+  EXPECT_TRUE(matched_colour(face, nan, ColourBounds(), ColourMatch::Full).linear.isIdentity());
+}
+
+// What the target's texture holds at its outline may be its backdrop: a
+// colour of a hue foreign to the skin fades out, its mix with skin (purple)
+// too; skin, shadow, a dark brow and the greyish white of an eye stay, and a
+// grey skin fades nothing.
+TEST(ColourMatching, ForeignTintsAtTheEdgeFadeOut) {
+  cv::Mat image(1, 6, CV_32FC4);
+  const float colours[6][3] = {{0.75f, 0.55f, 0.45f}, {0.4f, 0.3f, 0.25f}, {0.25f, 0.18f, 0.15f},
+                               {0.8f, 0.8f, 0.83f},   {0.35f, 0.5f, 0.9f}, {0.55f, 0.55f, 0.6f}};
+  for (int x = 0; x < 6; ++x) {
+    float* px = image.ptr<float>(0) + 4 * x;
+    px[0] = colours[x][0], px[1] = colours[x][1], px[2] = colours[x][2], px[3] = 1.0f;
+  }
+  const std::vector<cv::Point> band = {{0, 0}, {1, 0}, {2, 0}, {3, 0}, {4, 0}, {5, 0}};
+  cv::Mat faded = image.clone();
+  fade_foreign_tints(faded, band, Eigen::Vector3d(0.75, 0.55, 0.45));
+  const auto alpha = [&](int x) { return faded.ptr<float>(0)[4 * x + 3]; };
+  for (int x = 0; x < 4; ++x) EXPECT_FLOAT_EQ(alpha(x), 1.0f) << "pixel " << x;
+  EXPECT_FLOAT_EQ(alpha(4), 0.0f) << "the blue backdrop";
+  cv::Mat purple(1, 1, CV_32FC4, cv::Scalar(0.61, 0.54, 0.66, 1.0));
+  fade_foreign_tints(purple, {{0, 0}}, Eigen::Vector3d(0.75, 0.55, 0.45));
+  EXPECT_LT(purple.at<cv::Vec4f>(0, 0)[3], 0.5f) << "skin mixed with blue";
+  EXPECT_GT(alpha(5), 0.0f) << "a faint blue only fades";
+  EXPECT_LT(alpha(5), 1.0f);
+  cv::Mat kept = image.clone();
+  fade_foreign_tints(kept, band, Eigen::Vector3d(0.5, 0.5, 0.5));
+  EXPECT_EQ(cv::norm(kept, image, cv::NORM_INF), 0.0);
+  // Only the band is looked at.
+  cv::Mat outside = image.clone();
+  fade_foreign_tints(outside, {{0, 0}}, Eigen::Vector3d(0.75, 0.55, 0.45));
+  EXPECT_EQ(cv::norm(outside, image, cv::NORM_INF), 0.0);
 }

@@ -66,7 +66,40 @@ void Compositor::set_options(const CompositorOptions& options) {
   for (double at = 0; at < inside.size(); at += step) colour_pixels_.push_back(inside[static_cast<size_t>(at)]);
   synth_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
   under_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
+  // The band where a texture's edge may hold what was behind the face: a
+  // tenth of the face's width inside the mask's edge (the jaw's blue
+  // backdrop in franck-ibug68 reaches about 0.07 in).
+  cv::Mat visible = mask_ > 0.0f, from_edge;
+  cv::distanceTransform(visible, from_edge, cv::DIST_L2, 3);
+  const double face_width = tf.vertices().col(0).maxCoeff() - tf.vertices().col(0).minCoeff();
+  edge_band_.clear();
+  for (const auto& p : tf.pixels())
+    if (visible.at<uchar>(p.y, p.x) && from_edge.at<float>(p.y, p.x) < 0.1 * face_width) edge_band_.emplace_back(p.x, p.y);
 }
+
+namespace {
+
+// The grey axis (1, 1, 1)/√3 and a colour's part across it (its chroma).
+Eigen::Vector3d chroma(const Eigen::Vector3d& rgb) { return rgb - Eigen::Vector3d::Constant(rgb.mean()); }
+
+// A saturation gain `gain` about the colour `about`: the part of every colour
+// across the grey axis scaled, the part along it kept.
+ColourMap saturation_about(double gain, const Eigen::Vector3d& about) {
+  const Eigen::Matrix3d grey = Eigen::Matrix3d::Constant(1.0 / 3.0);
+  ColourMap m;
+  m.linear = grey + gain * (Eigen::Matrix3d::Identity() - grey);
+  m.translation = about - m.linear * about;
+  return m;
+}
+
+ColourMap then(const ColourMap& second, const ColourMap& first) {
+  ColourMap m;
+  m.linear = second.linear * first.linear;
+  m.translation = second.linear * first.translation + second.translation;
+  return m;
+}
+
+}  // namespace
 
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds) {
   ColourTransform b = colour;
@@ -78,15 +111,98 @@ ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vecto
   if (std::abs(turn.angle()) > bounds.max_rotation)
     b.rotation = Eigen::AngleAxisd(std::copysign(bounds.max_rotation, turn.angle()), turn.axis()).toRotationMatrix();
   b.scale = std::clamp(b.scale, bounds.min_scale, bounds.max_scale);
-  // The shift is bounded where it matters, at the face's mean colour.
-  const Eigen::Vector3d moved = (mean_to - mean).cwiseMax(-bounds.max_shift).cwiseMin(bounds.max_shift);
-  b.translation = mean + moved - b.linear() * mean;
+  // The shift is bounded where it matters, at the face's mean colour: its
+  // brightening or darkening and its tint each within their own bound.
+  const Eigen::Vector3d moved = mean_to - mean;
+  const double brighter = std::clamp(moved.mean(), -bounds.max_brightness_shift, bounds.max_brightness_shift);
+  // (The tint is shortened as a whole, so that it stays a tint of the same hue.)
+  Eigen::Vector3d tint = chroma(moved);
+  const double largest = tint.cwiseAbs().maxCoeff();
+  if (largest > bounds.max_tint_shift) tint *= bounds.max_tint_shift / largest;
+  b.translation = mean + Eigen::Vector3d::Constant(brighter) + tint - b.linear() * mean;
   return b;
+}
+
+double saturation_ratio(const ColourPairs& face, const ColourPairs& under) {
+  // Each row's distance from the grey axis: the row minus its own mean.
+  const auto spread = [](const ColourPairs& c) {
+    return (c.colwise() - c.rowwise().mean()).squaredNorm() / std::max<Eigen::Index>(1, c.rows());
+  };
+  const double face_spread = spread(face);
+  if (!(face_spread > 1e-10)) return 1.0;
+  return std::sqrt(spread(under) / face_spread);
+}
+
+ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
+                         ColourMatch how) {
+  if (face.rows() != under.rows() || face.rows() == 0 || !face.allFinite() || !under.allFinite()) return ColourMap();
+  const Eigen::Vector3d face_mean = face.colwise().mean().transpose();
+  const Eigen::Vector3d under_mean = under.colwise().mean().transpose();
+  if (how == ColourMatch::Cautious) {
+    // Brightness and contrast along the grey axis, saturation across it.
+    const Eigen::VectorXd face_grey = face.rowwise().mean(), under_grey = under.rowwise().mean();
+    const double face_sd = std::sqrt((face_grey.array() - face_grey.mean()).square().mean());
+    const double under_sd = std::sqrt((under_grey.array() - under_grey.mean()).square().mean());
+    const double contrast = face_sd > 1e-6 ? std::clamp(under_sd / face_sd, bounds.min_scale, bounds.max_scale) : 1.0;
+    const double brighter = std::clamp(under_mean.mean() - contrast * face_mean.mean(), -1.0, 1.0);
+    const double saturation = std::clamp(saturation_ratio(face, under), 0.0, 1.0);
+    const Eigen::Matrix3d grey = Eigen::Matrix3d::Constant(1.0 / 3.0);
+    ColourMap m;
+    m.linear = contrast * grey + saturation * (Eigen::Matrix3d::Identity() - grey);
+    m.translation = Eigen::Vector3d::Constant(brighter);
+    // Brightness bounded where it matters, at the face's mean colour.
+    const double moved = (m.apply(face_mean) - face_mean).mean();
+    m.translation.array() -= moved - std::clamp(moved, -bounds.max_brightness_shift, bounds.max_brightness_shift);
+    return m;
+  }
+  ColourTransform similarity;
+  try {
+    // Symmetric scale: the two faces' colours correspond only loosely, and
+    // the least-squares scale would flatten the pasted face's contrast.
+    similarity = umeyama<3>(face, under, Eigen::VectorXd(), ScaleEstimate::Symmetric);
+  } catch (const DegenerateAlignment&) {
+    // A flat face has no colour axes to turn: match the means only.
+    similarity = ColourTransform();
+    similarity.translation = under_mean - face_mean;
+  }
+  similarity = bounded_colour(similarity, face_mean, bounds);
+  // A similarity keeps the face's colourfulness: the saturation of what lies
+  // under it is matched after, about where the face's mean colour went.
+  ColourPairs mapped;
+  similarity.apply(face, mapped);
+  const double saturation = std::clamp(saturation_ratio(mapped, under), 0.0, bounds.max_saturation);
+  return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
+}
+
+void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin) {
+  if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
+  const Eigen::Vector3d skin_chroma = chroma(skin);
+  const double skin_norm = skin_chroma.norm();
+  // Too grey a skin says nothing about which tints are foreign to it.
+  if (!(skin_norm > 0.02)) return;
+  // A pixel is kept while its hue is within 45° of the skin's (cheeks are
+  // redder or yellower than the forehead) or while it is nearly grey (the
+  // white of an eye, a shadow, grey hair: up to 0.15 of the skin's chroma),
+  // and fades out as it turns to 90° or grows to 0.35 of the skin's chroma.
+  // A mix of skin and blue backdrop is purple, at about 90°.
+  constexpr double kHueKept = 0.70710678, kGreyKept = 0.15, kGreyGone = 0.35;
+  for (const cv::Point& p : band) {
+    float* px = frame_image.ptr<float>(p.y) + 4 * p.x;
+    const Eigen::Vector3d c = chroma(Eigen::Vector3d(px[0], px[1], px[2]));
+    const double norm = c.norm();
+    const double relative = norm / skin_norm;
+    if (relative <= kGreyKept) continue;
+    const double cosine = c.dot(skin_chroma) / (norm * skin_norm);
+    if (cosine >= kHueKept) continue;
+    const double by_hue = std::clamp(cosine / kHueKept, 0.0, 1.0);
+    const double by_greyness = std::clamp((kGreyGone - relative) / (kGreyGone - kGreyKept), 0.0, 1.0);
+    px[3] *= static_cast<float>(std::max(by_hue, by_greyness));
+  }
 }
 
 void Compositor::reset() { own_state_.reset(); }
 
-ColourTransform Compositor::estimate_colour(const ImageView& frame, const Similarity2& placement) {
+ColourMap Compositor::estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how) {
   const TextureFrame& tf = *target_->texture_frame;
   // Colours are paired at a coarse scale (about 1/25 of the face): two
   // different faces agree on where skin, brows and lips are, not on their
@@ -116,17 +232,24 @@ ColourTransform Compositor::estimate_colour(const ImageView& frame, const Simila
       under_rgb_(row, k) = n ? sum[k] / (255.0 * n) : synth[k];
     }
   }
-  ColourTransform fresh;
-  try {
-    // Symmetric scale: the two faces' colours correspond only loosely, and
-    // the least-squares scale would flatten the pasted face's contrast.
-    fresh = umeyama<3>(synth_rgb_, under_rgb_, Eigen::VectorXd(), ScaleEstimate::Symmetric);
-  } catch (const DegenerateAlignment&) {
-    // A flat synthesised face has no colour axes to turn: match the means only.
-    fresh = ColourTransform();
-    fresh.translation = (under_rgb_.colwise().mean() - synth_rgb_.colwise().mean()).transpose();
+  return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how);
+}
+
+Eigen::Vector3d Compositor::skin_colour(const TextureFrame& tf) {
+  // The median of the inside samples, channel by channel: the face's skin,
+  // whatever its brows, lips and eyes are.
+  for (int k = 0; k < 3; ++k) {
+    skin_samples_.clear();
+    for (int idx : colour_pixels_) {
+      const auto& p = tf.pixels()[idx];
+      skin_samples_.push_back(frame_image_.ptr<float>(p.y)[4 * p.x + k]);
+    }
+    if (skin_samples_.empty()) return Eigen::Vector3d::Zero();
+    auto mid = skin_samples_.begin() + skin_samples_.size() / 2;
+    std::nth_element(skin_samples_.begin(), mid, skin_samples_.end());
+    skin_[k] = *mid;
   }
-  return bounded_colour(fresh, synth_rgb_.colwise().mean().transpose(), options_.colour_bounds);
+  return skin_;
 }
 
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
@@ -158,21 +281,21 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   // The colour map is applied to the texture (a few thousand pixels), not to
   // the pixels it covers in the frame.
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
+  fade_foreign_tints(frame_image_, edge_band_, skin_colour(tf));
   if (options_.colour_transfer) {
     if (match_colour) {
-      const ColourTransform measured = estimate_colour(frame, state.placement);
+      const ColourMap measured = estimate_colour(frame, state.placement, ColourMatch::Full);
       if (!smooth || options_.colour_smoothing <= 0) {
         state.colour = measured;
       } else {
-        // Smoothed as an affine colour map (the blend of two similarities).
         const double s = options_.colour_smoothing;
-        const Eigen::Matrix3d linear = s * state.colour.linear() + (1 - s) * measured.linear();
-        state.colour.rotation = linear;
-        state.colour.scale = 1.0;
+        state.colour.linear = s * state.colour.linear + (1 - s) * measured.linear;
         state.colour.translation = s * state.colour.translation + (1 - s) * measured.translation;
       }
     } else if (!smooth) {
-      state.colour = ColourTransform();  // a face in doubt keeps its own colours
+      // A face in doubt from its first frame: what lies under it may not be
+      // its face, so it takes only the brightness and colourfulness there.
+      state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
     }
     map_colours(frame_image_, state.colour);
   }

@@ -11,6 +11,7 @@
 #include "aam/model.h"
 #include "aam/similarity.h"
 #include "aam/pixel_layout.h"
+#include "aam/warp.h"
 
 namespace aam {
 
@@ -30,13 +31,48 @@ cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& 
 struct ColourBounds {
   double max_rotation = 0.17;     // radians (about 10°) about any axis
   double min_scale = 0.5, max_scale = 2.0;
-  double max_shift = 0.35;        // of the [0, 1] range, per channel
+  // How far the face's mean colour may move, of the [0, 1] range: along the
+  // grey axis (brighter or darker) by max_brightness_shift, across it (a
+  // tint) by max_tint_shift per channel. Skins differ far more in brightness
+  // than in tint: a pale target's face on a dark-skinned man needs a
+  // darkening of about 0.4 in every channel.
+  double max_brightness_shift = 0.6;
+  double max_tint_shift = 0.35;
+  // The saturation gain (colourfulness of the skin under the face over that
+  // of the mapped face): 0 turns the face grey on a greyscale photo; much
+  // above 1 would be a tint no skin has.
+  double max_saturation = 1.25;
 };
 // The transform brought within `bounds`: the rotation's angle clamped about
 // its own axis and the scale clamped, with the face's mean colour `mean`
-// still mapped where `colour` maps it, but no further than max_shift per
-// channel.
+// still mapped where `colour` maps it, but no further than the shift bounds.
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds);
+
+using ColourPairs = SimilarityTransform<3>::Points;  // one RGB colour per row, on [0, 1]
+
+// How much more saturated the colours `under` are than `face`: the ratio of
+// their root-mean-square distances from the grey axis (1 when `face` is grey).
+double saturation_ratio(const ColourPairs& face, const ColourPairs& under);
+
+// How a face's colours are matched to what lies under it: in full (the
+// bounded similarity, then the saturation), or, for a fit in doubt whose
+// samples may not be on its face, cautiously: only its brightness, contrast
+// and saturation (no more than its own), never a tint.
+enum class ColourMatch { Full, Cautious };
+
+// The colour map from a face's colours `face` to the colours `under` them
+// (row by row), within `bounds` (docs/method.md, "Colour").
+ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
+                         ColourMatch how);
+
+// Fades out (alpha towards 0) the pixels `band` of a frame image (from
+// texture_to_frame_image) whose colour is of a hue foreign to the face's skin
+// colour `skin`: more than 45° away from the skin's hue, gone at 90°, unless
+// nearly grey. What the target's texture holds at its outline is sometimes
+// not skin: the blue backdrop behind a jaw labelled a little wide, and its
+// mix with the skin, purple, which colour matching would carry onto the
+// photo. A grey `skin` fades nothing.
+void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin);
 
 struct CompositorOptions {
   bool colour_transfer = true;
@@ -64,10 +100,10 @@ struct CompositeTimings {
 };
 
 // What a compositor keeps of one face from frame to frame: the smoothed
-// placement and colour transform.
+// placement and colour map.
 struct CompositeState {
   Similarity2 placement;
-  ColourTransform colour;
+  ColourMap colour;
   bool have_previous = false;
   void reset() { have_previous = false; }
 };
@@ -87,7 +123,8 @@ class Compositor {
   // head whose landmarks are `head` (image coordinates) with placement
   // `weights`. Colours are matched to what lies under the face in `frame`,
   // within the options' bounds; with `match_colour` false (a fit in doubt)
-  // the face keeps the colour transform it had, or its own colours. `state`
+  // the face keeps the colour map it had or, new, is matched cautiously
+  // (ColourMatch::Cautious). `state`
   // is the face's smoothing state (the compositor's own one when omitted).
   // Returns the touched rectangle; an empty one (and the frame untouched) if
   // placement is impossible.
@@ -108,12 +145,14 @@ class Compositor {
 
   // The last placement and colour transform (for inspection and tests).
   const Similarity2& placement() const { return last_->placement; }
-  const ColourTransform& colour() const { return last_->colour; }
+  const ColourMap& colour() const { return last_->colour; }
   const Shape& placed_shape() const { return placed_; }
   const CompositeTimings& timings() const { return timings_; }
 
  private:
-  ColourTransform estimate_colour(const ImageView& frame, const Similarity2& placement);
+  ColourMap estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how);
+  // The synthesised face's skin colour (in frame_image_, before matching).
+  Eigen::Vector3d skin_colour(const TextureFrame& texture_frame);
 
   std::shared_ptr<const Model> target_;
   CompositorOptions options_;
@@ -121,7 +160,10 @@ class Compositor {
   cv::Mat frame_image_;  // RGBA float texture in the frame, reused
   cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
-  SimilarityTransform<3>::Points synth_rgb_, under_rgb_;
+  std::vector<cv::Point> edge_band_;  // texture-frame pixels near the outline (fade_foreign_tints)
+  ColourPairs synth_rgb_, under_rgb_;
+  std::vector<float> skin_samples_;
+  Eigen::Vector3d skin_ = Eigen::Vector3d::Zero();
   CompositeState own_state_;
   const CompositeState* last_ = &own_state_;
   Shape placed_;

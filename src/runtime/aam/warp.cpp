@@ -139,9 +139,9 @@ void texture_to_frame_image(const TextureFrame& texture_frame, const float* text
   }
 }
 
-void map_colours(cv::Mat& frame_image, const ColourTransform& colour) {
+void map_colours(cv::Mat& frame_image, const ColourMap& colour) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
-  const Eigen::Matrix3f linear = colour.linear().cast<float>();
+  const Eigen::Matrix3f linear = colour.linear.cast<float>();
   const Eigen::Vector3f shift = colour.translation.cast<float>();
   for (int y = 0; y < frame_image.rows; ++y) {
     float* px = frame_image.ptr<float>(y);

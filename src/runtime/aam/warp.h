@@ -32,10 +32,24 @@ void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv
 void texture_to_frame_image(const TextureFrame& texture_frame, const float* texture, const cv::Mat& alpha,
                             cv::Mat& frame_image);
 
+// An affine map of RGB colours (on [0, 1]): what colour matching paints a
+// face with. A similarity (ColourTransform) turns and scales the colours as a
+// whole; the map also changes their saturation, which a similarity cannot (a
+// coloured face onto a greyscale photo), and is what smoothing between two
+// maps gives.
+struct ColourMap {
+  Eigen::Matrix3d linear = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  ColourMap() = default;
+  ColourMap(const ColourTransform& similarity)  // NOLINT: every similarity is a map
+      : linear(similarity.linear()), translation(similarity.translation) {}
+  Eigen::Vector3d apply(const Eigen::Vector3d& rgb) const { return linear * rgb + translation; }
+};
+
 // Maps the colours of a frame image (from texture_to_frame_image) through
 // `colour` (on [0, 1] RGB), in place: one pass over the small texture frame
 // rather than over every image pixel the face covers.
-void map_colours(cv::Mat& frame_image, const ColourTransform& colour);
+void map_colours(cv::Mat& frame_image, const ColourMap& colour);
 
 // Draws a frame image (from texture_to_frame_image) at `shape` into `image`,
 // blending each pixel with the interpolated alpha. Only pixels inside the
