@@ -81,7 +81,9 @@ TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
     cv::Mat in_roi = frame(area), out_roi = out(area);
     cv::mixChannels(&in_roi, 1, &before, 1, from_xrgb, 3);
     cv::mixChannels(&out_roi, 1, &after, 1, from_xrgb, 3);
-    if (mode == ConcealMode::Blur) EXPECT_LT(detail(after), 0.15 * detail(before));
+    if (mode == ConcealMode::Blur) {
+      EXPECT_LT(detail(after), 0.15 * detail(before));
+    }
     // The mean colour stays (the head still reads as a head of that tone).
     const cv::Scalar ma = cv::mean(before), mb = cv::mean(after);
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(ma[c], mb[c], 6.0);

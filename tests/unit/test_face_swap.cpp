@@ -297,7 +297,9 @@ TEST(FaceSwap, ConcealHidesEveryFaceThatIsNotSwapped) {
     const cv::Rect last = conceal_area(lingering->region, next.size());
     EXPECT_GT(cv::norm(next(last), before(last), cv::NORM_L1), 0.0) << "frame " << f;
     // The other face now has the room: swapped once its track starts.
-    if (f >= 1) EXPECT_EQ(count(now, FaceOutcome::Swapped), 1) << "frame " << f;
+    if (f >= 1) {
+      EXPECT_EQ(count(now, FaceOutcome::Swapped), 1) << "frame " << f;
+    }
   }
   cv::Mat later = frame_of(false, 9);
   const auto& after = swapper.process(later, PixelLayout::bgr());

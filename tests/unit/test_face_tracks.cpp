@@ -208,8 +208,9 @@ TEST(MultiFaceTracker, AFaceSlidingAcrossAnotherKeepsItsOwnTrack) {
     const auto& faces = tracker.track(frame, PixelLayout::bgr());
     for (size_t i = 0; i < faces.size(); ++i)
       for (size_t j = i + 1; j < faces.size(); ++j)
-        if (faces[i].fit.tracked && faces[j].fit.tracked)
+        if (faces[i].fit.tracked && faces[j].fit.tracked) {
           EXPECT_FALSE(same_face(faces[i].region, faces[j].region)) << "two tracks on one face";
+        }
     if (f == 0) {
       moving_id = face_near(faces, x)->id;
       still_id = face_near(faces, 330)->id;
@@ -219,8 +220,11 @@ TEST(MultiFaceTracker, AFaceSlidingAcrossAnotherKeepsItsOwnTrack) {
       EXPECT_EQ(front->id, moving_id) << "the face in front keeps its id";
       EXPECT_LT(error_of(m, front->fit.landmarks, shape_in_image(m, moving)), 0.05);
     }
-    if (std::abs(x - 330) > 140)
-      if (const TrackedFace* back = face_near(faces, 330)) EXPECT_NE(back->id, moving_id) << "no jump";
+    if (std::abs(x - 330) > 140) {
+      if (const TrackedFace* back = face_near(faces, 330)) {
+        EXPECT_NE(back->id, moving_id) << "no jump";
+      }
+    }
   }
   EXPECT_GE(moving_tracked, frames - 1);
   EXPECT_NE(still_id, moving_id);
