@@ -151,6 +151,29 @@ int main() {
                 seam.edge / std::max(1, seam.frames), seam.inside / std::max(1, seam.frames), seam.ratio());
   }
 
+  std::printf("\nFolding: frames whose transferred expression the target's mesh could not take whole (a\n"
+              "triangle the mask shows would turn over), drawn only as far as it goes, and the least share\n"
+              "of the expression kept\n");
+  for (const auto& [source_name, source] : {std::pair{"cap12-ibug68", cap12}, std::pair{"generic-ibug68", generic}}) {
+    for (double alpha : {0.0, 0.6, 1.0}) {
+      SwapOptions o = one_face();
+      o.alpha = alpha;
+      FaceSwapper swapper(source, franck, o);
+      int swapped = 0, bounded = 0;
+      double least = 1.0;
+      for (const auto& f : webcam) {
+        cv::Mat frame = f.clone();
+        if (!swapped_face(swapper.process(frame, PixelLayout::bgr()))) continue;
+        ++swapped;
+        const double share = swapper.compositor().expression_share();
+        if (share < 1.0) ++bounded;
+        least = std::min(least, share);
+      }
+      std::printf("  source %-14s alpha %.1f: %d of %d frames bounded, least share %.3f\n", source_name, alpha,
+                  bounded, swapped, least);
+    }
+  }
+
   std::printf("\nStability on the stillest second of the video: frame-to-frame motion of the placed face\n"
               "against that of the tracked face (fractions of the eye distance)\n");
   {

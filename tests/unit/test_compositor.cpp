@@ -388,3 +388,66 @@ TEST(ColourMatching, ForeignTintsAtTheEdgeFadeOut) {
   fade_foreign_tints(outside, {{0, 0}}, Eigen::Vector3d(0.75, 0.55, 0.45));
   EXPECT_EQ(cv::norm(outside, image, cv::NORM_INF), 0.0);
 }
+
+// A triangle turned over is where the warp would fold the texture onto
+// itself: the share of the way from the reference to the shape that keeps
+// every listed triangle at least min_area of its area is found exactly.
+TEST(Unfolding, ShareOfTheWayBeforeATriangleTurnsOver) {
+  Shape reference(4, 2), shape(4, 2);
+  reference << 0, 0, 1, 0, 0, 1, 5, 5;
+  const std::vector<Triangle> triangles = {{0, 1, 2}, {1, 3, 2}};
+  shape = reference;
+  EXPECT_DOUBLE_EQ(unfolded_share(shape, reference, triangles, {0, 1}), 1.0) << "nothing moves";
+  shape(2, 1) = -1;  // the corner crosses the opposite side: y = 1 − 2τ
+  // Twice the area goes as 1 − 2τ; it reaches 0.02 of its start at τ = 0.49.
+  EXPECT_NEAR(unfolded_share(shape, reference, triangles, {0}), 0.49, 1e-12);
+  EXPECT_DOUBLE_EQ(unfolded_share(shape, reference, triangles, {}), 1.0) << "only the triangles asked about";
+  EXPECT_NEAR(unfolded_share(shape, reference, triangles, {0}, 0.0), 0.5, 1e-12);
+  // A triangle that grows or only shrinks a little keeps the whole way.
+  shape = reference;
+  shape(2, 1) = 3;
+  EXPECT_DOUBLE_EQ(unfolded_share(shape, reference, triangles, {0}), 1.0);
+  // Two corners moving at once (the area then changes quadratically).
+  shape = reference;
+  shape.row(2) << 0.0, -0.2;
+  shape.row(1) << 1.0, 0.5;
+  EXPECT_LT(unfolded_share(shape, reference, triangles, {0}), 1.0);
+}
+
+// Compositing a synthesised shape the target's mesh cannot take (the lower
+// lip dragged above the upper one, as a transferred laugh can) draws it only
+// as far as it goes without folding; a mild expression is drawn whole.
+TEST(Unfolding, TheCompositorDrawsAFoldingExpressionOnlyAsFarAsItGoes) {
+  const auto model = target_model();
+  const Model& m = *model;
+  const Shape mean = shape_from_flat(m.shape.mean);
+  const Shape head = similarity(70, 0.0, 160, 130).apply(mean);
+  cv::Mat frame(260, 320, CV_8UC3, cv::Scalar(128, 128, 128));
+  Compositor compositor(model);
+  Shape mild = mean;
+  mild.row(57) += 0.02 * (mean.row(8) - mean.row(57));  // the lower lip a little down
+  compositor.draw(mild, m.texture.mean, head, default_weights(), frame, PixelLayout::rgb());
+  EXPECT_DOUBLE_EQ(compositor.expression_share(), 1.0);
+  Shape folded = mean;
+  // The lower lip's middle (outer 57, inner 66) pulled up past the nose.
+  const Eigen::RowVector2d up = 1.5 * (mean.row(33) - mean.row(57));
+  folded.row(57) += up;
+  folded.row(66) += up;
+  const cv::Rect drawn = compositor.draw(folded, m.texture.mean, head, default_weights(), frame, PixelLayout::rgb());
+  EXPECT_FALSE(drawn.empty());
+  EXPECT_GT(compositor.expression_share(), 0.0);
+  EXPECT_LT(compositor.expression_share(), 1.0);
+  // What was drawn turns no triangle over.
+  const Shape drawn_shape = compositor.placement().inverse().apply(compositor.placed_shape());
+  int turned = 0;
+  for (const Triangle& t : m.texture_frame->triangles()) {
+    const auto area = [&](const Shape& s) {
+      const Eigen::RowVector2d a = s.row(t[1]) - s.row(t[0]), b = s.row(t[2]) - s.row(t[0]);
+      return a.x() * b.y() - a.y() * b.x();
+    };
+    const Eigen::RowVector2d c = (mean.row(t[0]) + mean.row(t[1]) + mean.row(t[2])) / 3.0;
+    const bool near_mouth = (c - mean.row(62)).norm() < 0.5 * (mean.row(36) - mean.row(45)).norm();
+    if (near_mouth && area(drawn_shape) * area(mean) <= 0) ++turned;
+  }
+  EXPECT_EQ(turned, 0);
+}

@@ -75,6 +75,18 @@ void Compositor::set_options(const CompositorOptions& options) {
   edge_band_.clear();
   for (const auto& p : tf.pixels())
     if (visible.at<uchar>(p.y, p.x) && from_edge.at<float>(p.y, p.x) < 0.1 * face_width) edge_band_.emplace_back(p.x, p.y);
+  // Triangles whose middle the mask shows at least half: a fold of one of
+  // the slivers at the outline's corners (between a brow's end and the jaw)
+  // is drawn at alpha 0, and they fold in most frames.
+  visible_triangles_.clear();
+  for (size_t k = 0; k < tf.triangles().size(); ++k) {
+    const Triangle& t = tf.triangles()[k];
+    const Eigen::Vector2d middle = (tf.vertices().row(t[0]) + tf.vertices().row(t[1]) + tf.vertices().row(t[2])) / 3.0;
+    const int x = std::clamp(static_cast<int>(std::lround(middle.x())), 0, mask_.cols - 1);
+    const int y = std::clamp(static_cast<int>(std::lround(middle.y())), 0, mask_.rows - 1);
+    if (mask_.at<float>(y, x) >= 0.5f) visible_triangles_.push_back(static_cast<int>(k));
+  }
+  reference_shape_ = shape_from_flat(target_->shape.mean);
 }
 
 namespace {
@@ -200,6 +212,43 @@ void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band
   }
 }
 
+double unfolded_share(const Shape& shape, const Shape& reference, const std::vector<Triangle>& triangles,
+                      const std::vector<int>& which, double min_area) {
+  // (A shape that cannot be drawn at all is refused where it is placed.)
+  if (shape.rows() != reference.rows() || !shape.allFinite()) return 1.0;
+  double share = 1.0;
+  for (int k : which) {
+    const Triangle& t = triangles[static_cast<size_t>(k)];
+    // Twice the signed area along the way, a(τ) = c0 + c1 τ + c2 τ², from
+    // each corner's start r and move d.
+    const Eigen::Vector2d r0 = reference.row(t[0]), r1 = reference.row(t[1]), r2 = reference.row(t[2]);
+    const Eigen::Vector2d e1 = r1 - r0, e2 = r2 - r0;
+    const Eigen::Vector2d d1 = (shape.row(t[1]) - shape.row(t[0])).transpose() - e1;
+    const Eigen::Vector2d d2 = (shape.row(t[2]) - shape.row(t[0])).transpose() - e2;
+    const auto cross = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); };
+    const double c0 = cross(e1, e2);
+    if (std::abs(c0) < 1e-12) continue;  // no area to lose
+    const double sign = c0 > 0 ? 1.0 : -1.0;
+    // Where a(τ) falls to min_area of its start: the smallest root in (0, 1]
+    // of c2 τ² + c1 τ + (1 − min_area) c0, oriented so that the start is > 0.
+    const double a = sign * cross(d1, d2), b = sign * (cross(e1, d2) + cross(d1, e2));
+    const double c = (1.0 - min_area) * std::abs(c0);
+    double root = 2.0;
+    if (std::abs(a) < 1e-15) {
+      if (b < 0) root = -c / b;
+    } else {
+      const double disc = b * b - 4 * a * c;
+      if (disc < 0) continue;
+      const double q = std::sqrt(disc);
+      const double ra = (-b - q) / (2 * a), rb = (-b + q) / (2 * a);
+      for (double x : {ra, rb})
+        if (x > 0 && x < root) root = x;
+    }
+    if (root <= 1.0) share = std::min(share, root);
+  }
+  return share;
+}
+
 void Compositor::reset() { own_state_.reset(); }
 
 ColourMap Compositor::estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how) {
@@ -262,9 +311,18 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   if (texture.size() != 3 * tf.pixel_count() || shape.rows() != target_->point_count() ||
       head.rows() != target_->point_count())
     throw std::invalid_argument("compositing: shape or texture does not belong to the target model");
+  // A transferred expression the target's mesh cannot take without folding
+  // (a mouth opened or brows drawn together past it) is drawn as far as it
+  // can go, towards the target's mean shape.
+  expression_share_ = unfolded_share(shape, reference_shape_, tf.triangles(), visible_triangles_);
+  const Shape* drawn_shape = &shape;
+  if (expression_share_ < 1.0) {
+    unfolded_ = reference_shape_ + expression_share_ * (shape - reference_shape_);
+    drawn_shape = &unfolded_;
+  }
   Similarity2 fresh;
   try {
-    fresh = place_face(shape, head, weights);
+    fresh = place_face(*drawn_shape, head, weights);
   } catch (const DegenerateAlignment&) {
     return {};
   }
@@ -275,7 +333,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   } else {
     state.placement = fresh;
   }
-  state.placement.apply(shape, placed_);
+  state.placement.apply(*drawn_shape, placed_);
   if (!placed_.allFinite()) return {};
   const auto t1 = std::chrono::steady_clock::now();
   // The colour map is applied to the texture (a few thousand pixels), not to

@@ -74,6 +74,16 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
 // photo. A grey `skin` fades nothing.
 void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin);
 
+// How far from `reference` towards `shape` (both shapes of one mesh) the
+// face can go before any of `triangles` turns over: the largest t in [0, 1]
+// for which reference + t·(shape − reference) keeps every one of them at
+// least `min_area` of its area in `reference` (1 when `shape` does). A
+// triangle turned over is where the warp would fold the texture onto itself:
+// the transferred mouth opened, or brows drawn together, further than the
+// target's mesh can be drawn.
+double unfolded_share(const Shape& shape, const Shape& reference, const std::vector<Triangle>& triangles,
+                      const std::vector<int>& which, double min_area = 0.02);
+
 struct CompositorOptions {
   bool colour_transfer = true;
   // Gaussian sd as a fraction of the face width. 0.02: at 0.04 the soft edge
@@ -147,6 +157,9 @@ class Compositor {
   const Similarity2& placement() const { return last_->placement; }
   const ColourMap& colour() const { return last_->colour; }
   const Shape& placed_shape() const { return placed_; }
+  // The share of the synthesised shape's departure from the target's mean
+  // that the last draw() kept (1 unless it would have folded the mesh).
+  double expression_share() const { return expression_share_; }
   const CompositeTimings& timings() const { return timings_; }
 
  private:
@@ -161,6 +174,10 @@ class Compositor {
   cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
   std::vector<cv::Point> edge_band_;  // texture-frame pixels near the outline (fade_foreign_tints)
+  std::vector<int> visible_triangles_;  // triangles the mask shows (not those at its very edge)
+  Shape reference_shape_;               // the target's mean shape
+  Shape unfolded_;                      // the synthesised shape, kept from folding
+  double expression_share_ = 1.0;
   ColourPairs synth_rgb_, under_rgb_;
   std::vector<float> skin_samples_;
   Eigen::Vector3d skin_ = Eigen::Vector3d::Zero();
