@@ -9,10 +9,6 @@
 namespace aam {
 namespace {
 
-inline uint8_t to_byte(float v) {
-  const float r = v + 0.5f;
-  return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
-}
 
 // The number of pixels of a frame `size` long that sample s of a component
 // subsampled by `shift` covers (fewer at an odd size's last sample).
@@ -264,6 +260,48 @@ cv::Rect blend_patch(ImageView& v, cv::Point origin, const cv::Mat& patch) {
   }
   if (x1 < 0) return {};
   return {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
+}
+
+namespace {
+// The chroma sums of the faces drawn on this thread: grows to the largest, then reused.
+cv::Mat& thread_chroma_sums() {
+  thread_local cv::Mat sums;
+  return sums;
+}
+}  // namespace
+
+YuvFaceBlend::YuvFaceBlend(ImageView& view, const cv::Rect& box)
+    : view_(view), x_shift_(view.cb.x_shift), y_shift_(view.cb.y_shift),
+      chroma_origin_(box.x >> view.cb.x_shift, box.y >> view.cb.y_shift), sums_(thread_chroma_sums()) {
+  if (!view.is_yuv()) throw std::invalid_argument("YuvFaceBlend needs a Y'CbCr frame");
+  if (box.empty() || (box & view.bounds()) != box) throw std::invalid_argument("the face's box must lie in the frame");
+  const int cols = ((box.br().x - 1) >> x_shift_) - chroma_origin_.x + 1;
+  const int rows = ((box.br().y - 1) >> y_shift_) - chroma_origin_.y + 1;
+  sums_.create(rows, cols, CV_32FC4);
+  sums_.setTo(cv::Scalar::all(0));
+}
+
+void YuvFaceBlend::finish(const cv::Rect& drawn) {
+  if (drawn.empty()) return;
+  const YuvCoefficients& k = view_.coefficients;
+  // Each sample blended with the face's mean over the pixels it covers.
+  for (int sy = drawn.y >> y_shift_; sy <= (drawn.br().y - 1) >> y_shift_; ++sy) {
+    const int rows = footprint(sy, y_shift_, view_.height);
+    const float* sum = sums_.ptr<float>(sy - chroma_origin_.y) + 4 * ((drawn.x >> x_shift_) - chroma_origin_.x);
+    for (int sx = drawn.x >> x_shift_; sx <= (drawn.br().x - 1) >> x_shift_; ++sx, sum += 4) {
+      if (!(sum[3] > 0.0f)) continue;
+      const float n = static_cast<float>(rows * footprint(sx, x_shift_, view_.width));
+      const float a = sum[3] / n;
+      uint8_t* pcb = view_.cb.sample(sx, sy);
+      uint8_t* pcr = view_.cr.sample(sx, sy);
+      const float over_cb =
+          (sum[3] * k.offset[1] + k.to_yuv[1][0] * sum[0] + k.to_yuv[1][1] * sum[1] + k.to_yuv[1][2] * sum[2]) / n;
+      const float over_cr =
+          (sum[3] * k.offset[2] + k.to_yuv[2][0] * sum[0] + k.to_yuv[2][1] * sum[1] + k.to_yuv[2][2] * sum[2]) / n;
+      *pcb = to_byte(over_cb + (1.0f - a) * *pcb);
+      *pcr = to_byte(over_cr + (1.0f - a) * *pcr);
+    }
+  }
 }
 
 void read_rgb(const ImageView& v, cv::Rect roi, cv::Mat& rgb) {

@@ -117,6 +117,41 @@ void shrink_to_bgr(const ImageView& view, cv::Rect roi, int factor, cv::Mat& out
 // the written luma rectangle.
 cv::Rect blend_patch(ImageView& view, cv::Point origin, const cv::Mat& patch);
 
+// The nearest byte of a value on [0, 255], saturated.
+inline uint8_t to_byte(float v) {
+  const float r = v + 0.5f;
+  return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
+}
+
+// Blends a face into a Y'CbCr frame as it is drawn, with the arithmetic of
+// blend_patch but without a frame-sized patch in between: each luma pixel
+// when it is put (a pixel is put at most once), the chroma samples at
+// finish(), from the face's colour and alpha summed per sample as it was put.
+class YuvFaceBlend {
+ public:
+  // Over `box` (inside the frame) of a Y'CbCr `view`.
+  YuvFaceBlend(ImageView& view, const cv::Rect& box);
+  // The face at pixel (x, y) of the box: premultiplied a·R, a·G, a·B
+  // (R, G, B on [0, 255]) and its alpha a > 0.
+  void put(int x, int y, float r, float g, float b, float a) {
+    const YuvCoefficients& k = view_.coefficients;
+    uint8_t* luma = view_.y.at_pixel(x, y);
+    const float over = a * k.offset[0] + k.to_yuv[0][0] * r + k.to_yuv[0][1] * g + k.to_yuv[0][2] * b;
+    *luma = to_byte(over + (1.0f - a) * *luma);
+    float* sum = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y) + 4 * ((x >> x_shift_) - chroma_origin_.x);
+    sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
+  }
+  // Blends the chroma samples under the pixels put, those of `drawn` (the
+  // bounding box of what was put).
+  void finish(const cv::Rect& drawn);
+
+ private:
+  ImageView& view_;
+  int x_shift_, y_shift_;
+  cv::Point chroma_origin_;  // the box's first chroma sample
+  cv::Mat& sums_;            // CV_32FC4 per chroma sample of the box
+};
+
 // Writes an 8-bit RGB image (CV_8UC3, r g b order) over the frame at
 // `origin`, opaque (as blend_patch with a = 1 over the image).
 void write_rgb(ImageView& view, cv::Point origin, const cv::Mat& rgb);

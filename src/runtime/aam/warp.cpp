@@ -30,10 +30,6 @@ inline BilinearTap bilinear_tap(float x, float y, int w, int h) {
   return t;
 }
 
-inline uint8_t to_byte(float v) {
-  const float r = v + 0.5f;
-  return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
-}
 
 void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
   if (image.depth() != CV_8U || image.channels() != layout.channels || (layout.channels != 3 && layout.channels != 4))
@@ -296,8 +292,8 @@ cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& fr
   }
   const cv::Rect whole = view.bounds();
   clip = clip.area() > 0 ? (clip & whole) : whole;
-  // The face is drawn into a premultiplied patch over the shape's box, then
-  // blended in: chroma samples need the mask over all the pixels they cover.
+  // Luma is blended as the face is drawn; chroma samples need the mask over
+  // all the pixels they cover, so they are blended once it is drawn.
   if (!shape.allFinite()) return {};
   const cv::Rect box =
       cv::Rect(cv::Point(static_cast<int>(std::floor(shape.col(0).minCoeff())),
@@ -306,16 +302,12 @@ cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& fr
                          static_cast<int>(std::ceil(shape.col(1).maxCoeff())) + 1)) &
       clip;
   if (box.empty()) return {};
-  thread_local cv::Mat patch;  // grows to the largest face, then reused
-  patch.create(box.size(), CV_32FC4);
-  patch.setTo(cv::Scalar::all(0));
+  YuvFaceBlend blend(view, box);
   const cv::Rect drawn = rasterise(texture_frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
-    float* p = patch.ptr<float>(y - box.y) + 4 * (x - box.x);
     const float gain = rgba[3] * 255.0f;
-    p[0] = gain * rgba[0], p[1] = gain * rgba[1], p[2] = gain * rgba[2], p[3] = rgba[3];
+    blend.put(x, y, gain * rgba[0], gain * rgba[1], gain * rgba[2], rgba[3]);
   });
-  if (drawn.empty()) return {};
-  blend_patch(view, box.tl(), patch);
+  blend.finish(drawn);
   return drawn;
 }
 
