@@ -72,6 +72,12 @@ int cmd_inspect(int argc, char** argv) {
     std::cout << " px), working face " << fd.working_face_width << " px, outline margin " << fd.outline_margin
               << ", shape limit " << fd.shape_limit << " sd, " << fd.samples_per_image << " starts per image, "
               << fixed(fd.training_seconds, 1) << " s\n"
+              << "  features:        ";
+    for (size_t k = 0; k < fd.stages.size(); ++k)
+      if (k == 0 || fd.stages[k].features != fd.stages[k - 1].features)
+        std::cout << (k ? "; from stage " + std::to_string(k + 1) + " " : "")
+                  << aam::feature_spec_text(fd.stages[k].features);
+    std::cout << "\n"
               << "  fit quality:     threshold " << fixed(fd.quality.threshold, 3) << " (good fits "
               << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n";
     for (const auto& d : fd.calibrations)

@@ -93,6 +93,12 @@ int cmd_train(int argc, char** argv) {
                               std::to_string(fitting_defaults.samples_per_image) + ")"},
           {"working-width", "PX", "face width the fitter works at (default " + number_text(fitting_defaults.working_face_width) + ")"},
           {"ridge", "R", "regularisation of the fitting regression (default " + number_text(fitting_defaults.ridge) + ")"},
+          {"features", "KIND", "fitting features: grey, gradient or grey+gradient (default " +
+                                   aam::feature_kind_name(fitting_defaults.features.kind) + ")"},
+          {"feature-cell", "PX", "gradient features: cell size in feature-frame pixels (default " +
+                                     std::to_string(fitting_defaults.features.cell) + ")"},
+          {"feature-bins", "N", "gradient features: orientation bins over 360 degrees (default " +
+                                    std::to_string(fitting_defaults.features.bins) + ")"},
           {"detector", "NAME",
            "face detector to calibrate, repeatable: an OpenCV cascade (haarcascade_frontalface_alt2.xml,\n"
            "lbpcascade_frontalface_improved.xml, ...), fr_detect.onnx (bash scripts/fetch-asset.sh fr_detect.onnx)\n"
@@ -154,6 +160,13 @@ int cmd_train(int argc, char** argv) {
   fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
   fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);
   fo.ridge = cl.get_double("ridge", fo.ridge, 1e-6, 100);
+  if (cl.has("features")) {
+    const std::string kind = cl.get("features");
+    if (!aam::parse_feature_kind(kind, fo.features.kind))
+      throw UsageError("--features is grey, gradient or grey+gradient, not " + kind);
+  }
+  fo.features.cell = cl.get_int("feature-cell", fo.features.cell, aam::kMinFeatureCell, aam::kMaxFeatureCell);
+  fo.features.bins = cl.get_int("feature-bins", fo.features.bins, aam::kMinFeatureBins, aam::kMaxFeatureBins);
   fo.detectors = cl.get_all("detector");
   for (const auto& name : fo.detectors) {
     try {

@@ -483,7 +483,8 @@ TEST(DetectorCalibrations, ModelFilesHoldTheListAndStillReadVersionOne) {
   const Model& m = calibrated_model();
   const std::vector<uint8_t> bytes = serialise_model(m);
   Container c = split(bytes);
-  EXPECT_EQ(c.version, kModelFormatVersion);
+  // A model of grey features is written in version 2 (the list's version).
+  EXPECT_EQ(c.version, kOldestWrittenFormatVersion);
   const Model r = load_bytes(bytes);
   ASSERT_EQ(r.fitting->calibrations.size(), 2u);
   const DetectorCalibration &a = m.fitting->calibrations[1], &b = r.fitting->calibrations[1];

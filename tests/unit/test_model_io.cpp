@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "aam/binary_io.h"
+#include "aam/fitter.h"
 #include "aam/model_builder.h"
 #include "aam/model_io.h"
 #include "test_support.h"
@@ -427,4 +428,52 @@ TEST(ModelFile, FramesLargerThanTheirSectionsAreRefusedBeforeTheyAreBuilt) {
   fitted = *testing_support::shipped_model("generic-ibug68.aam");
   fitted.fitting->quality.feature_width = 500;
   expect_rejected_in_bounded_memory(serialise_model(fitted), "section FITD: fit-quality model has");
+}
+
+// Version 3: a stage's features are stored with it; a model of grey features
+// only is still written as version 2, so that older builds read it.
+TEST(ModelFile, GradientFeatureStagesAreStoredAndGreyModelsStayVersion2) {
+  const auto version_of = [](const std::vector<uint8_t>& bytes) {
+    uint32_t v;
+    std::memcpy(&v, bytes.data() + 8, 4);
+    return v;
+  };
+  const Model& shipped = *testing_support::shipped_model("generic-ibug68.aam");
+  EXPECT_EQ(version_of(serialise_model(shipped)), kOldestWrittenFormatVersion);
+  EXPECT_EQ(version_of(serialise_model(small_model())), kOldestWrittenFormatVersion);
+  Model m = shipped;
+  FittingData& fd = *m.fitting;
+  const FeatureSpec spec{FeatureKind::GreyGradient, 5, 6};
+  RegressionStage& s = fd.stages[1];
+  s.features = spec;
+  const auto frame = feature_frame(m.reference_frame.reference_shape, *m.scheme, s.feature_width, fd.outline_margin);
+  s.weights = Eigen::MatrixXf::Random(s.weights.rows(), feature_count(*frame, spec) + 1);
+  const std::vector<uint8_t> bytes = serialise_model(m);
+  EXPECT_EQ(version_of(bytes), 3u);
+  TempDir tmp;
+  write_bytes(tmp.file("g.aam"), bytes);
+  const Model r = load_model(tmp.file("g.aam"));
+  ASSERT_EQ(r.fitting->stages.size(), fd.stages.size());
+  for (size_t k = 0; k < fd.stages.size(); ++k) {
+    EXPECT_EQ(r.fitting->stages[k].features, fd.stages[k].features) << k;
+    EXPECT_EQ(r.fitting->stages[k].weights, fd.stages[k].weights) << k;
+  }
+  EXPECT_EQ(r.fitting->stages[1].features.cell, 5);
+  EXPECT_EQ(r.fitting->stages[1].features.bins, 6);
+  EXPECT_EQ(r.fitting->stages[0].features.kind, FeatureKind::Grey);
+
+  // A stage whose weights do not match its features, an unknown kind, and
+  // cells or bins out of range are refused.
+  Model bad = m;
+  bad.fitting->stages[1].weights = shipped.fitting->stages[1].weights;
+  expect_rejected(serialise_model(bad), "section FITD: fitting stage 1 is");
+  bad = m;
+  bad.fitting->stages[1].features.kind = static_cast<FeatureKind>(7);
+  expect_rejected(serialise_model(bad), "fitting stage 1: unknown feature kind");
+  bad = m;
+  bad.fitting->stages[1].features.cell = 17;
+  expect_rejected(serialise_model(bad), "fitting stage 1: gradient cell size out of range");
+  bad = m;
+  bad.fitting->stages[1].features.bins = 1;
+  expect_rejected(serialise_model(bad), "fitting stage 1: gradient bin count out of range");
 }

@@ -88,6 +88,124 @@ TEST(FeatureSampling, FeaturesAreNormalisedAndIgnoreBrightnessAndContrast) {
   EXPECT_FALSE(sampler.sample(wf, s, 32, g.data()));
 }
 
+TEST(FeatureSampling, GradientHistogramsPutARampIntoItsOrientationBin) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const std::unique_ptr<TextureFrame> frame =
+      feature_frame(m.reference_frame.reference_shape, *m.scheme, 32, m.fitting->outline_margin);
+  for (int bins : {8, 12}) {
+    const GradientLayout layout(*frame, 4, bins);
+    ASSERT_GT(layout.cell_count(), 10);
+    EXPECT_EQ(layout.count(), layout.cell_count() * bins);
+    EXPECT_EQ(feature_count(*frame, FeatureSpec{FeatureKind::Gradient, 4, bins}), layout.count());
+    EXPECT_EQ(feature_count(*frame, FeatureSpec{FeatureKind::GreyGradient, 4, bins}),
+              frame->pixel_count() + layout.count());
+    // Grey rising to the right (angle 0), then downwards (a quarter turn on):
+    // bins start at -180°, so the first ramp is in bin bins/2 and the second
+    // a quarter of the bins further on (all but what the frame's border
+    // pixels, which copy a neighbour, turn aside).
+    for (int axis : {0, 1}) {
+      std::vector<float> grey, hist(layout.count()), scratch;
+      for (const auto& p : frame->pixels()) grey.push_back(static_cast<float>(axis == 0 ? p.x : p.y));
+      layout.histograms(grey.data(), hist.data(), scratch);
+      const int bin = bins / 2 + axis * bins / 4;
+      double in_bin = 0, total = 0;
+      for (int c = 0; c < layout.cell_count(); ++c)
+        for (int b = 0; b < bins; ++b) {
+          total += hist[c * bins + b];
+          if (b == bin) in_bin += hist[c * bins + b];
+          EXPECT_GE(hist[c * bins + b], 0.0f);
+        }
+      EXPECT_GT(total, 0.0);
+      EXPECT_GT(in_bin / total, 0.9) << "bins " << bins << ", axis " << axis;
+    }
+  }
+  EXPECT_THROW(GradientLayout(*frame, 0, 8), std::invalid_argument);
+  EXPECT_THROW(GradientLayout(*frame, 4, 1), std::invalid_argument);
+  EXPECT_THROW(GradientLayout(*frame, kMaxFeatureCell + 1, 8), std::invalid_argument);
+}
+
+TEST(FeatureSampling, GradientFeaturesAreNormalisedAndIgnoreBrightnessAndContrast) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  for (FeatureKind kind : {FeatureKind::Gradient, FeatureKind::GreyGradient}) {
+    const FeatureSpec spec{kind, 4, 8};
+    const FeatureSampler sampler(m, {32}, m.fitting->working_face_width, m.fitting->outline_margin, {spec});
+    const int grey = kind == FeatureKind::Gradient ? 0 : sampler.count(32);
+    ASSERT_GT(sampler.count(32, spec), grey);
+    EXPECT_GE(sampler.max_count(), sampler.count(32, spec));
+    const FitState s = state_at(m, 70, 0.1, 100, 100, {});
+    const cv::Mat frame = render_frame(m, s, {200, 200}, 3);
+    std::vector<float> f(sampler.count(32, spec)), g(f.size());
+    WorkingImage wi;
+    ASSERT_TRUE(sampler.prepare(frame, PixelLayout::bgr(), s, wi));
+    ASSERT_TRUE(sampler.sample(wi, s, 32, spec, f.data()));
+    // Each part has zero mean and unit variance.
+    const Eigen::Map<Eigen::VectorXf> fv(f.data(), f.size());
+    const Eigen::VectorXf hist = fv.tail(fv.size() - grey);
+    EXPECT_NEAR(hist.mean(), 0.0f, 1e-4f);
+    EXPECT_NEAR(hist.squaredNorm() / hist.size(), 1.0f, 1e-3f);
+    if (grey > 0) {
+      std::vector<float> plain(sampler.count(32));
+      ASSERT_TRUE(sampler.sample(wi, s, 32, plain.data()));
+      EXPECT_LT((fv.head(grey) - Eigen::Map<Eigen::VectorXf>(plain.data(), grey)).norm(), 1e-5);
+    }
+    cv::Mat dimmer;
+    frame.convertTo(dimmer, -1, 0.5, 60);
+    WorkingImage wj;
+    ASSERT_TRUE(sampler.prepare(dimmer, PixelLayout::bgr(), s, wj));
+    ASSERT_TRUE(sampler.sample(wj, s, 32, spec, g.data()));
+    EXPECT_LT((fv - Eigen::Map<Eigen::VectorXf>(g.data(), g.size())).norm() / fv.norm(), 0.05);
+    // A shifted face gives other features.
+    FitState off = s;
+    off.pose.translation.x() += 6;
+    ASSERT_TRUE(sampler.sample(wi, off, 32, spec, g.data()));
+    EXPECT_GT((fv - Eigen::Map<Eigen::VectorXf>(g.data(), g.size())).norm() / fv.norm(), 0.15);
+    const cv::Mat flat(200, 200, CV_8UC3, cv::Scalar(90, 90, 90));
+    WorkingImage wf;
+    ASSERT_TRUE(sampler.prepare(flat, PixelLayout::bgr(), s, wf));
+    EXPECT_FALSE(sampler.sample(wf, s, 32, spec, g.data()));
+    EXPECT_EQ(Eigen::Map<Eigen::VectorXf>(g.data(), g.size()).norm(), 0.0f);
+  }
+}
+
+TEST(RegressionStage, AGradientFeatureCascadeIsLearntRunAndSaved) {
+  FitterTrainingOptions fo = small_fitting_options();
+  fo.stage_widths = {32, 32};
+  fo.features = FeatureSpec{FeatureKind::Gradient, 4, 8};
+  FitterTrainingReport report;
+  Model m = world().appearance;
+  m.fitting = train_fitting(m, world().rendered, fo, &report);
+  ASSERT_EQ(m.fitting->stages.size(), 2u);
+  for (const auto& s : m.fitting->stages) EXPECT_EQ(s.features, fo.features);
+  ASSERT_EQ(report.stage_errors.size(), 2u);
+  EXPECT_LT(report.stage_errors[1], 0.5 * report.start_error)
+      << "start " << report.start_error << ", after two stages " << report.stage_errors[1];
+  // The fitter runs it, and it comes back from its file the same.
+  TempDir tmp;
+  save_model(m, tmp.file("g.aam"));
+  const auto loaded = std::make_shared<const Model>(load_model(tmp.file("g.aam")));
+  ASSERT_EQ(loaded->fitting->stages.size(), 2u);
+  EXPECT_EQ(loaded->fitting->stages[1].features, fo.features);
+  EXPECT_EQ(loaded->fitting->stages[1].weights, m.fitting->stages[1].weights);
+  Fitter fitter(loaded);
+  const FitState truth = state_at(*loaded, 70, 0.05, 120, 110, {});
+  const cv::Mat frame = render_frame(*loaded, truth, {240, 220}, 11);
+  // Started with the mean shape, 6 % too large and 8 pixels off (as the
+  // Fitting test below starts the grey cascade).
+  FitState start = truth;
+  start.params.setZero();
+  start.pose.scale *= 1.06;
+  start.pose.translation += Eigen::Vector2d(8, -5);
+  WorkingImage wi;
+  ASSERT_TRUE(fitter.prepare(frame, PixelLayout::bgr(), start, wi));
+  FitState fitted = start;
+  fitter.run(wi, fitted);
+  const Shape target = shape_in_image(*loaded, truth);
+  EXPECT_LT(error_of(*loaded, shape_in_image(*loaded, fitted), target),
+            0.5 * error_of(*loaded, shape_in_image(*loaded, start), target));
+}
+
 TEST(RegressionStage, OneStageRemovesMostOfTheErrorOfSimulatedStarts) {
   FitterTrainingOptions fo = small_fitting_options();
   fo.stage_widths = {32};

@@ -19,6 +19,50 @@ std::vector<double> widths_of(const FittingData& fd) {
   return w;
 }
 
+// The gradient features a model's stages use (none without fitting data).
+std::vector<FeatureSpec> specs_of(const Model& model) {
+  std::vector<FeatureSpec> specs;
+  if (!model.fitting) return specs;
+  for (const auto& s : model.fitting->stages)
+    if (s.features.has_gradient() && std::find(specs.begin(), specs.end(), s.features) == specs.end())
+      specs.push_back(s.features);
+  return specs;
+}
+
+// atan2(y, x) in [-π, π] to within 1e-5 rad, some ten times quicker than
+// std::atan2 (a gradient angle per frame pixel and stage).
+inline float fast_atan2(float y, float x) {
+  const float ax = std::fabs(x), ay = std::fabs(y);
+  const float mx = std::max(ax, ay), mn = std::min(ax, ay);
+  const float a = mn / (mx + 1e-30f);
+  const float s = a * a;
+  float r = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
+  if (ay > ax) r = 1.57079637f - r;
+  if (x < 0) r = 3.14159274f - r;
+  return y < 0 ? -r : r;
+}
+
+// Zero mean and unit variance; false (and zeros) where the spread is under
+// `least_sd`.
+bool standardise(float* v, int n, float least_sd) {
+  Eigen::Map<Eigen::VectorXf> f(v, n);
+  f.array() -= f.mean();
+  const float sd = std::sqrt(f.squaredNorm() / static_cast<float>(std::max(n, 1)));
+  if (!(sd > least_sd)) {
+    f.setZero();
+    return false;
+  }
+  f /= sd;
+  return true;
+}
+
+// Grey values under this spread (half a grey level) have nothing to fit.
+constexpr float kLeastGreySd = 0.5f;
+// Gradient histograms whose spread is under this are treated as flat.
+constexpr float kLeastGradientSd = 1e-3f;
+// A cell is kept when the face covers at least this share of it.
+constexpr double kLeastCellCover = 0.5;
+
 }  // namespace
 
 Shape shape_in_image(const Model& model, const FitState& state) {
@@ -57,15 +101,149 @@ std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const Landma
   return std::make_unique<TextureFrame>(extended, delaunay_triangulation(extended), face_width * extended_width / ref_width);
 }
 
+GradientLayout::GradientLayout(const TextureFrame& frame, int cell, int bins) : bins_(bins) {
+  if (cell < kMinFeatureCell || cell > kMaxFeatureCell || bins < kMinFeatureBins || bins > kMaxFeatureBins)
+    throw std::invalid_argument("gradient feature cells of 1 to 16 pixels and 2 to 36 bins");
+  const int w = frame.width(), h = frame.height();
+  const int cx = (w + cell - 1) / cell, cy = (h + cell - 1) / cell;
+  // Where a frame position's grey comes from: an inside pixel, or the inside
+  // pixel a border pixel copies, or none (-1).
+  std::vector<int> source(static_cast<size_t>(w) * h, -1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) source[static_cast<size_t>(y) * w + x] = frame.index_at(x, y);
+  for (const auto& b : frame.border_fill()) source[static_cast<size_t>(b.y) * w + b.x] = b.source_pixel;
+  const auto at = [&](int x, int y, int self) {
+    if (x < 0 || y < 0 || x >= w || y >= h) return self;
+    const int s = source[static_cast<size_t>(y) * w + x];
+    return s >= 0 ? s : self;
+  };
+  const auto& pixels = frame.pixels();
+  std::vector<double> cover(static_cast<size_t>(cx) * cy, 0.0);
+  struct Spread {
+    int grid[4];
+    float weights[4];
+  };
+  std::vector<Spread> spread(pixels.size());
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const double u = (pixels[k].x + 0.5) / cell - 0.5, v = (pixels[k].y + 0.5) / cell - 0.5;
+    const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
+    const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
+    for (int j = 0; j < 4; ++j) {
+      const int gx = x0 + (j & 1), gy = y0 + (j >> 1);
+      const float wt = ((j & 1) ? fx : 1 - fx) * ((j >> 1) ? fy : 1 - fy);
+      const bool in = gx >= 0 && gy >= 0 && gx < cx && gy < cy;
+      spread[k].grid[j] = in ? gy * cx + gx : -1;
+      spread[k].weights[j] = wt;
+      if (in) cover[static_cast<size_t>(gy) * cx + gx] += wt;
+    }
+  }
+  std::vector<int> index(cover.size(), -1);
+  for (size_t g = 0; g < cover.size(); ++g)
+    if (cover[g] >= kLeastCellCover * cell * cell) index[g] = cell_count_++;
+  taps_.resize(pixels.size());
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const int self = static_cast<int>(k), x = pixels[k].x, y = pixels[k].y;
+    Tap& t = taps_[k];
+    t.left = at(x - 1, y, self);
+    t.right = at(x + 1, y, self);
+    t.up = at(x, y - 1, self);
+    t.down = at(x, y + 1, self);
+    for (int j = 0; j < 4; ++j) {
+      const int g = spread[k].grid[j];
+      t.cells[j] = g >= 0 && index[g] >= 0 ? index[g] : cell_count_;
+      t.weights[j] = spread[k].weights[j];
+    }
+  }
+}
+
+void GradientLayout::histograms(const float* grey, float* out, std::vector<float>& scratch) const {
+  scratch.assign(static_cast<size_t>(cell_count_ + 1) * bins_, 0.0f);
+  float* hist = scratch.data();
+  const float to_bin = static_cast<float>(bins_) / (2 * static_cast<float>(M_PI));
+  for (const Tap& t : taps_) {
+    const float gx = grey[t.right] - grey[t.left], gy = grey[t.down] - grey[t.up];
+    const float m = std::sqrt(gx * gx + gy * gy);
+    float b = (fast_atan2(gy, gx) + static_cast<float>(M_PI)) * to_bin;
+    int b0 = static_cast<int>(b);
+    const float fb = b - static_cast<float>(b0);
+    if (b0 >= bins_) b0 -= bins_;
+    const int b1 = b0 + 1 == bins_ ? 0 : b0 + 1;
+    const float m1 = m * fb, m0 = m - m1;
+    for (int j = 0; j < 4; ++j) {
+      float* c = hist + t.cells[j] * bins_;
+      c[b0] += t.weights[j] * m0;
+      c[b1] += t.weights[j] * m1;
+    }
+  }
+  std::copy(hist, hist + static_cast<size_t>(cell_count_) * bins_, out);
+}
+
+std::string feature_kind_name(FeatureKind kind) {
+  switch (kind) {
+    case FeatureKind::Grey:
+      return "grey";
+    case FeatureKind::Gradient:
+      return "gradient";
+    case FeatureKind::GreyGradient:
+      return "grey+gradient";
+  }
+  return "unknown";
+}
+
+bool parse_feature_kind(const std::string& name, FeatureKind& kind) {
+  for (FeatureKind k : {FeatureKind::Grey, FeatureKind::Gradient, FeatureKind::GreyGradient})
+    if (name == feature_kind_name(k)) {
+      kind = k;
+      return true;
+    }
+  return false;
+}
+
+std::string feature_spec_text(const FeatureSpec& spec) {
+  const std::string cells =
+      "gradient histograms (" + std::to_string(spec.cell) + " px cells, " + std::to_string(spec.bins) + " bins)";
+  switch (spec.kind) {
+    case FeatureKind::Grey:
+      return "grey values";
+    case FeatureKind::Gradient:
+      return cells;
+    case FeatureKind::GreyGradient:
+      return "grey values and " + cells;
+  }
+  return "unknown";
+}
+
+int feature_count(const TextureFrame& frame, const FeatureSpec& spec) {
+  const int grey = spec.kind == FeatureKind::Gradient ? 0 : frame.pixel_count();
+  return grey + (spec.has_gradient() ? GradientLayout(frame, spec.cell, spec.bins).count() : 0);
+}
+
 FeatureSampler::FeatureSampler(const Model& model, const std::vector<double>& feature_widths, double working_face_width,
-                               double outline_margin)
+                               double outline_margin, const std::vector<FeatureSpec>& specs)
     : model_(model), working_face_width_(working_face_width), outline_margin_(outline_margin) {
   const Shape& ref = model.reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
   for (double w : feature_widths) {
     if (!feature_frames_.count(w)) feature_frames_[w] = aam::feature_frame(ref, *model.scheme, w, outline_margin_);
     max_count_ = std::max(max_count_, feature_frames_[w]->pixel_count());
+    for (const FeatureSpec& spec : specs) {
+      if (!spec.has_gradient()) continue;
+      auto& layout = gradient_layouts_[{w, spec.cell, spec.bins}];
+      if (!layout) layout = std::make_unique<GradientLayout>(*feature_frames_[w], spec.cell, spec.bins);
+      max_count_ = std::max(max_count_, count(w, spec));
+    }
   }
+}
+
+const GradientLayout& FeatureSampler::gradient_layout(double width, const FeatureSpec& spec) const {
+  auto it = gradient_layouts_.find({width, spec.cell, spec.bins});
+  if (it == gradient_layouts_.end()) throw std::logic_error("no gradient layout of that width and spec");
+  return *it->second;
+}
+
+int FeatureSampler::count(double feature_width, const FeatureSpec& spec) const {
+  const int grey = spec.kind == FeatureKind::Gradient ? 0 : count(feature_width);
+  return grey + (spec.has_gradient() ? gradient_layout(feature_width, spec).count() : 0);
 }
 
 const TextureFrame& FeatureSampler::feature_frame(double width) const {
@@ -96,14 +274,28 @@ bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double feat
   const int level = wi.prepare(wanted);
   const Shape at = extend_outline(shape_in_image(model_, state), model_.scheme->outline, outline_margin_);
   sample_grey(tf, wi.to_level(at, level), wi.level(level), out);
-  Eigen::Map<Eigen::VectorXf> f(out, tf.pixel_count());
-  f.array() -= f.mean();
-  const float sd = std::sqrt(f.squaredNorm() / static_cast<float>(f.size()));
-  if (!(sd > 0.5f)) {  // less than half a grey level of contrast: nothing to fit
-    f.setZero();
+  return standardise(out, tf.pixel_count(), kLeastGreySd);
+}
+
+bool FeatureSampler::sample(WorkingImage& wi, const FitState& state, double feature_width, const FeatureSpec& spec,
+                            float* out) const {
+  if (!spec.has_gradient()) return sample(wi, state, feature_width, out);
+  const GradientLayout& layout = gradient_layout(feature_width, spec);
+  const int n_grey = count(feature_width);
+  thread_local std::vector<float> grey, scratch;
+  // The grey values go first, where the kind keeps them.
+  float* g = out;
+  if (spec.kind == FeatureKind::Gradient) {
+    grey.resize(static_cast<size_t>(n_grey));
+    g = grey.data();
+  }
+  float* hist = spec.kind == FeatureKind::Gradient ? out : out + n_grey;
+  const bool textured = sample(wi, state, feature_width, g);
+  if (textured) layout.histograms(g, hist, scratch);
+  if (!textured || !standardise(hist, layout.count(), kLeastGradientSd)) {
+    std::fill(out, out + count(feature_width, spec), 0.0f);
     return false;
   }
-  f /= sd;
   return true;
 }
 
@@ -133,10 +325,10 @@ Fitter::Fitter(std::shared_ptr<const Model> model)
       sampler_(*model_,
                model_->fitting ? widths_of(*model_->fitting)
                                : throw std::invalid_argument("the model has no fitting data (train it with aamtool train)"),
-               model_->fitting->working_face_width, model_->fitting->outline_margin) {
+               model_->fitting->working_face_width, model_->fitting->outline_margin, specs_of(*model_)) {
   const FittingData& fd = *model_->fitting;
   for (const auto& s : fd.stages)
-    if (s.weights.rows() != 4 + model_->shape.modes() || s.weights.cols() != sampler_.count(s.feature_width) + 1)
+    if (s.weights.rows() != 4 + model_->shape.modes() || s.weights.cols() != sampler_.count(s.feature_width, s.features) + 1)
       throw std::invalid_argument("a fitting stage does not match the model's shape modes or its frame");
   if (fd.quality.mean.size() != sampler_.count(fd.quality.feature_width) ||
       fd.quality.basis.rows() != fd.quality.mean.size())
@@ -157,7 +349,7 @@ void run_stages(const FeatureSampler& sampler, const std::vector<RegressionStage
                 Eigen::VectorXf& delta, int first, int last) {
   if (last < 0 || last > static_cast<int>(stages.size())) last = static_cast<int>(stages.size());
   for (int s = first; s < last; ++s) {
-    sampler.sample(wi, state, stages[s].feature_width, features.data());
+    sampler.sample(wi, state, stages[s].feature_width, stages[s].features, features.data());
     regression_update(stages[s], features, delta);
     apply_update(delta, limits, state);
   }

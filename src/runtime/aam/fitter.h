@@ -6,6 +6,7 @@
 
 #include <map>
 #include <memory>
+#include <tuple>
 #include <vector>
 
 #include "aam/image_view.h"
@@ -39,14 +40,40 @@ Shape extend_outline(const Shape& shape, const std::vector<int>& outline, double
 std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
                                             double outline_margin);
 
-// Fitting features: grey values sampled at a shape in a texture frame of the
-// extended shape whose face is a given width, from the pyramid level of the
-// working image where the face is closest to that width, normalised to zero
-// mean and unit variance.
+// Where each pixel of a feature frame puts its gradient in the cells of a
+// FeatureKind::Gradient feature (fitting_data.h): its neighbours in the frame,
+// and the four cells nearest it with their weights.
+class GradientLayout {
+ public:
+  GradientLayout(const TextureFrame& frame, int cell, int bins);
+  int cell_count() const { return cell_count_; }
+  int bins() const { return bins_; }
+  int count() const { return cell_count_ * bins_; }
+  // The histograms of the grey values `grey` (one per frame pixel) into
+  // `out` (count() values, not normalised); `scratch` is resized as needed.
+  void histograms(const float* grey, float* out, std::vector<float>& scratch) const;
+
+ private:
+  struct Tap {
+    int left, right, up, down;  // pixel indices of the neighbours (the pixel itself where there is none)
+    int cells[4];               // feature cell indices (cell_count_: a cell left out)
+    float weights[4];
+  };
+  std::vector<Tap> taps_;
+  int cell_count_ = 0;
+  int bins_ = 8;
+};
+
+// Fitting features (FeatureSpec): grey values sampled at a shape in a texture
+// frame of the extended shape whose face is a given width, from the pyramid
+// level of the working image where the face is closest to that width, and
+// what is made of them.
 class FeatureSampler {
  public:
+  // Samples grey features at each of `feature_widths`, and also the gradient
+  // features of `specs` at each of them.
   FeatureSampler(const Model& model, const std::vector<double>& feature_widths, double working_face_width,
-                 double outline_margin);
+                 double outline_margin, const std::vector<FeatureSpec>& specs = {});
 
   // The working image for a fit starting at `start`: the region around the
   // start shape, in grey, shrunk so the face is about the working width.
@@ -55,22 +82,33 @@ class FeatureSampler {
   // The same on any frame: its grey (on Y'CbCr, its luma plane as it is).
   bool prepare(const ImageView& frame, const FitState& start, WorkingImage& wi) const;
 
-  // Features at `state`; false (and zeros) where the image is flat.
+  // Grey features at `state`; false (and zeros) where the image is flat.
   bool sample(WorkingImage& wi, const FitState& state, double feature_width, float* out) const;
+  // Features of `spec` at `state`; false (and zeros) where the image is flat.
+  bool sample(WorkingImage& wi, const FitState& state, double feature_width, const FeatureSpec& spec,
+              float* out) const;
   int count(double feature_width) const { return feature_frame(feature_width).pixel_count(); }
+  int count(double feature_width, const FeatureSpec& spec) const;
   int max_count() const { return max_count_; }
   // The feature frame of a stage (or the quality model) of this width.
   const TextureFrame& feature_frame(double width) const;
   double reference_width() const { return reference_width_; }
 
  private:
+  const GradientLayout& gradient_layout(double width, const FeatureSpec& spec) const;
+
   const Model& model_;
   std::map<double, std::unique_ptr<TextureFrame>> feature_frames_;
+  std::map<std::tuple<double, int, int>, std::unique_ptr<GradientLayout>> gradient_layouts_;
   double reference_width_ = 1;
   double working_face_width_ = 80;
   double outline_margin_ = 0;
   int max_count_ = 0;
 };
+
+// The number of features of `spec` in a frame (fitting_data.h), without
+// building a sampler; for checking stored stages.
+int feature_count(const TextureFrame& frame, const FeatureSpec& spec);
 
 // Buffers of quality_of_features, kept from frame to frame.
 struct QualityBuffers {

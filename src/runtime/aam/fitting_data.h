@@ -5,18 +5,62 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <string>
 #include <vector>
 
 namespace aam {
 
-// One stage of the cascade: features are grey values sampled in a feature
-// frame (fitter.h, feature_frame) `feature_width` pixels wide at the current
-// shape, normalised to zero mean and unit variance; the update is Δ = W [f; 1], with Δ = [a, b, tx, ty, δp]:
-// a similarity (linear parameters, reference-frame units) composed onto the
-// current pose, and a shape-parameter step.
+// What a stage's features are made of (docs/method.md, "Fitting features").
+// Every kind starts from the grey values sampled in the stage's feature frame
+// (fitter.h, feature_frame) at the current shape.
+enum class FeatureKind : uint32_t {
+  // The grey values themselves, normalised to zero mean and unit variance
+  // (the only kind of format version 2 and earlier).
+  Grey = 0,
+  // Orientation histograms of the grey gradient: the frame is cut into square
+  // cells `cell` pixels wide; each pixel's gradient adds its magnitude to
+  // `bins` orientation bins over the full turn (signed: dark-to-light differs
+  // from light-to-dark) of the four cells nearest it, both split linearly
+  // (as SIFT and HOG do). The histograms of the cells the face covers at
+  // least half, normalised to zero mean and unit variance.
+  Gradient = 1,
+  // Both, the grey values first, each part normalised on its own.
+  GreyGradient = 2,
+};
+
+// The cell sizes and bin counts gradient features may have (and a model file
+// may hold).
+constexpr int kMinFeatureCell = 1, kMaxFeatureCell = 16;
+constexpr int kMinFeatureBins = 2, kMaxFeatureBins = 36;
+
+struct FeatureSpec {
+  FeatureKind kind = FeatureKind::Grey;
+  int cell = 3;  // frame pixels (gradient kinds)
+  int bins = 8;  // orientation bins over 360° (gradient kinds)
+
+  bool has_gradient() const { return kind != FeatureKind::Grey; }
+  bool operator==(const FeatureSpec& o) const {
+    return kind == o.kind && (!has_gradient() || (cell == o.cell && bins == o.bins));
+  }
+  bool operator!=(const FeatureSpec& o) const { return !(*this == o); }
+};
+
+// "grey", "gradient", "grey+gradient"; parse_feature_kind reads them back
+// (false for any other name).
+std::string feature_kind_name(FeatureKind kind);
+bool parse_feature_kind(const std::string& name, FeatureKind& kind);
+// For people: "grey values", "gradient histograms (3 px cells, 8 bins)", ...
+std::string feature_spec_text(const FeatureSpec& spec);
+
+// One stage of the cascade: features (FeatureSpec) of a feature frame
+// `feature_width` pixels wide at the current shape; the update is
+// Δ = W [f; 1], with Δ = [a, b, tx, ty, δp]: a similarity (linear parameters,
+// reference-frame units) composed onto the current pose, and a shape-parameter
+// step.
 struct RegressionStage {
   double feature_width = 0;
+  FeatureSpec features;
   Eigen::MatrixXf weights;  // (4 + k_s) × (features + 1); the last column is the bias
 };
 

@@ -41,10 +41,11 @@ uint32_t crc_of(const uint8_t* data, size_t n) {
   return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), data, static_cast<uInt>(n)));
 }
 
-std::vector<uint8_t> container(const char magic[8], const std::vector<std::pair<std::string, ByteWriter>>& sections) {
+std::vector<uint8_t> container(const char magic[8], const std::vector<std::pair<std::string, ByteWriter>>& sections,
+                               uint32_t version = kModelFormatVersion) {
   ByteWriter out;
   out.raw(magic, 8);
-  out.u32(kModelFormatVersion);
+  out.u32(version);
   out.u32(static_cast<uint32_t>(sections.size()));
   uint64_t total = kHeaderSize;
   for (const auto& s : sections) total += kSectionHeaderSize + s.second.bytes().size();
@@ -244,7 +245,16 @@ std::vector<DetectorCalibration> read_detector_calibrations(ByteReader& r, uint3
   return list;
 }
 
-void write_fitting(ByteWriter& w, const FittingData& fd) {
+// The lowest format version that holds `fd`: 3 where a stage's features are
+// not grey values, else 2 (so that a file of grey features is the same as
+// before version 3 and older builds still read it).
+uint32_t version_for(const FittingData& fd) {
+  for (const auto& s : fd.stages)
+    if (s.features.kind != FeatureKind::Grey) return kModelFormatVersion;
+  return kOldestWrittenFormatVersion;
+}
+
+void write_fitting(ByteWriter& w, const FittingData& fd, uint32_t version) {
   w.f64(fd.working_face_width);
   w.f64(fd.outline_margin);
   w.f64(fd.shape_limit);
@@ -254,6 +264,11 @@ void write_fitting(ByteWriter& w, const FittingData& fd) {
   w.u32(static_cast<uint32_t>(fd.stages.size()));
   for (const auto& s : fd.stages) {
     w.f64(s.feature_width);
+    if (version >= 3) {
+      w.u32(static_cast<uint32_t>(s.features.kind));
+      w.u32(static_cast<uint32_t>(s.features.cell));
+      w.u32(static_cast<uint32_t>(s.features.bins));
+    }
     w.matrix(s.weights);
   }
   const QualityModel& q = fd.quality;
@@ -274,12 +289,35 @@ void check_range(double v, double lo, double hi, const std::string& what) {
 // against it: refuse first a frame far larger than the features stored for
 // it, so that building costs no more than the file's size warrants.
 void check_feature_count(const ReferenceFrame& reference_frame, double width, Eigen::Index features,
-                         const std::string& what) {
+                         const std::string& what, const FeatureSpec& spec = FeatureSpec()) {
   check_range(width, 8, 512, "feature frame width");
-  const double least = 0.5 * triangulated_area(reference_frame, width);
+  const double area = triangulated_area(reference_frame, width);
+  // Grey values: one per pixel; gradient histograms: `bins` per cell of
+  // cell² pixels.
+  double per_pixel = spec.kind == FeatureKind::Gradient ? 0.0 : 1.0;
+  if (spec.has_gradient()) per_pixel += static_cast<double>(spec.bins) / (spec.cell * spec.cell);
+  const double least = 0.5 * area * per_pixel;
   if (static_cast<double>(features) < least)
     throw FormatError(what + " has " + std::to_string(features) + " features, its frame of width " +
-                      std::to_string(width) + " has about " + std::to_string(static_cast<long>(2 * least)) + " pixels");
+                      std::to_string(width) + " has about " + std::to_string(static_cast<long>(area)) + " pixels");
+}
+
+// A stage's feature kind, cell and bins (version 3).
+FeatureSpec read_feature_spec(ByteReader& r, const std::string& what) {
+  FeatureSpec spec;
+  const uint32_t kind = r.u32();
+  if (kind > static_cast<uint32_t>(FeatureKind::GreyGradient)) throw FormatError(what + ": unknown feature kind");
+  spec.kind = static_cast<FeatureKind>(kind);
+  const uint32_t cell = r.u32(), bins = r.u32();
+  if (spec.has_gradient()) {
+    if (cell < static_cast<uint32_t>(kMinFeatureCell) || cell > static_cast<uint32_t>(kMaxFeatureCell))
+      throw FormatError(what + ": gradient cell size out of range");
+    if (bins < static_cast<uint32_t>(kMinFeatureBins) || bins > static_cast<uint32_t>(kMaxFeatureBins))
+      throw FormatError(what + ": gradient bin count out of range");
+    spec.cell = static_cast<int>(cell);
+    spec.bins = static_cast<int>(bins);
+  }
+  return spec;
 }
 
 FittingData read_fitting(ByteReader& r, const ReferenceFrame& reference_frame, const LandmarkScheme& scheme,
@@ -296,26 +334,29 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& reference_frame, c
   fd.validation_error = r.f64();
   const uint32_t n_stages = r.u32();
   if (n_stages == 0 || n_stages > 64) throw FormatError("implausible number of fitting stages " + std::to_string(n_stages));
-  std::map<double, int> pixels_of_width;
-  auto pixels = [&](double width) {
+  std::map<double, std::unique_ptr<TextureFrame>> frame_of_width;
+  auto frame = [&](double width) -> const TextureFrame& {
     check_range(width, 8, 512, "feature frame width");
-    auto it = pixels_of_width.find(width);
-    if (it != pixels_of_width.end()) return it->second;
-    try {
-      const int n = feature_frame(reference_frame.reference_shape, scheme, width, fd.outline_margin)->pixel_count();
-      pixels_of_width[width] = n;
-      return n;
-    } catch (const std::invalid_argument& e) {
-      throw FormatError(e.what());
+    auto& f = frame_of_width[width];
+    if (!f) {
+      try {
+        f = feature_frame(reference_frame.reference_shape, scheme, width, fd.outline_margin);
+      } catch (const std::invalid_argument& e) {
+        throw FormatError(e.what());
+      }
     }
+    return *f;
   };
+  auto pixels = [&](double width) { return frame(width).pixel_count(); };
   for (uint32_t k = 0; k < n_stages; ++k) {
     RegressionStage s;
+    const std::string what = "fitting stage " + std::to_string(k);
     s.feature_width = r.f64();
+    if (version >= 3) s.features = read_feature_spec(r, what);
     s.weights = r.matrix<float>();
-    check_feature_count(reference_frame, s.feature_width, std::max<Eigen::Index>(0, s.weights.cols() - 1),
-                        "fitting stage " + std::to_string(k));
-    const int n = pixels(s.feature_width);
+    check_feature_count(reference_frame, s.feature_width, std::max<Eigen::Index>(0, s.weights.cols() - 1), what,
+                        s.features);
+    const int n = feature_count(frame(s.feature_width), s.features);
     if (s.weights.rows() != 4 + shape_modes || s.weights.cols() != n + 1)
       throw FormatError("fitting stage " + std::to_string(k) + " is " + std::to_string(s.weights.rows()) + "x" +
                         std::to_string(s.weights.cols()) + ", expected " + std::to_string(4 + shape_modes) + "x" +
@@ -550,11 +591,13 @@ std::vector<uint8_t> serialise_model(const Model& model) {
   write_pca_part(sections[3].second, model.texture.basis, model.texture.variances, model.texture.total_variance);
   sections[4].first = "COMB";
   write_pca_part(sections[4].second, model.combined.basis, model.combined.variances, model.combined.total_variance);
+  uint32_t version = kOldestWrittenFormatVersion;
   if (model.fitting) {
+    version = version_for(*model.fitting);
     sections.emplace_back("FITD", ByteWriter());
-    write_fitting(sections.back().second, *model.fitting);
+    write_fitting(sections.back().second, *model.fitting, version);
   }
-  return container(kModelMagic, sections);
+  return container(kModelMagic, sections, version);
 }
 
 Model parse_model(const uint8_t* data, size_t size, const std::string& name) {
@@ -576,7 +619,7 @@ void save_frame(const ReferenceFrame& reference_frame, const std::string& path) 
   std::vector<std::pair<std::string, ByteWriter>> sections(1);
   sections[0].first = "FRAM";
   write_frame(sections[0].second, reference_frame);
-  write_file_atomically(container(kFrameMagic, sections), path);
+  write_file_atomically(container(kFrameMagic, sections, kOldestWrittenFormatVersion), path);
 }
 
 ReferenceFrame load_frame(const std::string& path) {

@@ -22,8 +22,13 @@ class ModelFileError : public std::runtime_error {
 };
 
 // Version 2: the fitting data holds a list of detector calibrations (version
-// 1, still read, held one cascade's).
-constexpr uint32_t kModelFormatVersion = 2;
+// 1, still read, held one cascade's). Version 3: each fitting stage says what
+// its features are (FeatureSpec; grey values before). A model is written in
+// the lowest version that holds it: 2 while all its stages use grey values
+// (and frame files are 2), so that older builds still read them.
+constexpr uint32_t kModelFormatVersion = 3;
+constexpr uint32_t kOldestWrittenFormatVersion = 2;
+
 
 // Writes atomically: the file is written beside `path` and renamed over it,
 // so a failed save never leaves a partial file behind.

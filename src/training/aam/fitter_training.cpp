@@ -303,7 +303,8 @@ struct FittingProblem {
   FittingProblem(const Model& the_model, const FittingTrainingSet& set, const FitterTrainingOptions& options)
       : model(the_model),
         crops(set.crops()),
-        sampler(the_model, sampled_widths(options), options.working_face_width, options.outline_margin),
+        sampler(the_model, sampled_widths(options), options.working_face_width, options.outline_margin,
+                {options.features}),
         limits(options.shape_limit * the_model.shape.variances.cwiseSqrt()),
         threads(options.threads) {
     truth.resize(crops.size());
@@ -405,7 +406,7 @@ RegressionStage learn_stage(const FittingProblem& problem, std::vector<Sample>& 
                             const FitterTrainingOptions& options, int stage_number) {
   const int n_samples = static_cast<int>(samples.size());
   const int k = problem.model.shape.modes();
-  const int f = problem.sampler.count(width);
+  const int f = problem.sampler.count(width, options.features);
   RowMatrixF X(n_samples, f), Y(n_samples, kPoseParams + k);
   parallel_for(
       n_samples,
@@ -416,7 +417,7 @@ RegressionStage learn_stage(const FittingProblem& problem, std::vector<Sample>& 
           Y.row(s).setZero();
           return;
         }
-        problem.sampler.sample(smp.wi, smp.state, width, X.row(s).data());
+        problem.sampler.sample(smp.wi, smp.state, width, options.features, X.row(s).data());
         const FitState& goal = problem.truth[smp.crop];
         Y.row(s).head<kPoseParams>() =
             similarity_params(smp.state.pose.inverse().compose(goal.pose)).cast<float>().transpose();
@@ -426,6 +427,7 @@ RegressionStage learn_stage(const FittingProblem& problem, std::vector<Sample>& 
   report_progress(options, "learning fitting stage", stage_number, static_cast<int>(options.stage_widths.size()));
   RegressionStage stage;
   stage.feature_width = width;
+  stage.features = options.features;
   stage.weights = ridge_regression(X, Y, options.ridge);
   parallel_for(
       n_samples,

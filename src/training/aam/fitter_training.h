@@ -23,6 +23,9 @@ struct FitterTrainingOptions {
   // Feature frame width of each stage, coarse to fine.
   std::vector<double> stage_widths = {24, 32, 40, 48, 48, 48};
   int samples_per_image = 20;
+  // What every stage's features are (fitting_data.h, FeatureSpec). The
+  // fit-quality model always uses grey values.
+  FeatureSpec features;
   // Also learn from left-right mirrored copies of the images.
   bool mirror = false;
   // Also learn from the images shrunk by these factors (each < 1), so that a
