@@ -28,6 +28,9 @@ test_env.set('AAMFACESWAP_MODEL_DIR', models_source_dir)
 make_synthetic_dataset = executable('make_synthetic_dataset', 'tools/make_synthetic_dataset.cpp',
   dependencies : [test_support_dep, gtest_nomain_dep])
 test_env.set('MAKE_SYNTHETIC_DATASET', make_synthetic_dataset.full_path())
+# Experiments with the fitting features and training on HELEN (not a test).
+fit_experiment = executable('fit_experiment', 'tools/fit_experiment.cpp',
+  dependencies : [test_support_dep, gtest_nomain_dep])
 
 # The judge of identity removal: a face recogniser the project did not write
 # (ONNX networks from npm, read by OpenCV's dnn module). OpenCV only, none of
