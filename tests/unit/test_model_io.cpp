@@ -438,7 +438,9 @@ TEST(ModelFile, GradientFeatureStagesAreStoredAndGreyModelsStayVersion2) {
     std::memcpy(&v, bytes.data() + 8, 4);
     return v;
   };
-  const Model& shipped = *testing_support::shipped_model("generic-ibug68.aam");
+  // (A shipped model of grey features: the person-specific ones.)
+  const Model& shipped = *testing_support::shipped_model("franck-ibug68.aam");
+  ASSERT_FALSE(shipped.fitting->stages[0].features.has_gradient());
   EXPECT_EQ(version_of(serialise_model(shipped)), kOldestWrittenFormatVersion);
   EXPECT_EQ(version_of(serialise_model(small_model())), kOldestWrittenFormatVersion);
   Model m = shipped;
