@@ -25,6 +25,11 @@ if get_option('fuzzing')
 endif
 # GCC 12 reports false positives inside Eigen's fixed-size SVD.
 add_project_arguments(cpp.get_supported_arguments('-Wno-maybe-uninitialized'), language : 'cpp')
+# Floating-point exception flags are never read, so a branch-free choice
+# between two computed values may be made in SIMD lanes (the gradient
+# features' angle loop, fitter.cpp). Values are unchanged: this allows no
+# reassociation and no other rounding.
+add_project_arguments(cpp.get_supported_arguments('-fno-trapping-math'), language : 'cpp')
 
 gst_req = '>= 1.20'
 gst_dep = dependency('gstreamer-1.0', version : gst_req)

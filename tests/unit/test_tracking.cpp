@@ -125,6 +125,52 @@ TEST(FeatureSampling, GradientHistogramsPutARampIntoItsOrientationBin) {
   EXPECT_THROW(GradientLayout(*frame, kMaxFeatureCell + 1, 8), std::invalid_argument);
 }
 
+// The orientation is worked out in SIMD lanes, runs of pixels at a time, by a
+// polynomial folded into each octant: a ramp at any angle, on either side of
+// every octant boundary and of the ±180° wrap, must put its mass into the
+// two bins around that angle in the share its position between them gives,
+// and twice as steep a ramp twice the mass.
+TEST(FeatureSampling, GradientHistogramsFollowTheAngleInEveryOctant) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  // Wide enough for several runs of pixels and a partial last one.
+  const std::unique_ptr<TextureFrame> frame =
+      feature_frame(m.reference_frame.reference_shape, *m.scheme, 64, m.fitting->outline_margin);
+  ASSERT_GT(frame->pixel_count(), 600);
+  const int bins = 8;
+  const GradientLayout layout(*frame, 3, bins);
+  std::vector<float> scratch;
+  for (int k = 0; k < 32; ++k) {
+    // 1° either side of each multiple of 22.5°: both sides of every bin centre and octant boundary.
+    const double degrees = -180.0 + 11.25 * k + (k % 2 ? -1.0 : 1.0);
+    const double theta = degrees * M_PI / 180;
+    std::vector<float> hist[2];
+    for (int steep : {0, 1}) {
+      std::vector<float> grey;
+      for (const auto& p : frame->pixels())
+        grey.push_back(static_cast<float>((1 + steep) * (std::cos(theta) * p.x + std::sin(theta) * p.y)));
+      hist[steep].resize(layout.count());
+      layout.histograms(grey.data(), hist[steep].data(), scratch);
+    }
+    const double position = (theta + M_PI) * bins / (2 * M_PI);
+    const int lower = static_cast<int>(std::floor(position)) % bins, upper = (lower + 1) % bins;
+    const double upper_share = position - std::floor(position);
+    double in_lower = 0, in_upper = 0, total = 0, steep_total = 0;
+    for (int c = 0; c < layout.cell_count(); ++c) {
+      in_lower += hist[0][c * bins + lower];
+      in_upper += hist[0][c * bins + upper];
+      for (int b = 0; b < bins; ++b) {
+        total += hist[0][c * bins + b];
+        steep_total += hist[1][c * bins + b];
+      }
+    }
+    ASSERT_GT(total, 0.0);
+    EXPECT_GT((in_lower + in_upper) / total, 0.9) << degrees << "°";
+    EXPECT_NEAR(in_upper / (in_lower + in_upper), upper_share, 0.03) << degrees << "°";
+    EXPECT_NEAR(steep_total / total, 2.0, 1e-3) << degrees << "°";
+  }
+}
+
 TEST(FeatureSampling, GradientFeaturesAreNormalisedAndIgnoreBrightnessAndContrast) {
   const auto model = synthetic_model();
   const Model& m = *model;

@@ -29,19 +29,6 @@ std::vector<FeatureSpec> specs_of(const Model& model) {
   return specs;
 }
 
-// atan2(y, x) in [-π, π] to within 1e-5 rad, some ten times quicker than
-// std::atan2 (a gradient angle per frame pixel and stage).
-inline float fast_atan2(float y, float x) {
-  const float ax = std::fabs(x), ay = std::fabs(y);
-  const float mx = std::max(ax, ay), mn = std::min(ax, ay);
-  const float a = mn / (mx + 1e-30f);
-  const float s = a * a;
-  float r = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
-  if (ay > ax) r = 1.57079637f - r;
-  if (x < 0) r = 3.14159274f - r;
-  return y < 0 ? -r : r;
-}
-
 // Zero mean and unit variance; false (and zeros) where the spread is under
 // `least_sd`.
 bool standardise(float* v, int n, float least_sd) {
@@ -119,10 +106,6 @@ GradientLayout::GradientLayout(const TextureFrame& frame, int cell, int bins) : 
   };
   const auto& pixels = frame.pixels();
   std::vector<double> cover(static_cast<size_t>(cx) * cy, 0.0);
-  struct Spread {
-    int grid[4];
-    float weights[4];
-  };
   std::vector<Spread> spread(pixels.size());
   for (size_t k = 0; k < pixels.size(); ++k) {
     const double u = (pixels[k].x + 0.5) / cell - 0.5, v = (pixels[k].y + 0.5) / cell - 0.5;
@@ -132,7 +115,7 @@ GradientLayout::GradientLayout(const TextureFrame& frame, int cell, int bins) : 
       const int gx = x0 + (j & 1), gy = y0 + (j >> 1);
       const float wt = ((j & 1) ? fx : 1 - fx) * ((j >> 1) ? fy : 1 - fy);
       const bool in = gx >= 0 && gy >= 0 && gx < cx && gy < cy;
-      spread[k].grid[j] = in ? gy * cx + gx : -1;
+      spread[k].cells[j] = in ? gy * cx + gx : -1;  // a grid cell for now
       spread[k].weights[j] = wt;
       if (in) cover[static_cast<size_t>(gy) * cx + gx] += wt;
     }
@@ -140,39 +123,81 @@ GradientLayout::GradientLayout(const TextureFrame& frame, int cell, int bins) : 
   std::vector<int> index(cover.size(), -1);
   for (size_t g = 0; g < cover.size(); ++g)
     if (cover[g] >= kLeastCellCover * cell * cell) index[g] = cell_count_++;
-  taps_.resize(pixels.size());
-  for (size_t k = 0; k < pixels.size(); ++k) {
+  for (Spread& sp : spread)
+    for (int& c : sp.cells) c = c >= 0 && index[c] >= 0 ? index[c] : cell_count_;
+  spread_ = std::move(spread);
+  const size_t n = pixels.size();
+  for (auto* v : {&neighbours_.left, &neighbours_.right, &neighbours_.up, &neighbours_.down}) v->resize(n);
+  for (size_t k = 0; k < n; ++k) {
     const int self = static_cast<int>(k), x = pixels[k].x, y = pixels[k].y;
-    Tap& t = taps_[k];
-    t.left = at(x - 1, y, self);
-    t.right = at(x + 1, y, self);
-    t.up = at(x, y - 1, self);
-    t.down = at(x, y + 1, self);
-    for (int j = 0; j < 4; ++j) {
-      const int g = spread[k].grid[j];
-      t.cells[j] = g >= 0 && index[g] >= 0 ? index[g] : cell_count_;
-      t.weights[j] = spread[k].weights[j];
-    }
+    neighbours_.left[k] = at(x - 1, y, self);
+    neighbours_.right[k] = at(x + 1, y, self);
+    neighbours_.up[k] = at(x, y - 1, self);
+    neighbours_.down[k] = at(x, y + 1, self);
   }
 }
 
 void GradientLayout::histograms(const float* grey, float* out, std::vector<float>& scratch) const {
-  scratch.assign(static_cast<size_t>(cell_count_ + 1) * bins_, 0.0f);
+  // Runs of kRun pixels: their gradients are gathered, turned into magnitude
+  // and orientation bin in SIMD lanes (Eigen arrays, no branches), then
+  // spread into the cells one pixel at a time.
+  constexpr int kRun = 256;
+  const size_t hist_size = static_cast<size_t>(cell_count_ + 1) * bins_;
+  scratch.assign(hist_size + 4 * kRun, 0.0f);
   float* hist = scratch.data();
+  float* const gx = hist + hist_size;
+  float* const gy = gx + kRun;
+  float* const m0 = gy + kRun;
+  float* const m1 = m0 + kRun;
+  alignas(16) int b0[kRun];
   const float to_bin = static_cast<float>(bins_) / (2 * static_cast<float>(M_PI));
-  for (const Tap& t : taps_) {
-    const float gx = grey[t.right] - grey[t.left], gy = grey[t.down] - grey[t.up];
-    const float m = std::sqrt(gx * gx + gy * gy);
-    float b = (fast_atan2(gy, gx) + static_cast<float>(M_PI)) * to_bin;
-    int b0 = static_cast<int>(b);
-    const float fb = b - static_cast<float>(b0);
-    if (b0 >= bins_) b0 -= bins_;
-    const int b1 = b0 + 1 == bins_ ? 0 : b0 + 1;
-    const float m1 = m * fb, m0 = m - m1;
-    for (int j = 0; j < 4; ++j) {
-      float* c = hist + t.cells[j] * bins_;
-      c[b0] += t.weights[j] * m0;
-      c[b1] += t.weights[j] * m1;
+  const int n = static_cast<int>(spread_.size());
+  for (int first = 0; first < n; first += kRun) {
+    const int run = std::min(kRun, n - first);
+    const int* left = neighbours_.left.data() + first;
+    const int* right = neighbours_.right.data() + first;
+    const int* up = neighbours_.up.data() + first;
+    const int* down = neighbours_.down.data() + first;
+    for (int i = 0; i < run; ++i) {
+      gx[i] = grey[right[i]] - grey[left[i]];
+      gy[i] = grey[down[i]] - grey[up[i]];
+    }
+    // atan2(y, x) to within 2e-4 rad, some ten times quicker than std::atan2
+    // (a gradient angle per frame pixel and stage): a polynomial in the
+    // ratio of the smaller component to the larger, folded into its octant.
+    for (int i = 0; i < run; ++i) {
+      const float ax = std::fabs(gx[i]), ay = std::fabs(gy[i]);
+      const float mx = ax < ay ? ay : ax, mn = ax < ay ? ax : ay;
+      const float a = mn / (mx + 1e-30f);
+      const float s = a * a;
+      // Each arm is worked out before the choice: arithmetic in only one arm
+      // is a branch to a compiler that keeps floating-point traps exact.
+      const float r0 = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
+      const float steep = 1.57079637f - r0;
+      const float r1 = ay > ax ? steep : r0;
+      const float back = 3.14159274f - r1;
+      const float r2 = gx[i] < 0 ? back : r1;
+      const float r = gy[i] < 0 ? -r2 : r2;
+      const float b = (r + static_cast<float>(M_PI)) * to_bin;
+      b0[i] = static_cast<int>(b);
+      m1[i] = b - static_cast<float>(b0[i]);  // the upper bin's share, for now
+    }
+    const Eigen::Map<const Eigen::ArrayXf> x(gx, run), y(gy, run);
+    Eigen::Map<Eigen::ArrayXf> lower_share(m0, run), upper_share(m1, run);
+    lower_share = (x * x + y * y).sqrt();  // the magnitude, for now
+    upper_share *= lower_share;
+    lower_share -= upper_share;
+    for (int i = 0; i < run; ++i) {
+      int lower = b0[i];
+      if (lower >= bins_) lower -= bins_;
+      const int upper = lower + 1 == bins_ ? 0 : lower + 1;
+      const Spread& sp = spread_[static_cast<size_t>(first + i)];
+      const float to_lower = m0[i], to_upper = m1[i];
+      for (int j = 0; j < 4; ++j) {
+        float* c = hist + sp.cells[j] * bins_;
+        c[lower] += sp.weights[j] * to_lower;
+        c[upper] += sp.weights[j] * to_upper;
+      }
     }
   }
   std::copy(hist, hist + static_cast<size_t>(cell_count_) * bins_, out);

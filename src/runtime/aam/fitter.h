@@ -54,12 +54,18 @@ class GradientLayout {
   void histograms(const float* grey, float* out, std::vector<float>& scratch) const;
 
  private:
-  struct Tap {
-    int left, right, up, down;  // pixel indices of the neighbours (the pixel itself where there is none)
-    int cells[4];               // feature cell indices (cell_count_: a cell left out)
+  // Kept apart (not one struct per pixel) so that the gradient arithmetic
+  // between gathering the neighbours and spreading into the cells runs on
+  // whole runs of pixels at once, in SIMD lanes.
+  struct Neighbours {
+    std::vector<int> left, right, up, down;  // pixel indices (the pixel itself where there is none)
+  };
+  struct Spread {
+    int cells[4];  // feature cell indices (cell_count_: a cell left out)
     float weights[4];
   };
-  std::vector<Tap> taps_;
+  Neighbours neighbours_;
+  std::vector<Spread> spread_;
   int cell_count_ = 0;
   int bins_ = 8;
 };
