@@ -324,6 +324,20 @@ TEST(ColourMatching, AGreyPhotoGetsAGreyFace) {
     EXPECT_LT(max_chroma(mapped), 0.01) << "matching " << static_cast<int>(how);
     EXPECT_NEAR(mapped.mean(), under.mean(), 0.02) << "brightness matched";
   }
+  // A toned (sepia) greyscale photo: a tint shared by every pixel, no
+  // variation across the grey axis. In full the face takes the tint (within
+  // its bound) and one hue: none of its own reds and browns are left to turn
+  // blue or green against the tint.
+  ColourPairs toned = under;
+  toned.rowwise() += Eigen::RowVector3d(0.03, 0.01, -0.04);
+  {
+    const ColourMap m = matched_colour(face, toned, ColourBounds(), ColourMatch::Full);
+    const ColourPairs mapped = (face * m.linear.transpose()).rowwise() + m.translation.transpose();
+    const ColourPairs strays = mapped.rowwise() - mapped.colwise().mean();
+    EXPECT_LT(max_chroma(strays), 0.01) << "one hue on a toned photo";
+    EXPECT_NEAR(chroma_variation_ratio(face, toned), 0.0, 1e-9);
+    EXPECT_GT(saturation_ratio(face, toned), 0.1) << "the tint alone has saturation";
+  }
   // On a colour photo of the same colourfulness the saturation stays.
   const ColourMap same = matched_colour(face, face, ColourBounds(), ColourMatch::Full);
   EXPECT_NEAR((same.linear - Eigen::Matrix3d::Identity()).norm(), 0, 1e-6);

@@ -145,6 +145,18 @@ double saturation_ratio(const ColourPairs& face, const ColourPairs& under) {
   return std::sqrt(spread(under) / face_spread);
 }
 
+double chroma_variation_ratio(const ColourPairs& face, const ColourPairs& under) {
+  // Each row's chroma less the mean chroma: how the colours vary across the
+  // grey axis, whatever tint they share.
+  const auto spread = [](const ColourPairs& c) {
+    const ColourPairs centred = c.rowwise() - c.colwise().mean();
+    return (centred.colwise() - centred.rowwise().mean()).squaredNorm() / std::max<Eigen::Index>(1, c.rows());
+  };
+  const double face_spread = spread(face);
+  if (!(face_spread > 1e-10)) return 1.0;
+  return std::sqrt(spread(under) / face_spread);
+}
+
 ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
                          ColourMatch how) {
   if (face.rows() != under.rows() || face.rows() == 0 || !face.allFinite() || !under.allFinite()) return ColourMap();
@@ -179,10 +191,13 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
   }
   similarity = bounded_colour(similarity, face_mean, bounds);
   // A similarity keeps the face's colourfulness: the saturation of what lies
-  // under it is matched after, about where the face's mean colour went.
+  // under it is matched after, about where the face's mean colour went. The
+  // tint of that mean is the bounded shift's; what the gain scales is how
+  // far colours stray from it, so that is what is compared (a toned
+  // greyscale photo has a tint but no variation, and gets a face of one hue).
   ColourPairs mapped;
   similarity.apply(face, mapped);
-  const double saturation = std::clamp(saturation_ratio(mapped, under), 0.0, bounds.max_saturation);
+  const double saturation = std::clamp(chroma_variation_ratio(mapped, under), 0.0, bounds.max_saturation);
   return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
 }
 

@@ -53,6 +53,9 @@ using ColourPairs = SimilarityTransform<3>::Points;  // one RGB colour per row, 
 // How much more saturated the colours `under` are than `face`: the ratio of
 // their root-mean-square distances from the grey axis (1 when `face` is grey).
 double saturation_ratio(const ColourPairs& face, const ColourPairs& under);
+// The same for how far the colours stray from their own mean colour across
+// the grey axis: 1 when `face` does not; a shared tint does not count.
+double chroma_variation_ratio(const ColourPairs& face, const ColourPairs& under);
 
 // How a face's colours are matched to what lies under it: in full (the
 // bounded similarity, then the saturation), or, for a fit in doubt whose
