@@ -82,6 +82,41 @@ TEST(FaceSwap, ReplacesTheTrackedFaceAndNothingElse) {
   EXPECT_GT(t.transfer_ms + t.composite.render_ms, 0.0);
 }
 
+// A fit from the detector's box whose starts agree is vouched for, so its
+// colours are matched in full (tint too) even when its quality alone would
+// leave it in doubt; with one start nothing vouches for it, and it takes
+// only brightness and contrast from the skin under it. Every fit is put in
+// doubt here by a verification margin of 1.
+TEST(FaceSwap, AFitWhoseStartsAgreeTakesTheTintOfTheSkinUnderIt) {
+  const auto source = shipped_model("generic-ibug68.aam"), target = shipped_model("franck-ibug68.aam");
+  cv::Mat warm = face_frame(*source, {640, 480}, 90, {330, 250});
+  warm.forEach<cv::Vec3b>([](cv::Vec3b& p, const int*) {
+    p[0] = cv::saturate_cast<uint8_t>(0.6 * p[0]);
+    p[2] = cv::saturate_cast<uint8_t>(1.2 * p[2] + 20);
+  });
+  double warmth[2] = {0, 0};  // mean red minus blue over the middle of the pasted face
+  for (int starts : {5, 1}) {
+    SwapOptions o = synchronous();
+    o.tracker.box_starts = starts;
+    o.tracker.verify_margin = 1.0;
+    FaceSwapper swapper(source, target, o);
+    cv::Mat frame = warm.clone();
+    const std::vector<FaceReport>& faces = swapper.process(frame, PixelLayout::bgr());
+    ASSERT_EQ(faces.size(), 1u);
+    ASSERT_EQ(faces[0].outcome, FaceOutcome::Swapped) << starts << " starts";
+    const Shape& l = faces[0].landmarks;
+    const double x0 = l.col(0).minCoeff(), x1 = l.col(0).maxCoeff(), y0 = l.col(1).minCoeff(), y1 = l.col(1).maxCoeff();
+    const cv::Rect middle(cv::Point(static_cast<int>(x0 + 0.3 * (x1 - x0)), static_cast<int>(y0 + 0.3 * (y1 - y0))),
+                          cv::Point(static_cast<int>(x1 - 0.3 * (x1 - x0)), static_cast<int>(y1 - 0.3 * (y1 - y0))));
+    const cv::Scalar mean = cv::mean(frame(middle));
+    warmth[starts == 5 ? 0 : 1] = mean[2] - mean[0];
+  }
+  const cv::Scalar skin = cv::mean(warm(cv::Rect(300, 220, 60, 60)));
+  // Matched in full, the face takes on much of the skin's warmth; cautiously, none of it.
+  EXPECT_GT(warmth[0], warmth[1] + 0.3 * (skin[2] - skin[0] - warmth[1])) << "full " << warmth[0] << ", cautious "
+                                                                          << warmth[1] << ", skin " << skin[2] - skin[0];
+}
+
 TEST(FaceSwap, FramesWithoutAFaceAreLeftBitIdentical) {
   SwapOptions o = synchronous();
   o.conceal = ConcealMode::Blur;

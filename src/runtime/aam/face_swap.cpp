@@ -262,8 +262,12 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   const Shape& head = onto_scene ? scaled_shape_ : r.landmarks;
   CompositeState& composite = onto_scene ? scene_composite_ : state.composite;
   // A fit in doubt is drawn with the colours it had: what lies under it may
-  // not be its face.
-  const bool in_doubt = r.quality < tracker_.threshold() + options_.tracker.verify_margin;
+  // not be its face. A fit from the detector's box whose starts ended on the
+  // same face is not in doubt whatever its quality: that agreement is what
+  // vouches for it (a still photo's faces are all such fits, and matched
+  // cautiously they kept a pale target face on tanned or warm-lit skin).
+  const bool starts_vouch = r.detected && r.starts_agree && options_.tracker.box_starts > 1;
+  const bool in_doubt = r.quality < tracker_.threshold() + options_.tracker.verify_margin && !starts_vouch;
   const cv::Rect drawn =
       target.compositor.draw(synth_shape_, synth_texture_, head, weights_, frame, composite, !in_doubt);
   timings_.composite += target.compositor.timings();
