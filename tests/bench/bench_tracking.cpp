@@ -69,19 +69,7 @@ int main() {
   const auto generic200 =
       std::make_shared<const Model>(train_tracking_model(scheme_by_name("ibug68"), h_train, generic_fitting, 0, true));
   Tracker still_tracker(generic200);
-  std::vector<double> still_errors;
-  int misses = 0;
-  for (const auto& im : h_test) {
-    const cv::Mat img = cv::imread(im.image_path);
-    const auto boxes = still_tracker.detector().detect(img, PixelLayout::bgr());
-    const cv::Rect* box = box_of_face(boxes, im.shape);
-    if (!box) {
-      ++misses;
-      continue;
-    }
-    const TrackResult& r = still_tracker.fit_box(img, PixelLayout::bgr(), *box);
-    still_errors.push_back(normalised_error(scheme_by_name("ibug68"), shape_in_image(*generic200, r.state), im.shape));
-  }
+  const StillsResult stills = fit_stills(still_tracker, h_test);
 
   // Speed and following on the webcam video (decoded), with a generic model of all of HELEN.
   const auto generic = std::make_shared<const Model>(train_tracking_model(scheme_by_name("ibug68"), helen, generic_fitting, 0, true));
@@ -111,8 +99,8 @@ int main() {
   print_accuracy("Talking Face 450-599, person-specific", tf_run.errors, tf_run.lost);
   std::printf("    [mean <= 0.010, max <= 0.03, no failures]; %d shape modes chosen by validation\n",
               franck->shape.modes());
-  print_accuracy("HELEN 200-249 stills, generic (unseen)", still_errors, 0);
-  std::printf("    [mean <= 0.08]; detector misses %d of %zu\n", misses, h_test.size());
+  print_accuracy("HELEN 200-249 stills, generic (unseen)", stills.errors, 0);
+  std::printf("    [mean <= 0.08]; detector misses %d of %zu\n", stills.misses, h_test.size());
   print_accuracy("webcam_cap12 vs dlib landmarks, generic", cam.errors, cam.lost);
   std::printf("    (the dlib landmarks are machine-made, not ground truth)\n");
   std::printf("\nSpeed on one core [tracking step <= 0.5 ms median, detection <= 10 ms]\n");

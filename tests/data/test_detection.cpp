@@ -98,27 +98,15 @@ TEST(Detection, AModelCalibratedForTheCnnFitsFromItsBoxes) {
   // Errors per test image (-1: the detector missed it), to compare on the
   // faces both find.
   std::map<std::string, std::vector<double>> error_of;
+  const std::vector<TrainingImage> test(helen().begin() + 200, helen().end());
   for (const char* name : {kCnnDetector, kHaarCascade}) {
-    std::vector<double>& per_image = error_of[name];
     TrackerOptions o;
     o.detector = name;
     Tracker tracker(model, o);
-    std::vector<double> errors;
-    int misses = 0;
-    for (size_t i = 200; i < helen().size(); ++i) {
-      const auto& im = helen()[i];
-      const cv::Mat img = cv::imread(im.image_path, cv::IMREAD_COLOR);
-      const std::vector<cv::Rect> boxes = tracker.detector().detect(img, PixelLayout::bgr());
-      const cv::Rect* box = box_of_face(boxes, im.shape);
-      if (!box) {
-        ++misses;
-        per_image.push_back(-1);
-        continue;
-      }
-      const TrackResult& t = tracker.fit_box(img, PixelLayout::bgr(), *box);
-      errors.push_back(normalised_error(*model->scheme, shape_in_image(*model, t.state), im.shape));
-      per_image.push_back(errors.back());
-    }
+    const StillsResult stills = fit_stills(tracker, test);
+    error_of[name] = stills.per_image;
+    const std::vector<double>& errors = stills.errors;
+    const int misses = stills.misses;
     const long failures = std::count_if(errors.begin(), errors.end(), [](double e) { return e > 0.1; });
     std::printf("[ figure ] HELEN 200-249 from %s boxes: misses %d, mean error %.4f, median %.4f, failures (> 0.1) %ld\n",
                 name, misses, mean_of(errors), aam::percentile(errors, 50), failures);

@@ -79,24 +79,12 @@ TEST(DataTracking, GenericModelFitsUnseenHelenStills) {
   const auto model = std::make_shared<const Model>(
       train_tracking_model(scheme_by_name("ibug68"), slice(helen, 0, 200), FitterTrainingOptions{}, 0, true));
   Tracker tracker(model);
-  std::vector<double> errors;
-  int misses = 0;
-  for (const auto& im : slice(helen, 200, 250)) {
-    const cv::Mat img = cv::imread(im.image_path);
-    const auto boxes = tracker.detector().detect(img, PixelLayout::bgr());
-    const cv::Rect* box = box_of_face(boxes, im.shape);
-    if (!box) {
-      ++misses;
-      continue;
-    }
-    const TrackResult& t = tracker.fit_box(img, PixelLayout::bgr(), *box);
-    errors.push_back(normalised_error(*model->scheme, shape_in_image(*model, t.state), im.shape));
-  }
-  print_errors("HELEN stills 200-249, generic ibug68 (trained on 0-199)", errors, misses);
-  std::printf("[ figure ] HELEN stills: detector misses %d of 50, failures (> 0.1) %ld\n", misses,
-              std::count_if(errors.begin(), errors.end(), [](double e) { return e > 0.1; }));
-  EXPECT_LE(misses, 8);
-  EXPECT_LT(mean_of(errors), 0.09);
+  const StillsResult r = fit_stills(tracker, slice(helen, 200, 250));
+  print_errors("HELEN stills 200-249, generic ibug68 (trained on 0-199)", r.errors, r.misses);
+  std::printf("[ figure ] HELEN stills: detector misses %d of 50, failures (> 0.1) %ld\n", r.misses,
+              std::count_if(r.errors.begin(), r.errors.end(), [](double e) { return e > 0.1; }));
+  EXPECT_LE(r.misses, 8);
+  EXPECT_LT(mean_of(r.errors), 0.09);
 }
 
 TEST(DataTracking, GenericModelFollowsTheWebcamVideo) {

@@ -62,6 +62,26 @@ SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::Trai
   return r;
 }
 
+StillsResult fit_stills(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& stills) {
+  StillsResult r;
+  const aam::Model& model = tracker.model();
+  for (const auto& im : stills) {
+    const cv::Mat img = cv::imread(im.image_path, cv::IMREAD_COLOR);
+    if (img.empty()) throw std::runtime_error(im.image_path + ": cannot read");
+    const auto boxes = tracker.detector().detect(img, aam::PixelLayout::bgr());
+    const cv::Rect* box = aam::box_of_face(boxes, im.shape);
+    if (!box) {
+      ++r.misses;
+      r.per_image.push_back(-1);
+      continue;
+    }
+    const aam::TrackResult& t = tracker.fit_box(img, aam::PixelLayout::bgr(), *box);
+    r.errors.push_back(aam::normalised_error(*model.scheme, aam::shape_in_image(model, t.state), im.shape));
+    r.per_image.push_back(r.errors.back());
+  }
+  return r;
+}
+
 double head_yaw_degrees(const aam::Shape& s, cv::Size size) {
   if (s.rows() != 68) throw std::invalid_argument("head yaw needs 68 iBUG points");
   // A generic head, in millimetre-like units, y up, z towards the camera.

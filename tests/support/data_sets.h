@@ -32,6 +32,17 @@ struct SequenceResult {
 // Tracks the images in order and compares each with its annotation.
 SequenceResult track_sequence(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& frames);
 
+// The stills protocol (HELEN 200-249 in the data tests and benchmarks): each
+// image is fitted from the tracker's detector box that holds its annotated
+// face (box_of_face, Tracker::fit_box), and the fit's shape is compared with
+// the annotation; an image with no such box is a miss.
+struct StillsResult {
+  std::vector<double> errors;     // of the images with a box, in order
+  std::vector<double> per_image;  // every image's error, -1 for a miss
+  int misses = 0;
+};
+StillsResult fit_stills(aam::Tracker& tracker, const std::vector<aam::TrainingImage>& stills);
+
 double mean_of(const std::vector<double>& v);
 
 // Head yaw in degrees of an iBUG 68-point face in an image of `image_size`

@@ -126,19 +126,9 @@ int main(int argc, char** argv) {
   if (opt.count("save")) save_model(*model, opt["save"]);
 
   Tracker tracker(model);
-  std::vector<double> errors;
-  int misses = 0;
-  for (const auto& im : test) {
-    const cv::Mat img = cv::imread(im.image_path);
-    const auto boxes = tracker.detector().detect(img, PixelLayout::bgr());
-    const cv::Rect* box = box_of_face(boxes, im.shape);
-    if (!box) {
-      ++misses;
-      continue;
-    }
-    const TrackResult& r = tracker.fit_box(img, PixelLayout::bgr(), *box);
-    errors.push_back(normalised_error(scheme_by_name("ibug68"), shape_in_image(*model, r.state), im.shape));
-  }
+  const StillsResult stills = fit_stills(tracker, test);
+  const std::vector<double>& errors = stills.errors;
+  const int misses = stills.misses;
   // Cost of one run of the cascade and the quality (a tracking step's fitting)
   // from the truth of each test image.
   Fitter fitter(model);
