@@ -357,6 +357,25 @@ TEST(ColourMatching, CautiousMatchingNeverTints) {
   EXPECT_TRUE(matched_colour(face, nan, ColourBounds(), ColourMatch::Full).linear.isIdentity());
 }
 
+// The compositor passes a scratch buffer it keeps from frame to frame: what
+// the buffer held before (another frame's colours, another size) changes
+// nothing.
+TEST(ColourMatching, AReusedScratchBufferGivesTheSameMap) {
+  std::mt19937 gen(5);
+  const ColourPairs face = skin_like_colours(400, gen);
+  ColourPairs under = skin_like_colours(400, gen);
+  under.col(2).array() += 0.1;
+  const ColourMap fresh = matched_colour(face, under, ColourBounds(), ColourMatch::Full);
+  ColourPairs scratch = ColourPairs::Constant(7, 3, 0.9);
+  for (int round = 0; round < 2; ++round) {
+    const ColourMap reused = matched_colour(face, under, ColourBounds(), ColourMatch::Full, scratch);
+    EXPECT_EQ(reused.linear, fresh.linear) << "round " << round;
+    EXPECT_EQ(reused.translation, fresh.translation) << "round " << round;
+    EXPECT_EQ(scratch.rows(), face.rows());
+    scratch.setConstant(0.1);
+  }
+}
+
 // What the target's texture holds at its outline may be its backdrop: a
 // colour of a hue foreign to the skin fades out, its mix with skin (purple)
 // too; skin, shadow, a dark brow and the greyish white of an eye stay, and a

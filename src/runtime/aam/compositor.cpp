@@ -147,6 +147,12 @@ double saturation_ratio(const ColourPairs& face, const ColourPairs& under) {
 
 ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
                          ColourMatch how) {
+  ColourPairs scratch;
+  return matched_colour(face, under, bounds, how, scratch);
+}
+
+ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
+                         ColourMatch how, ColourPairs& mapped) {
   if (face.rows() != under.rows() || face.rows() == 0 || !face.allFinite() || !under.allFinite()) return ColourMap();
   const Eigen::Vector3d face_mean = face.colwise().mean().transpose();
   const Eigen::Vector3d under_mean = under.colwise().mean().transpose();
@@ -180,7 +186,6 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
   similarity = bounded_colour(similarity, face_mean, bounds);
   // A similarity keeps the face's colourfulness: the saturation of what lies
   // under it is matched after, about where the face's mean colour went.
-  ColourPairs mapped;
   similarity.apply(face, mapped);
   const double saturation = std::clamp(saturation_ratio(mapped, under), 0.0, bounds.max_saturation);
   return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
@@ -281,21 +286,23 @@ ColourMap Compositor::estimate_colour(const ImageView& frame, const Similarity2&
       under_rgb_(row, k) = n ? sum[k] / (255.0 * n) : synth[k];
     }
   }
-  return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how);
+  return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how, mapped_rgb_);
 }
 
 Eigen::Vector3d Compositor::skin_colour(const TextureFrame& tf) {
   // The median of the inside samples, channel by channel: the face's skin,
   // whatever its brows, lips and eyes are.
+  const size_t n = colour_pixels_.size();
+  if (n == 0) return Eigen::Vector3d::Zero();
+  skin_samples_.resize(3 * n);
+  for (size_t s = 0; s < n; ++s) {
+    const auto& p = tf.pixels()[colour_pixels_[s]];
+    const float* px = frame_image_.ptr<float>(p.y) + 4 * p.x;
+    for (int k = 0; k < 3; ++k) skin_samples_[k * n + s] = px[k];
+  }
   for (int k = 0; k < 3; ++k) {
-    skin_samples_.clear();
-    for (int idx : colour_pixels_) {
-      const auto& p = tf.pixels()[idx];
-      skin_samples_.push_back(frame_image_.ptr<float>(p.y)[4 * p.x + k]);
-    }
-    if (skin_samples_.empty()) return Eigen::Vector3d::Zero();
-    auto mid = skin_samples_.begin() + skin_samples_.size() / 2;
-    std::nth_element(skin_samples_.begin(), mid, skin_samples_.end());
+    const auto begin = skin_samples_.begin() + k * n, end = begin + n, mid = begin + n / 2;
+    std::nth_element(begin, mid, end);
     skin_[k] = *mid;
   }
   return skin_;

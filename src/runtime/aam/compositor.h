@@ -64,6 +64,10 @@ enum class ColourMatch { Full, Cautious };
 // (row by row), within `bounds` (docs/method.md, "Colour").
 ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
                          ColourMatch how);
+// The same with `scratch` holding the face's colours as mapped on the way,
+// reused from call to call (reallocated only when the number of colours changes).
+ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
+                         ColourMatch how, ColourPairs& scratch);
 
 // Fades out (alpha towards 0) the pixels `band` of a frame image (from
 // texture_to_frame_image) whose colour is of a hue foreign to the face's skin
@@ -178,8 +182,8 @@ class Compositor {
   Shape reference_shape_;               // the target's mean shape
   Shape unfolded_;                      // the synthesised shape, kept from folding
   double expression_share_ = 1.0;
-  ColourPairs synth_rgb_, under_rgb_;
-  std::vector<float> skin_samples_;
+  ColourPairs synth_rgb_, under_rgb_, mapped_rgb_;
+  std::vector<float> skin_samples_;  // the inside samples' red, then green, then blue values (skin_colour)
   Eigen::Vector3d skin_ = Eigen::Vector3d::Zero();
   CompositeState own_state_;
   const CompositeState* last_ = &own_state_;
