@@ -72,12 +72,13 @@ for i in $(seq 0 6 599); do
   link_annotated "$data/fgnet_talking_face/images/$n.jpg" "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/generic"
 done
 start=$SECONDS
-# Its fitting sees orientation histograms of the grey gradient (3-pixel
-# cells, 8 bins), up to 64-pixel feature frames, and also learns from the
-# images at half size (docs/results.md, "Fitting features").
+# Its fitting (--preset generic, aam::generic_model_fitting) sees orientation
+# histograms of the grey gradient (3-pixel cells, 8 bins), up to 64-pixel
+# feature frames, and also learns from the images at half size
+# (docs/results.md, "Fitting features").
 "$aamtool" train --scheme ibug68 --images "$work/generic" --mirror \
   --texture-size 80 --texture-modes 50 --appearance-variance 1.0 "${extra[@]}" \
-  --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 \
+  --preset generic \
   --output "$here/generic-ibug68.aam"
 echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 

@@ -87,6 +87,9 @@ int cmd_train(int argc, char** argv) {
           {"mirror", "", "add left-right mirrored copies of every image"},
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
+          {"preset", "NAME",
+           "start the fitting options from a preset; the fitting options given override it. generic: the\n"
+           "shipped generic model's, --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5"},
           {"stages", "W,W,...", "feature frame width of each fitting stage (default " +
                                    number_list_text(fitting_defaults.stage_widths) + ")"},
           {"samples", "N", "simulated starts per image for learning the fitting (default " +
@@ -156,6 +159,8 @@ int cmd_train(int argc, char** argv) {
       throw std::runtime_error(cl.get("reference") + " is a frame of scheme " + options.reference->scheme_name +
                                ", not " + scheme.name);
   }
+  if (cl.has("preset") && !aam::fitting_preset(cl.get("preset"), fo))
+    throw UsageError("--preset is generic, not " + cl.get("preset"));
   if (cl.has("stages")) fo.stage_widths = cl.get_number_list("stages", 8, 256);
   fo.samples_per_image = cl.get_int("samples", fo.samples_per_image, 1, 1000);
   fo.working_face_width = cl.get_double("working-width", fo.working_face_width, 16, 512);

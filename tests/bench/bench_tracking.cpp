@@ -57,12 +57,9 @@ int main() {
   const SequenceResult tf_run = track_sequence(franck_tracker, tf_test);
   cv::setNumThreads(-1);
 
-  // Generic models are trained as models/build-models.sh trains generic-ibug68:
-  // gradient-histogram features up to 64-pixel frames, half-size copies too.
-  FitterTrainingOptions generic_fitting;
-  generic_fitting.features.kind = FeatureKind::Gradient;
-  generic_fitting.stage_widths = {24, 32, 40, 48, 56, 64};
-  generic_fitting.extra_resolutions = {0.5};
+  // Generic models learn their fitting as models/build-models.sh has
+  // generic-ibug68 learn it (aamtool train --preset generic).
+  const FitterTrainingOptions generic_fitting = generic_model_fitting();
   // Generic: HELEN 0-199 (and mirror images) train, 200-249 are fitted as stills.
   const auto helen = load_annotated(data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
   const std::vector<TrainingImage> h_train(helen.begin(), helen.begin() + 200), h_test(helen.begin() + 200, helen.end());

@@ -91,6 +91,30 @@ if "$AAMTOOL" train --quiet --scheme ibug68 --images "$T/faces" --output "$T/def
 else
   fail "training with the default fitting options failed: $(cat "$T/defaults.txt")"
 fi
+# --preset generic is the fitting flags its help states (the shipped generic
+# model's): a model trained with it is the one trained with those flags; a
+# fitting option given with it overrides the preset's.
+run 0 "generic model's, --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5" -- "$AAMTOOL" train --help
+run 2 "--preset is generic, not fast" -- \
+  "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --preset fast
+small=(--quiet --scheme ibug68 --images "$T/faces" --texture-size 48 --shape-modes 4 --samples 4)
+# (inspect but for the file's name and size, the command and the times)
+fitting_of() { "$AAMTOOL" inspect "$1" | tail -n +2 | grep -vE "^ *(trained|command):" | sed -E 's/, [0-9.]+ s$//'; }
+if "$AAMTOOL" train "${small[@]}" --preset generic --output "$T/preset.aam" > "$T/preset.txt" 2>&1 &&
+  "$AAMTOOL" train "${small[@]}" --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 \
+    --output "$T/flags.aam" > "$T/flags.txt" 2>&1; then
+  run 0 "regression stages \(frames 24 32 40 48 56 64 px\)" -- "$AAMTOOL" inspect "$T/preset.aam"
+  [ "$(fitting_of "$T/preset.aam")" = "$(fitting_of "$T/flags.aam")" ] ||
+    fail "--preset generic and its flags train different models: $(diff <(fitting_of "$T/preset.aam") <(fitting_of "$T/flags.aam"))"
+  # The training errors of the stages also see what the model does not
+  # record, such as the half-size images.
+  [ "$(grep "fitting: " "$T/preset.txt")" = "$(grep "fitting: " "$T/flags.txt")" ] ||
+    fail "--preset generic and its flags learn differently: $(grep -h "fitting: " "$T/preset.txt" "$T/flags.txt")"
+else
+  fail "training with --preset generic or its flags failed: $(cat "$T/preset.txt" "$T/flags.txt")"
+fi
+run 0 "fitting: +2 stages" -- "$AAMTOOL" train "${small[@]}" --stages 24,32 --preset generic --output "$T/preset2.aam"
+run 0 "features: +gradient" -- "$AAMTOOL" inspect "$T/preset2.aam"
 # The ridge is not kept in the model: its default is read from the options struct.
 ridge=$(sed -nE 's/^ *double ridge = ([0-9.e-]+);.*/\1/p' "$AAM_SOURCE_ROOT/src/training/aam/fitter_training.h")
 [ -n "$ridge" ] || fail "no ridge default found in src/training/aam/fitter_training.h"

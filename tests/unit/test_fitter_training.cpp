@@ -106,3 +106,48 @@ TEST(FittingTrainingSet, ReadsTheImagesWithoutRunningAnyDetector) {
   EXPECT_EQ(calibrations[0].scale_ratio, 0.4);
   EXPECT_EQ(calibrations[0].training_images, 4);
 }
+
+// `aamtool train --preset generic` and bench_tracking train the shipped
+// generic model's fitting: the settings models/README.md and docs/training.md
+// state (--features gradient --stages 24,32,40,48,56,64 --resolutions 0.5),
+// everything else the defaults.
+TEST(FittingPreset, GenericIsTheShippedGenericModelsSettings) {
+  FitterTrainingOptions o;
+  o.samples_per_image = 7;
+  o.stage_widths = {16};
+  ASSERT_TRUE(fitting_preset("generic", o));
+  EXPECT_EQ(o.features.kind, FeatureKind::Gradient);
+  EXPECT_EQ(o.features.cell, 3);
+  EXPECT_EQ(o.features.bins, 8);
+  EXPECT_EQ(o.stage_widths, (std::vector<double>{24, 32, 40, 48, 56, 64}));
+  EXPECT_EQ(o.extra_resolutions, std::vector<double>{0.5});
+  const FitterTrainingOptions d;
+  EXPECT_EQ(o.samples_per_image, d.samples_per_image);
+  EXPECT_EQ(o.mirror, d.mirror);
+  EXPECT_EQ(o.working_face_width, d.working_face_width);
+  EXPECT_EQ(o.outline_margin, d.outline_margin);
+  EXPECT_EQ(o.ridge, d.ridge);
+  EXPECT_EQ(o.quality_width, d.quality_width);
+  EXPECT_EQ(o.quality_modes, d.quality_modes);
+  EXPECT_EQ(o.quality_miss_weight, d.quality_miss_weight);
+  EXPECT_EQ(o.detectors, d.detectors);
+  EXPECT_TRUE(o.calibrations.empty());
+  EXPECT_EQ(o.cascade_dir, d.cascade_dir);
+  EXPECT_EQ(o.shape_limit, d.shape_limit);
+  EXPECT_EQ(o.seed, d.seed);
+  EXPECT_EQ(o.threads, d.threads);
+  EXPECT_EQ(o.learn_quality, d.learn_quality);
+  EXPECT_FALSE(o.progress);
+  const FitterTrainingOptions g = generic_model_fitting();
+  EXPECT_EQ(g.features, o.features);
+  EXPECT_EQ(g.stage_widths, o.stage_widths);
+  EXPECT_EQ(g.extra_resolutions, o.extra_resolutions);
+}
+
+TEST(FittingPreset, AnUnknownNameLeavesTheOptionsAlone) {
+  FitterTrainingOptions o;
+  o.samples_per_image = 7;
+  EXPECT_FALSE(fitting_preset("Generic", o));
+  EXPECT_FALSE(fitting_preset("", o));
+  EXPECT_EQ(o.samples_per_image, 7);
+}

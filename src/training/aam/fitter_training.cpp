@@ -648,6 +648,20 @@ FitState perturbed_start(const Model& model, const FitState& truth, const Detect
   return start;
 }
 
+FitterTrainingOptions generic_model_fitting() {
+  FitterTrainingOptions o;
+  o.features = FeatureSpec{FeatureKind::Gradient, 3, 8};
+  o.stage_widths = {24, 32, 40, 48, 56, 64};
+  o.extra_resolutions = {0.5};
+  return o;
+}
+
+bool fitting_preset(const std::string& name, FitterTrainingOptions& options) {
+  if (name != "generic") return false;
+  options = generic_model_fitting();
+  return true;
+}
+
 std::vector<std::string> default_training_detectors() {
   std::vector<std::string> names{kHaarCascade};
   try {

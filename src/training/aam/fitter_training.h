@@ -58,6 +58,16 @@ struct FitterTrainingOptions {
   std::function<void(const std::string&, int, int)> progress;
 };
 
+// The fitting settings of the shipped generic model (models/build-models.sh;
+// docs/results.md, "Fitting features"): gradient-histogram features (3-pixel
+// cells, 8 bins), stages widening to 64-pixel feature frames, and the images
+// at half size too; everything else as FitterTrainingOptions has it.
+FitterTrainingOptions generic_model_fitting();
+
+// The named fitting presets (`aamtool train --preset NAME`): "generic",
+// generic_model_fitting(). False for any other name, `options` untouched.
+bool fitting_preset(const std::string& name, FitterTrainingOptions& options);
+
 struct FitterTrainingReport {
   std::vector<double> stage_errors;  // mean normalised point error of the training samples after each stage
   double start_error = 0;
