@@ -139,8 +139,9 @@ GradientLayout::GradientLayout(const TextureFrame& frame, int cell, int bins) : 
 
 void GradientLayout::histograms(const float* grey, float* out, std::vector<float>& scratch) const {
   // Runs of kRun pixels: their gradients are gathered, turned into magnitude
-  // and orientation bin in SIMD lanes (Eigen arrays, no branches), then
-  // spread into the cells one pixel at a time.
+  // and orientation bin in SIMD lanes (loops without branches, which GCC
+  // vectorises, and Eigen's square root), then spread into the cells one
+  // pixel at a time.
   constexpr int kRun = 256;
   const size_t hist_size = static_cast<size_t>(cell_count_ + 1) * bins_;
   scratch.assign(hist_size + 4 * kRun, 0.0f);
@@ -170,8 +171,8 @@ void GradientLayout::histograms(const float* grey, float* out, std::vector<float
       const float mx = ax < ay ? ay : ax, mn = ax < ay ? ax : ay;
       const float a = mn / (mx + 1e-30f);
       const float s = a * a;
-      // Each arm is worked out before the choice: arithmetic in only one arm
-      // is a branch to a compiler that keeps floating-point traps exact.
+      // Choices between values, not branches: built with -fno-trapping-math
+      // (meson.build), GCC makes them SIMD selects.
       const float r0 = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
       const float steep = 1.57079637f - r0;
       const float r1 = ay > ax ? steep : r0;
