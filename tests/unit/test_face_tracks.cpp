@@ -5,6 +5,13 @@
 // holds a frame up.
 #include <gtest/gtest.h>
 
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
+#include <cerrno>
+
 #include <atomic>
 #include <condition_variable>
 #include <mutex>
@@ -385,6 +392,36 @@ TEST(MultiFaceTracker, ABackgroundDetectionNeverHoldsAFrameUp) {
   tracker.reset();
   EXPECT_TRUE(tracker.track(frame, PixelLayout::bgr()).empty());
 }
+
+#ifdef __linux__
+// The detector's thread is nicer than the caller's, so that the streaming
+// thread is never kept waiting behind it for a time slice; detections on the
+// caller's thread keep the caller's priority.
+TEST(DetectionFeed, TheBackgroundDetectorYieldsToTheStreamingThread) {
+  struct NicenessDetector : KnownFaceDetector {
+    std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override {
+      errno = 0;
+      niceness = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+      return KnownFaceDetector::detect(frame, layout);
+    }
+    std::atomic<int> niceness{-100};
+  };
+  const cv::Mat frame(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+  const int ours = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+  if (ours >= 19) GTEST_SKIP() << "this test runs at the lowest priority already";
+  for (bool background : {true, false}) {
+    auto detector = std::make_unique<NicenessDetector>();
+    NicenessDetector& seen = *detector;
+    DetectionFeed feed(std::move(detector), background);
+    feed.submit(frame, PixelLayout::bgr(), 1);
+    feed.wait_until_idle();
+    if (background)
+      EXPECT_GT(seen.niceness, ours) << "the background detector runs at the caller's priority";
+    else
+      EXPECT_EQ(seen.niceness, ours);
+  }
+}
+#endif
 
 // wait_until_idle() returns once the detection in progress has finished, its
 // boxes then ready to take; with nothing in progress (and on the caller's

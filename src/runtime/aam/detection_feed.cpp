@@ -1,10 +1,17 @@
 #include "aam/detection_feed.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <opencv2/imgproc.hpp>
 
 #include "aam/timing.h"
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 namespace aam {
 namespace {
@@ -13,6 +20,28 @@ namespace {
 // handed to the detector: the detectors work at 200-320 pixels across (the
 // cascade shrinks further itself), and a smaller copy is quicker to make.
 constexpr int kDetectionInputWidth = 320;
+
+// How much nicer than the caller the detector's thread is. A frame must never
+// wait for detection, but when the detector's thread and the streaming thread
+// want the same core the scheduler lets the detector run out its time slice
+// while the streaming thread waits: on a 2-core machine frames waited up to
+// 5 ms at the hand-over (bench_multi_face, p99 4.5 ms), and 0.25 ms with the
+// detector at nice 19. Ten steps nicer, the detector still gets a tenth of a
+// contended core, so new faces are still found.
+constexpr int kDetectorNiceness = 10;
+
+// Lowers the calling thread's priority by `steps` (Linux: setpriority on a
+// thread id changes that thread alone). Elsewhere, and if it fails, nothing.
+void lower_this_threads_priority(int steps) {
+#ifdef __linux__
+  const id_t tid = static_cast<id_t>(syscall(SYS_gettid));
+  errno = 0;
+  const int now = getpriority(PRIO_PROCESS, tid);
+  if (errno == 0) setpriority(PRIO_PROCESS, tid, std::min(19, now + steps));
+#else
+  (void)steps;
+#endif
+}
 
 }  // namespace
 
@@ -123,6 +152,7 @@ void DetectionFeed::detect_now(bool background) {
 }
 
 void DetectionFeed::run() {
+  lower_this_threads_priority(kDetectorNiceness);
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
     wake_.wait(lock, [this] { return stopping_ || busy_; });
