@@ -266,7 +266,7 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   // same face is not in doubt whatever its quality: that agreement is what
   // vouches for it (a still photo's faces are all such fits, and matched
   // cautiously they kept a pale target face on tanned or warm-lit skin).
-  const bool starts_vouch = r.detected && r.starts_agree && options_.tracker.box_starts > 1;
+  const bool starts_vouch = face.started && !face.start_in_doubt && options_.tracker.box_starts > 1;
   const bool in_doubt = r.quality < tracker_.threshold() + options_.tracker.verify_margin && !starts_vouch;
   const cv::Rect drawn =
       target.compositor.draw(synth_shape_, synth_texture_, head, weights_, frame, composite, !in_doubt);
