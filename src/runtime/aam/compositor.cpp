@@ -135,26 +135,44 @@ ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vecto
   return b;
 }
 
+namespace {
+
+// How far a set of colours lies across the grey axis, as mean squares,
+// without temporaries (it runs on every swapped frame): `from_grey` is each
+// colour's own distance from the grey axis; `from_mean` how far the colours
+// stray from their mean colour across it. (The second is not taken as the
+// first less the mean's distance: for one shared tint that difference is
+// all rounding.)
+struct ChromaSpread {
+  double from_grey = 0;
+  double from_mean = 0;
+};
+
+ChromaSpread chroma_spread(const ColourPairs& c) {
+  ChromaSpread s;
+  const Eigen::Index n = c.rows();
+  if (n == 0) return s;
+  const Eigen::Vector3d mean_chroma = chroma(c.colwise().mean().transpose());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d own = chroma(c.row(i).transpose());
+    s.from_grey += own.squaredNorm();
+    s.from_mean += (own - mean_chroma).squaredNorm();
+  }
+  s.from_grey /= n;
+  s.from_mean /= n;
+  return s;
+}
+
+double spread_ratio(double face, double under) { return face > 1e-10 ? std::sqrt(under / face) : 1.0; }
+
+}  // namespace
+
 double saturation_ratio(const ColourPairs& face, const ColourPairs& under) {
-  // Each row's distance from the grey axis: the row minus its own mean.
-  const auto spread = [](const ColourPairs& c) {
-    return (c.colwise() - c.rowwise().mean()).squaredNorm() / std::max<Eigen::Index>(1, c.rows());
-  };
-  const double face_spread = spread(face);
-  if (!(face_spread > 1e-10)) return 1.0;
-  return std::sqrt(spread(under) / face_spread);
+  return spread_ratio(chroma_spread(face).from_grey, chroma_spread(under).from_grey);
 }
 
 double chroma_variation_ratio(const ColourPairs& face, const ColourPairs& under) {
-  // Each row's chroma less the mean chroma: how the colours vary across the
-  // grey axis, whatever tint they share.
-  const auto spread = [](const ColourPairs& c) {
-    const ColourPairs centred = c.rowwise() - c.colwise().mean();
-    return (centred.colwise() - centred.rowwise().mean()).squaredNorm() / std::max<Eigen::Index>(1, c.rows());
-  };
-  const double face_spread = spread(face);
-  if (!(face_spread > 1e-10)) return 1.0;
-  return std::sqrt(spread(under) / face_spread);
+  return spread_ratio(chroma_spread(face).from_mean, chroma_spread(under).from_mean);
 }
 
 ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,

@@ -144,8 +144,11 @@ void GradientLayout::histograms(const float* grey, float* out, std::vector<float
   // pixel at a time.
   constexpr int kRun = 256;
   const size_t hist_size = static_cast<size_t>(cell_count_ + 1) * bins_;
-  scratch.assign(hist_size + 4 * kRun, 0.0f);
+  // Only the histograms start from zero; the run buffers are written before
+  // they are read.
+  if (scratch.size() < hist_size + 4 * kRun) scratch.resize(hist_size + 4 * kRun);
   float* hist = scratch.data();
+  std::fill(hist, hist + hist_size, 0.0f);
   float* const gx = hist + hist_size;
   float* const gy = gx + kRun;
   float* const m0 = gy + kRun;
