@@ -25,7 +25,9 @@
  * vouch for are drawn on. With
  * #GstAamFaceSwap:conceal, every face that is not swapped (not yet tracked,
  * not vouched for, beyond max-faces, or just lost) is blurred or pixelated
- * instead of being shown bare. Frames without a face pass through unchanged,
+ * instead of being shown bare, and the head around every swapped face is
+ * hidden too (#GstAamFaceSwap:conceal-surroundings), since a recogniser can
+ * still know a person by what a pasted face leaves of them. Frames without a face pass through unchanged,
  * and without being made writable: a buffer shared with another branch (a
  * tee) is copied only when something is drawn into it.
  * It works in place on Y'CbCr (I420, YV12, NV12, NV21, YUY2, UYVY, Y42B,
@@ -145,6 +147,7 @@ extern "C" void __tsan_release (void *addr);
 #define DEFAULT_PROP_QUALITY_THRESHOLD (aam::TrackerOptions ().quality_threshold)
 #define DEFAULT_PROP_MAX_FACES (aam::SwapOptions ().max_faces)
 #define DEFAULT_PROP_CONCEAL GST_AAM_FACE_SWAP_CONCEAL_NONE
+#define DEFAULT_PROP_CONCEAL_SURROUNDINGS (aam::SwapOptions ().conceal_surroundings)
 #define DEFAULT_PROP_LINGER_FRAMES (aam::SwapOptions ().linger_frames)
 #define DEFAULT_PROP_DETECTION_INTERVAL (aam::SwapOptions ().detect_interval)
 #define DEFAULT_PROP_DETECTION GST_AAM_FACE_SWAP_DETECTION_AUTO
@@ -173,6 +176,7 @@ enum
   PROP_DETECTION_INTERVAL,
   PROP_DETECTION,
   PROP_DRAW_LANDMARKS,
+  PROP_CONCEAL_SURROUNDINGS,
 };
 
 /* What cameras, decoders and encoders use (Y'CbCr planar, semi-planar and
@@ -887,6 +891,12 @@ gst_aam_face_swap_class_init (GstAamFaceSwapClass * klass)
           "fit that cannot be vouched for, a face beyond max-faces, and a "
           "lost face's last region for linger-frames",
           GST_TYPE_AAM_FACE_SWAP_CONCEAL, DEFAULT_PROP_CONCEAL, flags));
+  g_object_class_install_property (gobject_class, PROP_CONCEAL_SURROUNDINGS,
+      g_param_spec_boolean ("conceal-surroundings", "Conceal surroundings",
+          "With conceal set, also hide the head around a swapped face "
+          "(hairline, ears, jaw), by which a face recogniser can still know "
+          "a swapped person; off, only faces that are not swapped are hidden",
+          DEFAULT_PROP_CONCEAL_SURROUNDINGS, flags));
   g_object_class_install_property (gobject_class, PROP_LINGER_FRAMES,
       g_param_spec_int ("linger-frames", "Linger frames",
           "Frames a lost face lingers: concealed where it was (with conceal "
@@ -1113,6 +1123,9 @@ gst_aam_face_swap_set_property (GObject * object, guint prop_id,
     case PROP_CONCEAL:
       o.conceal = conceal_mode_of (g_value_get_enum (value));
       break;
+    case PROP_CONCEAL_SURROUNDINGS:
+      o.conceal_surroundings = g_value_get_boolean (value);
+      break;
     case PROP_LINGER_FRAMES:
       o.linger_frames = g_value_get_int (value);
       break;
@@ -1206,6 +1219,9 @@ gst_aam_face_swap_get_property (GObject * object, guint prop_id,
       break;
     case PROP_CONCEAL:
       g_value_set_enum (value, conceal_of_mode (o.conceal));
+      break;
+    case PROP_CONCEAL_SURROUNDINGS:
+      g_value_set_boolean (value, o.conceal_surroundings);
       break;
     case PROP_LINGER_FRAMES:
       g_value_set_int (value, o.linger_frames);

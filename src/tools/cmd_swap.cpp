@@ -138,7 +138,9 @@ int cmd_swap(int argc, char** argv) {
           {"scene", "IMAGE", "expression transfer onto this still image of the (first) target"},
           {"mode", "MODE", "face-swap (default), expression-transfer (needs --scene) or track"},
           {"max-faces", "N", "faces tracked and swapped at once (default " + std::to_string(defaults.max_faces) + ")"},
-          {"conceal", "HOW", "none (default), blur or pixelate: hide every face that is not swapped"},
+          {"conceal", "HOW", "none (default), blur or pixelate: hide every face that is not swapped,\n"
+                             "and the head around every face that is"},
+          {"no-conceal-surroundings", "", "with --conceal, leave the head around a swapped face as it is"},
           {"linger", "N", "frames a lost face stays concealed where it was (default " +
                               std::to_string(defaults.linger_frames) + ")"},
           {"weights", "FILE", "placement weight per landmark (numbers, one per landmark)"},
@@ -166,6 +168,7 @@ int cmd_swap(int argc, char** argv) {
   options.linger_frames = cl.get_int("linger", options.linger_frames, 0, 100000);
   try {
     options.conceal = aam::conceal_mode_of(cl.get("conceal", "none"));
+    options.conceal_surroundings = !cl.has("no-conceal-surroundings");
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--") + e.what());
   }

@@ -23,6 +23,7 @@ require_judge_networks
 VARIANTS=(
   "swap|"
   "conceal=blur|--conceal blur"
+  "conceal=blur, surroundings bare|--conceal blur --no-conceal-surroundings"
 )
 SWAP_OPTIONS=(--source-model "$AAM_SOURCE_ROOT/models/generic-ibug68.aam"
               --target-model "$AAM_SOURCE_ROOT/models/franck-ibug68.aam" --alpha 0.6)

@@ -102,3 +102,66 @@ TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
   EXPECT_TRUE(Concealer().conceal(untouched, xrgb, face, ConcealMode::None).empty());
   EXPECT_EQ(cv::norm(untouched, frame, cv::NORM_INF), 0.0);
 }
+
+// Around a face that is about to be swapped: the head is hidden in an oval
+// around it, the face inside its landmarks' outline is kept for the pasted
+// face to cover, and nothing outside the oval or in the x byte changes.
+TEST(Conceal, AroundASwappedFaceHidesTheHeadAndKeepsTheFace) {
+  cv::Mat bgr = testing_support::synthetic_texture_image(320, 240, 5), noise(240, 320, CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
+  bgr += noise;
+  const PixelLayout xrgb{4, 1, 2, 3};
+  cv::Mat frame(240, 320, CV_8UC4);
+  const int to_xrgb[] = {2, 1, 1, 2, 0, 3};
+  cv::mixChannels(&bgr, 1, &frame, 1, to_xrgb, 3);
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x) frame.at<cv::Vec4b>(y, x)[0] = 0x5a;
+  // A face's landmarks: an oval outline from brows to chin, and points inside.
+  const cv::Rect face(130, 100, 60, 80);
+  std::vector<cv::Point2f> landmarks;
+  for (int i = 0; i < 24; ++i) {
+    const double t = 2 * M_PI * i / 24;
+    landmarks.emplace_back(static_cast<float>(160 + 30 * std::cos(t)), static_cast<float>(140 + 40 * std::sin(t)));
+  }
+  landmarks.emplace_back(150.f, 130.f);
+  landmarks.emplace_back(170.f, 150.f);
+  for (ConcealMode mode : {ConcealMode::Blur, ConcealMode::Pixelate}) {
+    SCOPED_TRACE(conceal_name(mode));
+    cv::Mat out = frame.clone();
+    ImageView view = ImageView::packed(out, xrgb);
+    Concealer concealer;
+    const cv::Rect area = concealer.conceal_around(view, face, landmarks, mode);
+    ASSERT_FALSE(area.empty());
+    EXPECT_LE(area.y, face.y - face.height / 2) << "up over the crown";
+    EXPECT_LE(area.x, face.x - face.width / 4) << "out over the ears";
+    int outside_changed = 0, x_changed = 0, middle_changed = 0;
+    for (int y = 0; y < out.rows; ++y)
+      for (int x = 0; x < out.cols; ++x) {
+        const cv::Vec4b a = frame.at<cv::Vec4b>(y, x), b = out.at<cv::Vec4b>(y, x);
+        x_changed += a[0] != b[0];
+        if (!area.contains(cv::Point(x, y))) outside_changed += a != b;
+        // The middle of the face, well inside the outline.
+        if (std::hypot((x - 160) / 30.0, (y - 140) / 40.0) < 0.6) middle_changed += a != b;
+      }
+    EXPECT_EQ(outside_changed, 0);
+    EXPECT_EQ(x_changed, 0) << "the x byte is never written";
+    EXPECT_EQ(middle_changed, 0) << "the face itself is left for the pasted one";
+    // The forehead and hair above the brows, and the cheek and ear beside
+    // the outline, keep little of their detail.
+    for (const cv::Rect& ring : {cv::Rect(145, 62, 30, 24), cv::Rect(118, 125, 12, 30)}) {
+      cv::Mat before, after;
+      cv::cvtColor(frame(ring), before, cv::COLOR_BGRA2BGR);
+      cv::cvtColor(out(ring), after, cv::COLOR_BGRA2BGR);
+      EXPECT_LT(detail(after), 0.4 * detail(before)) << ring;
+    }
+    // The area's corners lie outside the oval: left as they were.
+    EXPECT_EQ(frame.at<cv::Vec4b>(area.y, area.x), out.at<cv::Vec4b>(area.y, area.x));
+    EXPECT_EQ(frame.at<cv::Vec4b>(area.br().y - 1, area.br().x - 1), out.at<cv::Vec4b>(area.br().y - 1, area.br().x - 1));
+  }
+  // Nothing to do: no change at all.
+  cv::Mat untouched = frame.clone();
+  ImageView view = ImageView::packed(untouched, xrgb);
+  EXPECT_TRUE(Concealer().conceal_around(view, face, landmarks, ConcealMode::None).empty());
+  EXPECT_TRUE(Concealer().conceal_around(view, face, {}, ConcealMode::Blur).empty());
+  EXPECT_EQ(cv::norm(untouched, frame, cv::NORM_INF), 0.0);
+}

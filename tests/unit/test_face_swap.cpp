@@ -344,6 +344,49 @@ TEST(FaceSwap, ConcealHidesEveryFaceThatIsNotSwapped) {
   EXPECT_EQ(count(after, FaceOutcome::Concealed), 0);
 }
 
+// With conceal on, what a pasted face leaves of the person (forehead, hair,
+// ears) is hidden too, unless that is turned off.
+TEST(FaceSwap, ConcealHidesTheSurroundingsOfASwappedFace) {
+  const auto model = synthetic::synthetic_model();
+  const Model& m = *model;
+  const FitState face = synthetic::state_at(m, 62, 0, 200, 150, {});
+  cv::Mat input = testing_support::synthetic_texture_image(400, 300, 4), noise(300, 400, CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
+  input += noise;
+  synthetic::draw_face(m, face, input);
+  cv::Mat out[2];
+  cv::Rect region;
+  for (bool surroundings : {false, true}) {
+    auto detector = std::make_unique<KnownFaceDetector>();
+    detector->boxes = {synthetic::box_for(m, face)};
+    SwapOptions o = synchronous();
+    o.conceal = ConcealMode::Blur;
+    o.conceal_surroundings = surroundings;
+    FaceSwapper swapper(model, model, o, std::move(detector));
+    out[surroundings] = input.clone();
+    const auto& faces = swapper.process(out[surroundings], PixelLayout::bgr());
+    ASSERT_EQ(faces.size(), 1u);
+    ASSERT_EQ(faces[0].outcome, FaceOutcome::Swapped) << "the surroundings are hidden, the face is swapped";
+    region = faces[0].region;
+  }
+  // Above the brows, where the pasted face does not reach.
+  const cv::Rect forehead =
+      cv::Rect(region.x + region.width / 4, region.y - region.height / 2, region.width / 2, region.height / 3) &
+      cv::Rect(0, 0, input.cols, input.rows);
+  ASSERT_GT(forehead.area(), 100);
+  EXPECT_EQ(cv::norm(out[0](forehead), input(forehead), cv::NORM_INF), 0.0) << "off: left as it was";
+  const auto detail = [](const cv::Mat& bgr) {
+    cv::Mat grey, lap;
+    cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+    cv::Laplacian(grey, lap, CV_32F);
+    return cv::mean(cv::abs(lap))[0];
+  };
+  EXPECT_LT(detail(out[1](forehead)), 0.4 * detail(input(forehead))) << "on: hidden";
+  // The swapped face itself is the same either way.
+  const cv::Rect middle(region.x + region.width / 3, region.y + region.height / 3, region.width / 3, region.height / 3);
+  EXPECT_LT(cv::norm(out[1](middle), out[0](middle), cv::NORM_INF), 3.0);
+}
+
 // The identity baseline is the neutral face even when the person starts with
 // an expression for less than half of the frames learnt from (a mean would
 // keep a share of it, and subtracting that share paints its opposite).

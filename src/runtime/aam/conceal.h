@@ -6,6 +6,7 @@
 
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "aam/image_view.h"
 #include "aam/pixel_layout.h"
@@ -30,11 +31,23 @@ class Concealer {
   // On Y'CbCr the region is read and written through the frame's matrix.
   cv::Rect conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode);
   cv::Rect conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode);
+  // Hides the head around a face that is about to be swapped: the same area
+  // as conceal(), except inside the outline of `landmarks` (the tracked
+  // face, frame coordinates), where the pasted face will lie. What a pasted
+  // face leaves of a person, hairline, ears, jaw line and beard, is what a
+  // recogniser still knows them by (docs/results.md, "Identity removal").
+  // The kept part fades into the hidden one over a few percent of the face's
+  // width, inside the outline, so that the pasted face's own feathered edge
+  // lies over hidden pixels. Returns the rectangle written.
+  cv::Rect conceal_around(ImageView& frame, const cv::Rect& face, const std::vector<cv::Point2f>& landmarks,
+                          ConcealMode mode);
 
  private:
   // colour_ (the area in r g b) hidden into big_.
   void hide(const cv::Rect& face, cv::Size area, ConcealMode mode);
   cv::Mat colour_, small_, big_;
+  cv::Mat kept_;  // conceal_around: 1 where the frame is kept, CV_32F
+  std::vector<cv::Point> outline_;
 };
 
 }  // namespace aam

@@ -116,6 +116,7 @@ void FaceSwapper::set_compositor_options(const CompositorOptions& options) {
 void FaceSwapper::set_tracking(const SwapOptions& o) {
   tracker_.set_options(tracker_options(o));
   options_.conceal = o.conceal;
+  options_.conceal_surroundings = o.conceal_surroundings;
   options_.max_faces = o.max_faces;
   options_.linger_frames = o.linger_frames;
   options_.detect_interval = o.detect_interval;
@@ -155,6 +156,7 @@ std::vector<std::string> FaceSwapper::update(const SwapOptions& want) {
     attempt("the compositing settings", [&] { set_compositor_options(want.compositor); });
   if (want.mode != had.mode) attempt("the mode", [&] { set_mode(want.mode); });
   options_.draw_landmarks = want.draw_landmarks;
+  options_.conceal_surroundings = want.conceal_surroundings;
   if (want.conceal != had.conceal || want.max_faces != had.max_faces || want.linger_frames != had.linger_frames ||
       want.detect_interval != had.detect_interval || want.background_detection != had.background_detection)
     attempt("the tracking settings", [&] {
@@ -243,6 +245,17 @@ void FaceSwapper::conceal(const cv::Rect& region, ImageView& frame, FaceReport& 
   if (options_.conceal == ConcealMode::None) return;
   const auto t0 = std::chrono::steady_clock::now();
   if (!concealer_.conceal(frame, region, options_.conceal).empty()) report.outcome = FaceOutcome::Concealed;
+  timings_.conceal_ms += ms_since(t0);
+}
+
+void FaceSwapper::conceal_around(const TrackedFace& face, ImageView& frame) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Shape& points = face.fit.landmarks;
+  outline_points_.resize(static_cast<size_t>(points.rows()));
+  for (Eigen::Index i = 0; i < points.rows(); ++i)
+    outline_points_[static_cast<size_t>(i)] =
+        cv::Point2f(static_cast<float>(points(i, 0)), static_cast<float>(points(i, 1)));
+  concealer_.conceal_around(frame, face.region, outline_points_, options_.conceal);
   timings_.conceal_ms += ms_since(t0);
 }
 
@@ -364,6 +377,7 @@ const std::vector<FaceReport>& FaceSwapper::composite(ImageView& frame) {
     FaceReport& report = reports_[k++];
     const bool swappable = face.fit.tracked && face.vouched && mode != SwapMode::Track;
     if (hide && !swappable) conceal(face.region, frame, report);
+    if (hide && swappable && options_.conceal_surroundings) conceal_around(face, frame);
   }
   for (const cv::Rect& box : untracked) {
     FaceReport& report = reports_[k++];
@@ -385,6 +399,10 @@ const std::vector<FaceReport>& FaceSwapper::composite(ImageView& frame) {
       scene_driven = true;
     }
     swap_face(face, state_of(face.id), frame, report);
+    // A vouched-for face the compositor could not draw (a placement that
+    // degenerates) is not left bare.
+    if (hide && report.outcome != FaceOutcome::Swapped && mode == SwapMode::FaceSwap)
+      conceal(face.region, frame, report);
   }
   timings_.total_ms += ms_since(t_start);
   return reports_;

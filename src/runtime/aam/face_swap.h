@@ -43,6 +43,11 @@ struct SwapOptions {
   // is not vouched for, a face beyond max_faces, a lost face's last region
   // while it lingers).
   ConcealMode conceal = ConcealMode::None;
+  // With conceal on, a swapped face's surroundings are hidden too: the head
+  // around the pasted face (hairline, ears, jaw, beard), by which a
+  // recogniser still knew a swapped person (docs/results.md). Off, only
+  // faces that are not swapped are hidden.
+  bool conceal_surroundings = true;
   // Frames a lost face lingers: concealed where it was, and taking up its
   // track (target, identity baseline) again if found there.
   int linger_frames = 12;
@@ -198,6 +203,7 @@ class FaceSwapper {
   bool fit_scene_to(cv::Size frame_size);  // whether the scene was scaled afresh
   void swap_face(const TrackedFace& face, FaceState& state, ImageView& frame, FaceReport& report);
   void conceal(const cv::Rect& region, ImageView& frame, FaceReport& report);
+  void conceal_around(const TrackedFace& face, ImageView& frame);
   static MultiFaceTrackerOptions tracker_options(const SwapOptions& options);
   void set_tracking(const SwapOptions& options);
 
@@ -213,6 +219,7 @@ class FaceSwapper {
   Shape synth_shape_;
   Eigen::VectorXf synth_texture_;
   Concealer concealer_;
+  std::vector<cv::Point2f> outline_points_;  // a face's landmarks, for conceal_around
   SwapTimings timings_;
   // The scene, as given and fitted, and as scaled to the current frame size.
   cv::Mat scene_;
