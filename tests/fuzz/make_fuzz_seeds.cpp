@@ -57,7 +57,7 @@ aam::FittingData small_fitting(const aam::Model& model, const aam::FittingData& 
   std::normal_distribution<float> normal(0.0f, 0.01f);
   const int rows = 4 + model.shape.modes();
   for (double width : {8.0, 10.0}) {
-    const int features = aam::feature_frame(model.reference_frame.reference_shape, *model.scheme, width, fd.outline_margin)->pixel_count();
+    const int features = aam::make_feature_frame(model.reference_frame.reference_shape, *model.scheme, width, fd.outline_margin)->pixel_count();
     aam::RegressionStage s;
     s.feature_width = width;
     s.weights.resize(rows, features + 1);
@@ -69,7 +69,7 @@ aam::FittingData small_fitting(const aam::Model& model, const aam::FittingData& 
     fd.stages.push_back(std::move(s));
   }
   aam::QualityModel& q = fd.quality;
-  const int features = aam::feature_frame(model.reference_frame.reference_shape, *model.scheme, 8, fd.outline_margin)->pixel_count();
+  const int features = aam::make_feature_frame(model.reference_frame.reference_shape, *model.scheme, 8, fd.outline_margin)->pixel_count();
   q.feature_width = 8;
   Eigen::MatrixXf basis = Eigen::MatrixXf::NullaryExpr(features, 2, [&]() { return normal(gen); });
   q.basis = orthonormal_columns(basis, 2);

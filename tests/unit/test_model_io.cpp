@@ -448,7 +448,7 @@ TEST(ModelFile, GradientFeatureStagesAreStoredAndGreyModelsStayVersion2) {
   const FeatureSpec spec{FeatureKind::GreyGradient, 5, 6};
   RegressionStage& s = fd.stages[1];
   s.features = spec;
-  const auto frame = feature_frame(m.reference_frame.reference_shape, *m.scheme, s.feature_width, fd.outline_margin);
+  const auto frame = make_feature_frame(m.reference_frame.reference_shape, *m.scheme, s.feature_width, fd.outline_margin);
   s.weights = Eigen::MatrixXf::Random(s.weights.rows(), feature_count(*frame, spec) + 1);
   const std::vector<uint8_t> bytes = serialise_model(m);
   EXPECT_EQ(version_of(bytes), 3u);

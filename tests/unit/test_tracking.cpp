@@ -92,7 +92,7 @@ TEST(FeatureSampling, GradientHistogramsPutARampIntoItsOrientationBin) {
   const auto model = synthetic_model();
   const Model& m = *model;
   const std::unique_ptr<TextureFrame> frame =
-      feature_frame(m.reference_frame.reference_shape, *m.scheme, 32, m.fitting->outline_margin);
+      make_feature_frame(m.reference_frame.reference_shape, *m.scheme, 32, m.fitting->outline_margin);
   for (int bins : {8, 12}) {
     const GradientLayout layout(*frame, 4, bins);
     ASSERT_GT(layout.cell_count(), 10);
@@ -135,7 +135,7 @@ TEST(FeatureSampling, GradientHistogramsFollowTheAngleInEveryOctant) {
   const Model& m = *model;
   // Wide enough for several runs of pixels and a partial last one.
   const std::unique_ptr<TextureFrame> frame =
-      feature_frame(m.reference_frame.reference_shape, *m.scheme, 64, m.fitting->outline_margin);
+      make_feature_frame(m.reference_frame.reference_shape, *m.scheme, 64, m.fitting->outline_margin);
   ASSERT_GT(frame->pixel_count(), 600);
   const int bins = 8;
   const GradientLayout layout(*frame, 3, bins);

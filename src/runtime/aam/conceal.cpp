@@ -85,16 +85,17 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
   if (mode == ConcealMode::None || landmarks.size() < 3) return {};
   const double oval_x = face.x + 0.5 * face.width, oval_y = face.y + kOvalCentreDown * face.height;
   const double half_w = kOvalAcross * face.width, half_h = kOvalUpDown * face.height;
-  const cv::Rect oval_box(cv::Point(static_cast<int>(std::floor(oval_x - half_w)), static_cast<int>(std::floor(oval_y - half_h))),
-                          cv::Point(static_cast<int>(std::ceil(oval_x + half_w)), static_cast<int>(std::ceil(oval_y + half_h))));
+  const cv::Point oval_tl(static_cast<int>(std::floor(oval_x - half_w)), static_cast<int>(std::floor(oval_y - half_h)));
+  const cv::Point oval_br(static_cast<int>(std::ceil(oval_x + half_w)), static_cast<int>(std::ceil(oval_y + half_h)));
+  const cv::Rect oval_box(oval_tl, oval_br);
   const cv::Rect area = oval_box & cv::Rect(0, 0, frame.size().width, frame.size().height);
   if (area.width < 2 || area.height < 2) return {};
   read_rgb(frame, area, colour_);
   hide(face, area.size(), mode);
-  // The kept part: the landmarks' hull, drawn a tenth smaller about its
-  // centre and feathered by 3 % of its width, so that little of the face's
-  // own edge (jaw, brows) is kept sharp.
-  std::vector<cv::Point2f> hull;
+  // The kept part: the landmarks' hull, drawn 15 % smaller about its centre
+  // and feathered by 3 % of its width, so that little of the face's own edge
+  // (jaw, brows) is kept sharp.
+  std::vector<cv::Point2f>& hull = hull_;
   cv::convexHull(landmarks, hull);
   cv::Point2f centre(0, 0);
   for (const auto& p : hull) centre += p;
@@ -102,7 +103,7 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
   const cv::Rect2f extent = cv::boundingRect(hull);
   outline_.clear();
   for (const auto& p : hull) {
-    const cv::Point2f q = centre + kKeptShrink * (p - centre) - cv::Point2f(static_cast<float>(area.x), static_cast<float>(area.y));
+    const cv::Point2f q = centre + kKeptShrink * (p - centre) - cv::Point2f(cv::Point(area.x, area.y));
     outline_.emplace_back(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
   }
   kept_.create(area.size(), CV_32F);

@@ -47,6 +47,7 @@ class Concealer {
   void hide(const cv::Rect& face, cv::Size area, ConcealMode mode);
   cv::Mat colour_, small_, big_;
   cv::Mat kept_;  // conceal_around: 1 where the frame is kept, CV_32F
+  std::vector<cv::Point2f> hull_;
   std::vector<cv::Point> outline_;
 };
 

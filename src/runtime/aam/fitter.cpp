@@ -80,8 +80,8 @@ Shape extend_outline(const Shape& shape, const std::vector<int>& outline, double
   return out;
 }
 
-std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
-                                            double outline_margin) {
+std::unique_ptr<TextureFrame> make_feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
+                                                 double outline_margin) {
   const Shape extended = extend_outline(reference, scheme.outline, outline_margin);
   const double ref_width = reference.col(0).maxCoeff() - reference.col(0).minCoeff();
   const double extended_width = extended.col(0).maxCoeff() - extended.col(0).minCoeff();
@@ -253,7 +253,7 @@ FeatureSampler::FeatureSampler(const Model& model, const std::vector<double>& fe
   const Shape& ref = model.reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
   for (double w : feature_widths) {
-    if (!feature_frames_.count(w)) feature_frames_[w] = aam::feature_frame(ref, *model.scheme, w, outline_margin_);
+    if (!feature_frames_.count(w)) feature_frames_[w] = aam::make_feature_frame(ref, *model.scheme, w, outline_margin_);
     max_count_ = std::max(max_count_, feature_frames_[w]->pixel_count());
     for (const FeatureSpec& spec : specs) {
       if (!spec.has_gradient()) continue;

@@ -37,8 +37,8 @@ Shape extend_outline(const Shape& shape, const std::vector<int>& outline, double
 
 // The frame fitting features are sampled in: the extended reference shape,
 // scaled so that the face itself is `face_width` pixels wide.
-std::unique_ptr<TextureFrame> feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
-                                            double outline_margin);
+std::unique_ptr<TextureFrame> make_feature_frame(const Shape& reference, const LandmarkScheme& scheme, double face_width,
+                                                 double outline_margin);
 
 // Where each pixel of a feature frame puts its gradient in the cells of a
 // FeatureKind::Gradient feature (fitting_data.h): its neighbours in the frame,

@@ -13,7 +13,7 @@ namespace aam {
 
 // What a stage's features are made of (docs/method.md, "Fitting features").
 // Every kind starts from the grey values sampled in the stage's feature frame
-// (fitter.h, feature_frame) at the current shape.
+// (fitter.h, make_feature_frame) at the current shape.
 enum class FeatureKind : uint32_t {
   // The grey values themselves, normalised to zero mean and unit variance
   // (the only kind of format version 2 and earlier).

@@ -340,7 +340,7 @@ FittingData read_fitting(ByteReader& r, const ReferenceFrame& reference_frame, c
     auto& f = frame_of_width[width];
     if (!f) {
       try {
-        f = feature_frame(reference_frame.reference_shape, scheme, width, fd.outline_margin);
+        f = make_feature_frame(reference_frame.reference_shape, scheme, width, fd.outline_margin);
       } catch (const std::invalid_argument& e) {
         throw FormatError(e.what());
       }
