@@ -8,6 +8,7 @@
 
 #include "aam/compositor.h"
 #include "aam/fitter.h"
+#include "aam/conceal.h"
 #include "aam/image_view.h"
 #include "aam/transfer.h"
 #include "aam/warp.h"
@@ -242,4 +243,53 @@ TEST(ShrinkToBgr, MatchesTheFrameSeenInRgb) {
   shrink_to_bgr(nv21_swapped, roi, 2, out);
   cv::absdiff(out, expected, diff);
   EXPECT_GT(cv::mean(diff)[0] + cv::mean(diff)[2], 20.0);
+}
+
+// Hiding a swapped face's surroundings on I420 of an odd size with padded
+// rows: the face inside its outline, everything outside the oval's box and
+// every padding byte keep their bytes; the forehead loses its detail.
+TEST(ConcealAround, OnI420KeepsTheFaceAndAllOutsideByteForByte) {
+  I420Frame f(161, 121, 7, 0);
+  cv::RNG rng(3);
+  for (auto& b : f.bytes) b = static_cast<uint8_t>(rng.uniform(40, 216));
+  const std::vector<uint8_t> before = f.bytes;
+  const cv::Rect face(60, 50, 40, 50);
+  std::vector<cv::Point2f> landmarks;
+  for (int i = 0; i < 20; ++i) {
+    const double t = 2 * M_PI * i / 20;
+    landmarks.emplace_back(static_cast<float>(80 + 20 * std::cos(t)), static_cast<float>(75 + 25 * std::sin(t)));
+  }
+  ImageView view = f.view();
+  const cv::Rect area = Concealer().conceal_around(view, face, landmarks, ConcealMode::Blur);
+  ASSERT_FALSE(area.empty());
+  ASSERT_EQ(area & view.bounds(), area);
+  // Every byte that changed is a luma pixel in the area or a chroma sample
+  // covering one; the middle of the face is not among them.
+  const uint8_t* base = f.bytes.data();
+  int changed_luma = 0;
+  for (size_t i = 0; i < f.bytes.size(); ++i) {
+    if (f.bytes[i] == before[i]) continue;
+    const uint8_t* p = base + i;
+    if (p < f.cb(0, 0)) {
+      const int r = static_cast<int>(i) / f.stride, x = static_cast<int>(i) % f.stride;
+      ASSERT_LT(x, f.width) << "a padding byte of row " << r;
+      ASSERT_TRUE(area.contains(cv::Point(x, r))) << x << "," << r;
+      ASSERT_GE(std::hypot((x - 80) / 20.0, (r - 75) / 25.0), 0.6) << "the middle of the face " << x << "," << r;
+      ++changed_luma;
+    } else {
+      const size_t chroma = static_cast<size_t>(p - f.cb(0, 0)) % (static_cast<size_t>(f.chroma_stride) * f.chroma_height);
+      const int r = static_cast<int>(chroma) / f.chroma_stride, x = static_cast<int>(chroma) % f.chroma_stride;
+      ASSERT_LT(x, f.chroma_width) << "a padding byte of chroma row " << r;
+      ASSERT_TRUE((cv::Rect(2 * x, 2 * r, 2, 2) & area).area() > 0) << "chroma " << x << "," << r;
+    }
+  }
+  EXPECT_GT(changed_luma, area.area() / 4);
+  // The forehead above the brows: its luma no longer varies much.
+  double spread_before = 0, spread_after = 0;
+  for (int r = 36; r < 46; ++r)
+    for (int x = 72; x < 88; ++x) {
+      spread_before += std::abs(before[static_cast<size_t>(r) * f.stride + x] - before[static_cast<size_t>(r) * f.stride + x + 1]);
+      spread_after += std::abs(*f.y(x, r) - *f.y(x + 1, r));
+    }
+  EXPECT_LT(spread_after, 0.3 * spread_before);
 }

@@ -87,48 +87,89 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
   const double half_w = kOvalAcross * face.width, half_h = kOvalUpDown * face.height;
   const cv::Point oval_tl(static_cast<int>(std::floor(oval_x - half_w)), static_cast<int>(std::floor(oval_y - half_h)));
   const cv::Point oval_br(static_cast<int>(std::ceil(oval_x + half_w)), static_cast<int>(std::ceil(oval_y + half_h)));
-  const cv::Rect oval_box(oval_tl, oval_br);
-  const cv::Rect area = oval_box & cv::Rect(0, 0, frame.size().width, frame.size().height);
+  const cv::Rect area = cv::Rect(oval_tl, oval_br) & frame.bounds();
   if (area.width < 2 || area.height < 2) return {};
-  read_rgb(frame, area, colour_);
-  hide(face, area.size(), mode);
-  // The kept part: the landmarks' hull, drawn 15 % smaller about its centre
+  // Hidden, the area holds nothing finer than an eighth of the face: it is
+  // read at a quarter of that, and the weights are worked out there too
+  // (a frame-sized blur of the mask cost as much as the rest together).
+  const double block = std::max(2.0, std::max(face.width, face.height) / kBlocksAcrossFace);
+  const int factor = std::max(1, std::min(static_cast<int>(block / 4), std::min(area.width, area.height) / 2));
+  shrink_to_bgr(frame, area, factor, colour_);
+  if (colour_.empty()) return {};
+  hide(face, area.size(), mode);  // big_: the hidden area, BGR
+  const cv::Size reduced = colour_.size();
+  const float to_reduced_x = static_cast<float>(reduced.width) / static_cast<float>(area.width);
+  const float to_reduced_y = static_cast<float>(reduced.height) / static_cast<float>(area.height);
+  // What is kept: the landmarks' hull, drawn 15 % smaller about its centre
   // and feathered by 3 % of its width, so that little of the face's own edge
   // (jaw, brows) is kept sharp.
-  std::vector<cv::Point2f>& hull = hull_;
-  cv::convexHull(landmarks, hull);
+  cv::convexHull(landmarks, hull_);
   cv::Point2f centre(0, 0);
-  for (const auto& p : hull) centre += p;
-  centre *= 1.0f / static_cast<float>(hull.size());
-  const cv::Rect2f extent = cv::boundingRect(hull);
+  for (const auto& p : hull_) centre += p;
+  centre *= 1.0f / static_cast<float>(hull_.size());
+  const cv::Rect2f extent = cv::boundingRect(hull_);
   outline_.clear();
-  for (const auto& p : hull) {
+  for (const auto& p : hull_) {
     const cv::Point2f q = centre + kKeptShrink * (p - centre) - cv::Point2f(cv::Point(area.x, area.y));
-    outline_.emplace_back(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
+    outline_.emplace_back(static_cast<int>(std::lround(q.x * to_reduced_x)), static_cast<int>(std::lround(q.y * to_reduced_y)));
   }
-  kept_.create(area.size(), CV_32F);
+  kept_.create(reduced, CV_32F);
   kept_.setTo(0);
   cv::fillConvexPoly(kept_, outline_, cv::Scalar(1.0), cv::LINE_AA);
-  const double feather = std::max(0.8, 0.03 * extent.width);
+  const double feather = std::max(0.5, 0.03 * extent.width * to_reduced_x);
   cv::GaussianBlur(kept_, kept_, cv::Size(0, 0), feather, feather, cv::BORDER_CONSTANT);
-  // Outwards the hidden part fades back into the frame over the oval's rim,
-  // so that the head is hidden in a soft oval, not a box around the face.
-  const float cx = static_cast<float>(oval_x - area.x), cy = static_cast<float>(oval_y - area.y);
-  const float ax = static_cast<float>(half_w), ay = static_cast<float>(half_h);
-  for (int y = 0; y < area.height; ++y) {
-    const float* k = kept_.ptr<float>(y);
-    const uint8_t* frame_px = colour_.ptr<uint8_t>(y);
-    uint8_t* out = big_.ptr<uint8_t>(y);
+  // The weight of the hidden colours: outside what is kept, and fading back
+  // into the frame over the oval's rim (a soft oval, not a box).
+  const float cx = static_cast<float>(oval_x - area.x) * to_reduced_x, cy = static_cast<float>(oval_y - area.y) * to_reduced_y;
+  const float ax = static_cast<float>(half_w) * to_reduced_x, ay = static_cast<float>(half_h) * to_reduced_y;
+  for (int y = 0; y < reduced.height; ++y) {
+    float* k = kept_.ptr<float>(y);
     const float dy = (static_cast<float>(y) + 0.5f - cy) / ay;
-    for (int x = 0; x < area.width; ++x) {
+    for (int x = 0; x < reduced.width; ++x) {
       const float dx = (static_cast<float>(x) + 0.5f - cx) / ax;
       const float rim = std::clamp((1.0f - std::sqrt(dx * dx + dy * dy)) / kRimWidth, 0.0f, 1.0f);
-      const float hidden = (1.0f - k[x]) * rim;
-      for (int c = 0; c < 3; ++c, ++out, ++frame_px)
-        *out = static_cast<uint8_t>(std::lround((1.0f - hidden) * *frame_px + hidden * *out));
+      k[x] = (1.0f - k[x]) * rim;
     }
   }
-  write_rgb(frame, area.tl(), big_);
+  cv::resize(kept_, hidden_weight_, area.size(), 0, 0, cv::INTER_LINEAR);
+  // Only pixels under some weight are written: the face inside its outline
+  // and the area's corners keep their bytes.
+  constexpr float kLeastWeight = 0.5f / 255.0f;
+  if (frame.is_yuv()) {
+    YuvFaceBlend blend(frame, area);
+    cv::Rect drawn;
+    for (int y = 0; y < area.height; ++y) {
+      const float* w = hidden_weight_.ptr<float>(y);
+      const uint8_t* hidden = big_.ptr<uint8_t>(y);
+      int first = -1, last = -1;
+      for (int x = 0; x < area.width; ++x, hidden += 3) {
+        if (!(w[x] > kLeastWeight)) continue;
+        blend.put(area.x + x, area.y + y, w[x] * hidden[2], w[x] * hidden[1], w[x] * hidden[0], w[x]);
+        if (first < 0) first = x;
+        last = x;
+      }
+      if (first >= 0) drawn |= cv::Rect(area.x + first, area.y + y, last - first + 1, 1);
+    }
+    blend.finish(drawn);
+    return area;
+  }
+  const PixelLayout& l = frame.layout;
+  for (int y = 0; y < area.height; ++y) {
+    const float* w = hidden_weight_.ptr<float>(y);
+    const uint8_t* hidden = big_.ptr<uint8_t>(y);
+    uint8_t* px = frame.data + (area.y + y) * frame.stride + static_cast<ptrdiff_t>(area.x) * l.channels;
+    for (int x = 0; x < area.width; ++x, hidden += 3, px += l.channels) {
+      if (!(w[x] > kLeastWeight)) continue;
+      if (l.channels == 1) {
+        const float grey = (hidden[0] + hidden[1] + hidden[2]) / 3.0f;
+        px[0] = to_byte(px[0] + w[x] * (grey - px[0]));
+        continue;
+      }
+      px[l.r] = to_byte(px[l.r] + w[x] * (hidden[2] - px[l.r]));
+      px[l.g] = to_byte(px[l.g] + w[x] * (hidden[1] - px[l.g]));
+      px[l.b] = to_byte(px[l.b] + w[x] * (hidden[0] - px[l.b]));
+    }
+  }
   return area;
 }
 

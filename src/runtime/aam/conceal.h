@@ -46,7 +46,9 @@ class Concealer {
   // colour_ (the area in r g b) hidden into big_.
   void hide(const cv::Rect& face, cv::Size area, ConcealMode mode);
   cv::Mat colour_, small_, big_;
-  cv::Mat kept_;  // conceal_around: 1 where the frame is kept, CV_32F
+  // conceal_around: what is kept, then the hidden colours' weight, at the
+  // reduced scale (CV_32F); that weight over the area.
+  cv::Mat kept_, hidden_weight_;
   std::vector<cv::Point2f> hull_;
   std::vector<cv::Point> outline_;
 };
