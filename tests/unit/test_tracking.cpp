@@ -511,3 +511,44 @@ TEST(Tracker, StartsBesideAnOffCentreBoxFindTheFace) {
   EXPECT_LT(error[1], 0.6 * error[0]) << "1 start: error " << error[0] << ", 3 starts: " << error[1];
   EXPECT_LT(error[1], 0.035);
 }
+
+// Which start's fit a box gives: the best by quality when another fit
+// agrees with it; a lone best is passed over for a fit that three or more
+// others ended on (a wrong minimum can score well, agreement is harder to
+// fool), but not for one only two share.
+TEST(StartChoice, AgreementVouchesForAFitMoreThanALoneBestQuality) {
+  const auto square = [](double x, double y, double size) {
+    Shape s(4, 2);
+    s << x, y, x + size, y, x + size, y + size, x, y + size;
+    return s;
+  };
+  const StartAgreement a;  // 3 % of the face's size, 5 % at quality 0.85
+  // Five starts: one wrong fit of the best quality, four on the face.
+  std::vector<Shape> fits = {square(140, 100, 100), square(100, 100, 100), square(101, 100, 100),
+                             square(100, 101, 100), square(100.5, 100.5, 100)};
+  std::vector<double> quality = {0.84, 0.80, 0.78, 0.79, 0.76};
+  std::vector<char> good = {1, 1, 1, 1, 1};
+  StartChoice c = choose_start(fits, quality, good, a);
+  EXPECT_EQ(c.start, 1) << "the best of the four that agree";
+  EXPECT_TRUE(c.agree);
+  // Agreed on by only two: the lone best stays, not vouched for.
+  fits[3] = square(60, 100, 100);
+  fits[4] = square(100, 160, 100);
+  c = choose_start(fits, quality, good, a);
+  EXPECT_EQ(c.start, 0);
+  EXPECT_FALSE(c.agree);
+  // The best with a partner is taken as it is.
+  fits[2] = square(141, 100, 100);
+  c = choose_start(fits, quality, good, a);
+  EXPECT_EQ(c.start, 0);
+  EXPECT_TRUE(c.agree);
+  // A cluster of fits under the threshold does not take over.
+  fits = {square(140, 100, 100), square(100, 100, 100), square(101, 100, 100), square(100, 101, 100)};
+  quality = {0.84, 0.60, 0.58, 0.59};
+  good = {1, 0, 0, 0};
+  c = choose_start(fits, quality, good, a);
+  EXPECT_EQ(c.start, 0);
+  EXPECT_FALSE(c.agree);
+  // No start gave a fit.
+  EXPECT_EQ(choose_start({Shape(), Shape()}, {-1.0, -1.0}, {0, 0}, a).start, -1);
+}

@@ -45,9 +45,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
     : model_(model),
       calibration_(calibration),
       box_starts_(std::max(1, options.box_starts)),
-      start_agreement_(options.start_agreement),
-      confident_quality_(options.confident_quality),
-      confident_agreement_(options.confident_agreement),
+      agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
       fitter_(model),
       texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
@@ -75,6 +73,9 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   double best_quality = -1;
   int best_start = -1;
   start_landmarks_.resize(box_starts_);
+  start_states_.resize(box_starts_);
+  start_qualities_.assign(box_starts_, -1.0);
+  start_good_.assign(box_starts_, 0);
   for (int k = 0; k < box_starts_; ++k) {
     // Centre, left, right, up, down; then the same two spreads out, ...
     const int ring = (k + 3) / 4, dir = (k - 1) % 4;
@@ -87,6 +88,9 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     r.landmarks.resize(0, 2);
     const bool good = fit(frame, r, threshold);
     start_landmarks_[k] = r.landmarks;
+    start_states_[k] = r.state;
+    if (r.landmarks.rows() > 0) start_qualities_[k] = r.quality;
+    start_good_[k] = good;
     if (r.landmarks.rows() > 0 && r.quality > best_quality) {
       best_good = good;
       best_quality = r.quality;
@@ -99,17 +103,64 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   r.state = best_.state;
   r.quality = best_quality;
   r.landmarks = best_.landmarks;
-  r.starts_agree = box_starts_ == 1;
-  const double size = std::max(r.landmarks.col(0).maxCoeff() - r.landmarks.col(0).minCoeff(),
-                               r.landmarks.col(1).maxCoeff() - r.landmarks.col(1).minCoeff());
-  const double tolerance = r.quality >= confident_quality_ ? std::max(start_agreement_, confident_agreement_)
-                                                           : start_agreement_;
-  for (int k = 0; k < box_starts_ && !r.starts_agree; ++k) {
-    if (k == best_start || start_landmarks_[k].rows() != r.landmarks.rows()) continue;
-    const double apart = (start_landmarks_[k] - r.landmarks).rowwise().norm().mean();
-    r.starts_agree = apart <= tolerance * size;
+  if (box_starts_ == 1) {
+    r.starts_agree = true;
+    return best_good;
   }
-  return best_good;
+  const StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, agreement_);
+  r.starts_agree = choice.agree;
+  if (choice.start < 0 || choice.start == best_start) return best_good;
+  r.state = start_states_[choice.start];
+  r.quality = start_qualities_[choice.start];
+  r.landmarks = start_landmarks_[choice.start];
+  return true;
+}
+
+namespace {
+
+// How many other fits ended on the same face as fit k.
+int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qualities, size_t k,
+                  const StartAgreement& a) {
+  const Shape& fit = fits[k];
+  if (fit.rows() == 0) return 0;
+  const double size =
+      std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
+  const double tolerance = qualities[k] >= a.confident_quality ? std::max(a.agreement, a.confident_agreement) : a.agreement;
+  int agreeing = 0;
+  for (size_t j = 0; j < fits.size(); ++j) {
+    if (j == k || fits[j].rows() != fit.rows()) continue;
+    agreeing += (fits[j] - fit).rowwise().norm().mean() <= tolerance * size;
+  }
+  return agreeing;
+}
+
+}  // namespace
+
+StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
+                         const std::vector<char>& good, const StartAgreement& agreement) {
+  StartChoice c;
+  for (size_t k = 0; k < fits.size(); ++k)
+    if (fits[k].rows() > 0 && (c.start < 0 || qualities[k] > qualities[static_cast<size_t>(c.start)]))
+      c.start = static_cast<int>(k);
+  if (c.start < 0) return c;
+  c.agree = agreeing_fits(fits, qualities, static_cast<size_t>(c.start), agreement) > 0;
+  if (c.agree) return c;
+  // The best fit stands alone. Where three or more others ended on one face,
+  // that agreement vouches for their fit more than a quality measure a wrong
+  // minimum can fool; the best of them is taken if it is good. (Two was too
+  // few: on HELEN 0-199 it pasted a fit of NME 0.27; docs/results.md, "Only
+  // good fits are pasted".)
+  int agreed = -1;
+  for (size_t k = 0; k < fits.size(); ++k)
+    if (static_cast<int>(k) != c.start && good[k] &&
+        (agreed < 0 || qualities[k] > qualities[static_cast<size_t>(agreed)]) &&
+        agreeing_fits(fits, qualities, k, agreement) >= 2)
+      agreed = static_cast<int>(k);
+  if (agreed >= 0) {
+    c.start = agreed;
+    c.agree = true;
+  }
+  return c;
 }
 
 void FaceFitting::refit_if_better(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold,

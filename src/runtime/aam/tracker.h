@@ -91,6 +91,25 @@ struct TrackResult {
   double detect_ms = 0;      // detection (0 when it did not run)
 };
 
+// When the fits from a box's starts count as one face
+// (TrackerOptions::start_agreement and what follows it there).
+struct StartAgreement {
+  double agreement = 0.03;
+  double confident_quality = 0.85;
+  double confident_agreement = 0.05;
+};
+// Which of the fits from a box's starts to take: the best by quality if
+// another fit ended on the same face (its mean landmark distance at most the
+// tolerance times the face's size); otherwise the best good fit (`good`:
+// reached the threshold) that three or more others ended on; otherwise the
+// best, with agree false. `fits` empty for a start that gave no fit.
+struct StartChoice {
+  int start = -1;      // -1: no start gave a fit
+  bool agree = false;  // another fit ended on the same face as that start
+};
+StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
+                         const std::vector<char>& good, const StartAgreement& agreement);
+
 // Fitting one face at a time: the model's learnt cascade, its working image
 // and the per-frame buffers, shared by every face a tracker follows (all on
 // one thread). Boxes are read with one detector's calibration.
@@ -145,7 +164,7 @@ class FaceFitting {
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
   int box_starts_ = 1;
-  double start_agreement_ = 0.03, confident_quality_ = 0.85, confident_agreement_ = 0.05;
+  StartAgreement agreement_;
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
@@ -156,6 +175,10 @@ class FaceFitting {
   Eigen::VectorXd weighted_params_;
   TrackResult kept_, best_;  // fits kept while others are tried
   std::vector<Shape> start_landmarks_;  // each start's fit, for their agreement
+  std::vector<FitState> start_states_;
+  std::vector<double> start_qualities_;  // -1: the start gave no fit
+  std::vector<char> start_good_;
+
 };
 
 // The learnt threshold of a model, or the one the options set.
