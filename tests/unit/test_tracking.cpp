@@ -343,7 +343,8 @@ TEST(Tracker, TracksLosesAndFindsTheFaceAgain) {
 
 // A face in doubt: the fit on a partly covered face falls just under the
 // threshold a new track needs. A track already running keeps it while the
-// detector still sees a face there, and loses it when the detector does not.
+// detector still sees a face there, and loses it when the detector does not;
+// a new track takes it only where several starts agree on it.
 TEST(Tracker, KeepsAFaceInDoubtOnlyWhileTheDetectorSeesIt) {
   const auto model = synthetic_model();
   const Model& m = *model;
@@ -381,11 +382,22 @@ TEST(Tracker, KeepsAFaceInDoubtOnlyWhileTheDetectorSeesIt) {
       EXPECT_LT(error_of(m, r.landmarks, face), 0.05);
     }
   }
-  // A new track on the covered face is not started: it needs the full threshold.
-  auto detector = std::make_unique<KnownFaceDetector>();
-  detector->boxes = {box_for(m, truth)};
-  Tracker fresh(model, std::move(detector), o);
-  EXPECT_FALSE(fresh.track(covered, PixelLayout::bgr()).tracked);
+  // A new track on the covered face needs the full threshold, unless three
+  // or more starts from the box end on the face (choose_start): from one
+  // start it is not started, from the default five (which all find it) it is.
+  for (const int starts : {1, 5}) {
+    TrackerOptions fresh_options = o;
+    fresh_options.box_starts = starts;
+    auto detector = std::make_unique<KnownFaceDetector>();
+    detector->boxes = {box_for(m, truth)};
+    Tracker fresh(model, std::move(detector), fresh_options);
+    const TrackResult& r = fresh.track(covered, PixelLayout::bgr());
+    EXPECT_EQ(r.tracked, starts == 5) << starts << " starts, quality " << r.quality;
+    if (r.tracked) {
+      EXPECT_TRUE(r.starts_agree);
+      EXPECT_LT(error_of(m, r.landmarks, face), 0.05);
+    }
+  }
 }
 
 TEST(Tracker, FollowsExpressionChanges) {
@@ -515,7 +527,8 @@ TEST(Tracker, StartsBesideAnOffCentreBoxFindTheFace) {
 // Which start's fit a box gives: the best by quality when another fit
 // agrees with it; a lone best is passed over for a fit that three or more
 // others ended on (a wrong minimum can score well, agreement is harder to
-// fool), but not for one only two share.
+// fool), but not for one only two share; and three or more on one face make
+// a fit a little under the threshold good enough.
 TEST(StartChoice, AgreementVouchesForAFitMoreThanALoneBestQuality) {
   const auto square = [](double x, double y, double size) {
     Shape s(4, 2);
@@ -527,28 +540,50 @@ TEST(StartChoice, AgreementVouchesForAFitMoreThanALoneBestQuality) {
   std::vector<Shape> fits = {square(140, 100, 100), square(100, 100, 100), square(101, 100, 100),
                              square(100, 101, 100), square(100.5, 100.5, 100)};
   std::vector<double> quality = {0.84, 0.80, 0.78, 0.79, 0.76};
-  std::vector<char> good = {1, 1, 1, 1, 1};
-  StartChoice c = choose_start(fits, quality, good, a);
+  std::vector<char> good = {1, 1, 1, 1, 1}, near = good;
+  StartChoice c = choose_start(fits, quality, good, near, a);
   EXPECT_EQ(c.start, 1) << "the best of the four that agree";
   EXPECT_TRUE(c.agree);
+  EXPECT_TRUE(c.good);
+  EXPECT_EQ(c.agreeing, 3);
   // Agreed on by only two: the lone best stays, not vouched for.
   fits[3] = square(60, 100, 100);
   fits[4] = square(100, 160, 100);
-  c = choose_start(fits, quality, good, a);
+  c = choose_start(fits, quality, good, near, a);
   EXPECT_EQ(c.start, 0);
   EXPECT_FALSE(c.agree);
+  EXPECT_TRUE(c.good) << "good by its quality; not vouched for is for the caller to weigh";
   // The best with a partner is taken as it is.
   fits[2] = square(141, 100, 100);
-  c = choose_start(fits, quality, good, a);
+  c = choose_start(fits, quality, good, near, a);
   EXPECT_EQ(c.start, 0);
   EXPECT_TRUE(c.agree);
-  // A cluster of fits under the threshold does not take over.
+  // A cluster of fits far under the threshold does not take over.
   fits = {square(140, 100, 100), square(100, 100, 100), square(101, 100, 100), square(100, 101, 100)};
   quality = {0.84, 0.60, 0.58, 0.59};
   good = {1, 0, 0, 0};
-  c = choose_start(fits, quality, good, a);
+  near = {1, 0, 0, 0};
+  c = choose_start(fits, quality, good, near, a);
   EXPECT_EQ(c.start, 0);
   EXPECT_FALSE(c.agree);
+  // Just under it (within the keep margin), three on one face take over...
+  near = {1, 1, 1, 1};
+  c = choose_start(fits, quality, good, near, a);
+  EXPECT_EQ(c.start, 1);
+  EXPECT_TRUE(c.good);
+  // ... and make the best good enough when it is one of them; two do not.
+  fits[0] = square(100.5, 100, 100);
+  quality[0] = 0.69;
+  good = {0, 0, 0, 0};
+  c = choose_start(fits, quality, good, near, a);
+  EXPECT_EQ(c.start, 0);
+  EXPECT_TRUE(c.agree);
+  EXPECT_TRUE(c.good);
+  fits[3] = square(60, 100, 100);
+  fits[2] = square(100, 160, 100);
+  c = choose_start(fits, quality, good, near, a);
+  EXPECT_TRUE(c.agree);
+  EXPECT_FALSE(c.good) << "under the threshold, two on one face are not enough";
   // No start gave a fit.
-  EXPECT_EQ(choose_start({Shape(), Shape()}, {-1.0, -1.0}, {0, 0}, a).start, -1);
+  EXPECT_EQ(choose_start({Shape(), Shape()}, {-1.0, -1.0}, {0, 0}, {0, 0}, a).start, -1);
 }

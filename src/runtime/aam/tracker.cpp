@@ -46,6 +46,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       calibration_(calibration),
       box_starts_(std::max(1, options.box_starts)),
       agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
+      keep_margin_(options.keep_margin),
       fitter_(model),
       texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
@@ -66,6 +67,11 @@ bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) 
   return inside && r.quality >= threshold;
 }
 
+static bool inside_frame(const ImageView& frame, const Shape& l) {
+  const double cx = l.col(0).mean(), cy = l.col(1).mean();
+  return cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
+}
+
 bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {
   const FitState predicted = state_from_box(*model_, calibration_, box);
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
@@ -76,6 +82,7 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   start_states_.resize(box_starts_);
   start_qualities_.assign(box_starts_, -1.0);
   start_good_.assign(box_starts_, 0);
+  start_near_.assign(box_starts_, 0);
   for (int k = 0; k < box_starts_; ++k) {
     // Centre, left, right, up, down; then the same two spreads out, ...
     const int ring = (k + 3) / 4, dir = (k - 1) % 4;
@@ -91,6 +98,7 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     start_states_[k] = r.state;
     if (r.landmarks.rows() > 0) start_qualities_[k] = r.quality;
     start_good_[k] = good;
+    start_near_[k] = r.landmarks.rows() > 0 && r.quality >= threshold - keep_margin_ && inside_frame(frame, r.landmarks);
     if (r.landmarks.rows() > 0 && r.quality > best_quality) {
       best_good = good;
       best_quality = r.quality;
@@ -107,13 +115,14 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     r.starts_agree = true;
     return best_good;
   }
-  const StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, agreement_);
+  const StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
   r.starts_agree = choice.agree;
-  if (choice.start < 0 || choice.start == best_start) return best_good;
-  r.state = start_states_[choice.start];
-  r.quality = start_qualities_[choice.start];
-  r.landmarks = start_landmarks_[choice.start];
-  return true;
+  if (choice.start != best_start) {
+    r.state = start_states_[choice.start];
+    r.quality = start_qualities_[choice.start];
+    r.landmarks = start_landmarks_[choice.start];
+  }
+  return choice.good;
 }
 
 namespace {
@@ -137,28 +146,38 @@ int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qua
 }  // namespace
 
 StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
-                         const std::vector<char>& good, const StartAgreement& agreement) {
+                         const std::vector<char>& good, const std::vector<char>& near, const StartAgreement& agreement) {
   StartChoice c;
   for (size_t k = 0; k < fits.size(); ++k)
     if (fits[k].rows() > 0 && (c.start < 0 || qualities[k] > qualities[static_cast<size_t>(c.start)]))
       c.start = static_cast<int>(k);
   if (c.start < 0) return c;
-  c.agree = agreeing_fits(fits, qualities, static_cast<size_t>(c.start), agreement) > 0;
+  const size_t best = static_cast<size_t>(c.start);
+  c.agreeing = agreeing_fits(fits, qualities, best, agreement);
+  c.agree = c.agreeing > 0;
+  // A fit that three or more starts ended on is good a little under the
+  // threshold too (`near`: as far under it as a tracked face is kept): on
+  // HELEN 0-199 that pasted 3 more faces, none of them over NME 0.1
+  // (docs/results.md, "Only good fits are pasted").
+  const auto good_enough = [&](size_t k, int agreeing) { return good[k] || (near[k] && agreeing >= 2); };
+  c.good = good_enough(best, c.agreeing);
   if (c.agree) return c;
   // The best fit stands alone. Where three or more others ended on one face,
   // that agreement vouches for their fit more than a quality measure a wrong
-  // minimum can fool; the best of them is taken if it is good. (Two was too
-  // few: on HELEN 0-199 it pasted a fit of NME 0.27; docs/results.md, "Only
-  // good fits are pasted".)
-  int agreed = -1;
-  for (size_t k = 0; k < fits.size(); ++k)
-    if (static_cast<int>(k) != c.start && good[k] &&
-        (agreed < 0 || qualities[k] > qualities[static_cast<size_t>(agreed)]) &&
-        agreeing_fits(fits, qualities, k, agreement) >= 2)
-      agreed = static_cast<int>(k);
+  // minimum can fool; the best of them is taken if it is good enough. (Two
+  // was too few: on HELEN 0-199 it pasted a fit of NME 0.27.)
+  int agreed = -1, agreed_by = 0;
+  for (size_t k = 0; k < fits.size(); ++k) {
+    if (k == best || fits[k].rows() == 0 || (agreed >= 0 && qualities[k] <= qualities[static_cast<size_t>(agreed)]))
+      continue;
+    const int n = agreeing_fits(fits, qualities, k, agreement);
+    if (n >= 2 && good_enough(k, n)) agreed = static_cast<int>(k), agreed_by = n;
+  }
   if (agreed >= 0) {
     c.start = agreed;
     c.agree = true;
+    c.agreeing = agreed_by;
+    c.good = true;
   }
   return c;
 }

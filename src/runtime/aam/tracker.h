@@ -100,15 +100,20 @@ struct StartAgreement {
 };
 // Which of the fits from a box's starts to take: the best by quality if
 // another fit ended on the same face (its mean landmark distance at most the
-// tolerance times the face's size); otherwise the best good fit (`good`:
-// reached the threshold) that three or more others ended on; otherwise the
-// best, with agree false. `fits` empty for a start that gave no fit.
+// tolerance times the face's size); otherwise the best fit good enough that
+// three or more others ended on; otherwise the best, with agree false. A fit
+// is good enough when `good` (it reached the threshold, inside the frame)
+// or, with three or more fits on the same face, `near` (within the keep
+// margin under it). `fits` empty for a start that gave no fit.
 struct StartChoice {
   int start = -1;      // -1: no start gave a fit
   bool agree = false;  // another fit ended on the same face as that start
+  int agreeing = 0;    // how many other fits did
+  bool good = false;   // that fit is good enough to take up
 };
 StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
-                         const std::vector<char>& good, const StartAgreement& agreement);
+                         const std::vector<char>& good, const std::vector<char>& near,
+                         const StartAgreement& agreement);
 
 // Fitting one face at a time: the model's learnt cascade, its working image
 // and the per-frame buffers, shared by every face a tracker follows (all on
@@ -165,6 +170,7 @@ class FaceFitting {
   DetectorCalibration calibration_;
   int box_starts_ = 1;
   StartAgreement agreement_;
+  double keep_margin_ = 0.05;  // TrackerOptions::keep_margin
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
@@ -177,7 +183,7 @@ class FaceFitting {
   std::vector<Shape> start_landmarks_;  // each start's fit, for their agreement
   std::vector<FitState> start_states_;
   std::vector<double> start_qualities_;  // -1: the start gave no fit
-  std::vector<char> start_good_;
+  std::vector<char> start_good_, start_near_;
 
 };
 
