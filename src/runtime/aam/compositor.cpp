@@ -96,10 +96,6 @@ Eigen::Vector3d chroma(const Eigen::Vector3d& rgb) { return rgb - Eigen::Vector3
 
 // A saturation gain `gain` about the colour `about`: the part of every colour
 // across the grey axis scaled, the part along it kept.
-// A channel of the face's mean this dark is not scaled: its gain would be
-// noise.
-constexpr double kLeastGainedChannel = 0.04;
-
 ColourMap saturation_about(double gain, const Eigen::Vector3d& about) {
   const Eigen::Matrix3d grey = Eigen::Matrix3d::Constant(1.0 / 3.0);
   ColourMap m;
@@ -115,28 +111,6 @@ ColourMap then(const ColourMap& second, const ColourMap& first) {
   return m;
 }
 
-// The similarity `colour` with the move it gives the face's mean colour
-// made a gain per channel (about black) instead of a shift: the mean still
-// goes where `colour` takes it, and every other colour takes the move in
-// proportion to its own channels, as a change of skin or light does
-// (reflectance times light). A shift moves every colour by the same amount:
-// making a pink target face darker and less red pushed its dark features
-// (eyelids, irises, brows, nostrils) below black in red before green, and
-// they came out green or blue. Gains are kept within [1/4, 2]; what they
-// cannot take stays a shift.
-ColourMap move_as_gains(const ColourTransform& colour, const Eigen::Vector3d& mean) {
-  const ColourMap shifted(colour);
-  if (!(mean.minCoeff() > kLeastGainedChannel)) return shifted;
-  const Eigen::Vector3d to = colour.apply(mean);
-  const Eigen::Vector3d gain = (to.array() / mean.array()).cwiseMax(0.25).cwiseMin(2.0);
-  // The similarity's turn and scale about the mean, then the gains.
-  ColourMap m;
-  m.linear = gain.asDiagonal() * shifted.linear;
-  m.translation = gain.asDiagonal() * (mean - shifted.linear * mean);
-  m.translation += to - m.apply(mean);  // whatever the bounds on the gains left
-  return m;
-}
-
 }  // namespace
 
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds) {
@@ -145,17 +119,9 @@ ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vecto
   // Where the face's mean colour goes is what the colours under the face
   // say most reliably: it is kept while the turn and the gain are clamped.
   const Eigen::Vector3d mean_to = colour.apply(mean);
-  // Only the turn about the grey axis (a hue turn) is kept: a tilt of the
-  // grey axis itself gives whatever is darker or brighter than the face's
-  // mean colour a hue of its own, in proportion to how much darker: green or
-  // magenta eyelids, blue pupils, tinted highlights. (The twist of a
-  // swing-twist split of the rotation's quaternion.)
-  const Eigen::Vector3d grey = Eigen::Vector3d::Constant(1.0 / std::sqrt(3.0));
-  const Eigen::Quaterniond q(b.rotation);
-  const Eigen::Vector3d along = q.vec().dot(grey) * grey;
-  double twist = 2 * std::atan2(along.norm(), std::abs(q.w()));
-  if (along.dot(grey) * q.w() < 0) twist = -twist;
-  b.rotation = Eigen::AngleAxisd(std::clamp(twist, -bounds.max_rotation, bounds.max_rotation), grey).toRotationMatrix();
+  const Eigen::AngleAxisd turn(b.rotation);
+  if (std::abs(turn.angle()) > bounds.max_rotation)
+    b.rotation = Eigen::AngleAxisd(std::copysign(bounds.max_rotation, turn.angle()), turn.axis()).toRotationMatrix();
   b.scale = std::clamp(b.scale, bounds.min_scale, bounds.max_scale);
   // The shift is bounded where it matters, at the face's mean colour: its
   // brightening or darkening and its tint each within their own bound.
@@ -248,16 +214,14 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
     similarity.translation = under_mean - face_mean;
   }
   similarity = bounded_colour(similarity, face_mean, bounds);
-  const ColourMap tinted = move_as_gains(similarity, face_mean);
   // A similarity keeps the face's colourfulness: the saturation of what lies
   // under it is matched after, about where the face's mean colour went. The
   // tint of that mean is the bounded shift's; what the gain scales is how
   // far colours stray from it, so that is what is compared (a toned
   // greyscale photo has a tint but no variation, and gets a face of one hue).
-  mapped.noalias() = face * tinted.linear.transpose();
-  mapped.rowwise() += tinted.translation.transpose();
+  similarity.apply(face, mapped);
   const double saturation = std::clamp(chroma_variation_ratio(mapped, under), 0.0, bounds.max_saturation);
-  return then(saturation_about(saturation, tinted.apply(face_mean)), tinted);
+  return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
 }
 
 void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin) {

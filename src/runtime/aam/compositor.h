@@ -29,8 +29,7 @@ cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& 
 // within limits; what goes further is a mismatch (a fit on the wrong place,
 // a background face, a hand) and would paint a tint no skin has.
 struct ColourBounds {
-  // Radians (about 10°) about the grey axis, the only turn kept: a hue turn.
-  double max_rotation = 0.17;
+  double max_rotation = 0.17;     // radians (about 10°) about any axis
   double min_scale = 0.5, max_scale = 2.0;
   // How far the face's mean colour may move, of the [0, 1] range: along the
   // grey axis (brighter or darker) by max_brightness_shift, across it (a
@@ -40,14 +39,12 @@ struct ColourBounds {
   double max_brightness_shift = 0.6;
   double max_tint_shift = 0.35;
   // The saturation gain (colourfulness of the skin under the face over that
-  // of the mapped face), applied about the face's mean colour: 0 turns the
-  // face grey on a greyscale photo. Above 1 it would push whatever is less
-  // colourful than the skin (eyelids, irises, brows) to the opposite hue:
-  // green or blue eyes on a pink target face.
-  double max_saturation = 1.0;
+  // of the mapped face): 0 turns the face grey on a greyscale photo; much
+  // above 1 would be a tint no skin has.
+  double max_saturation = 1.25;
 };
-// The transform brought within `bounds`: the rotation reduced to its turn
-// about the grey axis, that turn's angle clamped, and the scale clamped, with the face's mean colour `mean`
+// The transform brought within `bounds`: the rotation's angle clamped about
+// its own axis and the scale clamped, with the face's mean colour `mean`
 // still mapped where `colour` maps it, but no further than the shift bounds.
 ColourTransform bounded_colour(const ColourTransform& colour, const Eigen::Vector3d& mean, const ColourBounds& bounds);
 
