@@ -1731,10 +1731,12 @@ finish_frame (GstAamFaceSwap * self, GstBuffer * buf)
 
   const aam::SwapTimings & t = swapper.timings ();
   GST_LOG_OBJECT (self, "%zu face(s), %d swapped, frame %s: track %.2f ms, "
-      "detect %.2f ms, transfer %.2f ms, composite %.2f ms, conceal %.2f ms, "
-      "total %.2f ms", faces.size (), t.swapped, st->frame_writes ? "written" :
-      "untouched", t.track_ms, t.detect_ms, t.transfer_ms,
-      t.composite.total (), t.conceal_ms, t.total_ms);
+      "detect %.2f ms, transfer %.2f ms, composite %.2f ms (placement %.2f, "
+      "colour %.2f, render %.2f), conceal %.2f ms, total %.2f ms",
+      faces.size (), t.swapped, st->frame_writes ? "written" : "untouched",
+      t.track_ms, t.detect_ms, t.transfer_ms, t.composite.total (),
+      t.composite.placement_ms, t.composite.colour_ms, t.composite.render_ms,
+      t.conceal_ms, t.total_ms);
   log_face_events (self, faces);
 
   add_face_metas (buf, faces, st->width, st->height);

@@ -141,6 +141,26 @@ class YuvFaceBlend {
     float* sum = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y) + 4 * ((x >> x_shift_) - chroma_origin_.x);
     sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
   }
+  // The pixels lo..hi of row y at once, as put() would: `rgba` holds each
+  // pixel's straight r, g, b on [0, 1] and its alpha, four floats a pixel;
+  // pixels with alpha <= 0 are skipped. (The coefficients and pointers are
+  // copied into locals first: the byte writes could alias them.)
+  void put_row(int y, int lo, int hi, const float* rgba) {
+    const YuvCoefficients& k = view_.coefficients;
+    const float ky0 = k.to_yuv[0][0], ky1 = k.to_yuv[0][1], ky2 = k.to_yuv[0][2], offset = k.offset[0];
+    const int luma_step = view_.y.pixel_stride, x_shift = x_shift_, first_sample = chroma_origin_.x;
+    uint8_t* luma = view_.y.at_pixel(lo, y);
+    float* sums = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y);
+    for (int x = lo; x <= hi; ++x, luma += luma_step, rgba += 4) {
+      const float a = rgba[3];
+      if (!(a > 0.0f)) continue;
+      const float gain = a * 255.0f;
+      const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
+      *luma = to_byte(a * offset + ky0 * r + ky1 * g + ky2 * b + (1.0f - a) * *luma);
+      float* sum = sums + 4 * ((x >> x_shift) - first_sample);
+      sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
+    }
+  }
   // Blends the chroma samples under the pixels put, those of `drawn` (the
   // bounding box of what was put).
   void finish(const cv::Rect& drawn);

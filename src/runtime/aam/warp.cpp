@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -150,16 +151,26 @@ void map_colours(cv::Mat& frame_image, const ColourMap& colour) {
 
 namespace {
 
-// Calls put(x, y, s) for every pixel inside the shape's triangles and inside
-// `clip` where the interpolated frame image s (r, g, b in [0, 1], alpha) has
-// alpha > 0. Returns the bounding box of those pixels.
-template <typename Put>
+// Calls put_row(y, lo, hi, s) for every row span [lo, hi] of pixels inside
+// the shape's triangles and inside `clip`, where s holds the interpolated
+// frame image (r, g, b in [0, 1], alpha) of each pixel of the span, four
+// floats a pixel; spans where no pixel has alpha > 0 are left out, and
+// put_row skips the pixels with alpha <= 0. Returns the bounding box of the
+// pixels with alpha > 0. (Sampling a span before writing it keeps the
+// writes, bytes that may alias anything, out of the sampling loop, so that
+// the compiler keeps the image's pointers and steps in registers.)
+template <typename PutRow>
 cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
-                   const Put& put) {
+                   const PutRow& put_row) {
   if (frame_image.type() != CV_32FC4 || frame_image.rows != texture_frame.height() ||
       frame_image.cols != texture_frame.width())
     throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
   const int fw = frame_image.cols, fh = frame_image.rows;
+  const uint8_t* const image_data = frame_image.data;
+  const size_t image_step = frame_image.step[0];
+  thread_local std::vector<float> span;  // grows to the widest clip, then reused
+  span.resize(4 * static_cast<size_t>(std::max(0, clip.width)));
+  float* const span_data = span.data();
   int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
   const Shape& uv = texture_frame.vertices();
   for (const Triangle& tri : texture_frame.triangles()) {
@@ -221,33 +232,33 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
       float u = static_cast<float>(A(0, 0) * lo + A(0, 1) * y + A(0, 2));
       float v = static_cast<float>(A(1, 0) * lo + A(1, 1) * y + A(1, 2));
       bool any = false;
-      for (int x = lo; x <= hi; ++x, u += du, v += dv) {
+      float* s = span_data;
+      for (int x = lo; x <= hi; ++x, u += du, v += dv, s += 4) {
         const BilinearTap b = bilinear_tap(u, v, fw, fh);
-        const float* q00 = frame_image.ptr<float>(b.y0) + 4 * b.x0;
-        const float* q01 = frame_image.ptr<float>(b.y0) + 4 * b.x1;
-        const float* q10 = frame_image.ptr<float>(b.y1) + 4 * b.x0;
-        const float* q11 = frame_image.ptr<float>(b.y1) + 4 * b.x1;
+        const float* row0 = reinterpret_cast<const float*>(image_data + static_cast<size_t>(b.y0) * image_step);
+        const float* row1 = reinterpret_cast<const float*>(image_data + static_cast<size_t>(b.y1) * image_step);
+        const float* q00 = row0 + 4 * b.x0;
+        const float* q01 = row0 + 4 * b.x1;
+        const float* q10 = row1 + 4 * b.x0;
+        const float* q11 = row1 + 4 * b.x1;
         const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
                     w11 = b.fx * b.fy;
-        alignas(16) float s[4];
 #if defined(__SSE2__)
         // The four RGBA taps at once.
         const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q00), _mm_set1_ps(w00)),
                                                  _mm_mul_ps(_mm_loadu_ps(q01), _mm_set1_ps(w01))),
                                       _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q10), _mm_set1_ps(w10)),
                                                  _mm_mul_ps(_mm_loadu_ps(q11), _mm_set1_ps(w11))));
-        _mm_store_ps(s, sum);
+        _mm_storeu_ps(s, sum);
 #else
         for (int ch = 0; ch < 4; ++ch) s[ch] = w00 * q00[ch] + w01 * q01[ch] + w10 * q10[ch] + w11 * q11[ch];
 #endif
-        if (s[3] <= 0.0f) continue;
-        put(x, y, s);
-        any = true;
+        any |= s[3] > 0.0f;
       }
-      if (any) {
-        touched_x0 = std::min(touched_x0, lo), touched_x1 = std::max(touched_x1, hi);
-        touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
-      }
+      if (!any) continue;
+      put_row(y, lo, hi, static_cast<const float*>(span_data));
+      touched_x0 = std::min(touched_x0, lo), touched_x1 = std::max(touched_x1, hi);
+      touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
     }
   }
   if (touched_x1 < 0) return {};
@@ -261,26 +272,31 @@ cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& fr
   check_colour_image(image, layout);
   const cv::Rect whole(0, 0, image.cols, image.rows);
   clip = clip.area() > 0 ? (clip & whole) : whole;
-  const int c = layout.channels;
-  return rasterise(texture_frame, frame_image, shape, clip, [&](int x, int y, const float* rgba) {
-    uint8_t* px = image.ptr<uint8_t>(y) + static_cast<size_t>(x) * c;
-    const float a = rgba[3];
+  const int c = layout.channels, r = layout.r, g = layout.g, b = layout.b;
+  uint8_t* const data = image.data;
+  const size_t step = image.step[0];
+  return rasterise(texture_frame, frame_image, shape, clip, [=](int y, int lo, int hi, const float* rgba) {
+    uint8_t* px = data + y * step + static_cast<size_t>(lo) * c;
+    for (int x = lo; x <= hi; ++x, px += c, rgba += 4) {
+      const float a = rgba[3];
+      if (!(a > 0.0f)) continue;
 #if defined(__SSE2__)
-    // Blend and round the three channels at once; the packs saturate to 0..255.
-    const __m128 under = _mm_set_ps(0.0f, px[layout.b], px[layout.g], px[layout.r]);
-    const __m128 over = _mm_mul_ps(_mm_load_ps(rgba), _mm_set1_ps(255.0f));
-    const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
-    const __m128i ints = _mm_cvtps_epi32(mixed);
-    const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
-    px[layout.r] = static_cast<uint8_t>(packed);
-    px[layout.g] = static_cast<uint8_t>(packed >> 8);
-    px[layout.b] = static_cast<uint8_t>(packed >> 16);
+      // Blend and round the three channels at once; the packs saturate to 0..255.
+      const __m128 under = _mm_set_ps(0.0f, px[b], px[g], px[r]);
+      const __m128 over = _mm_mul_ps(_mm_loadu_ps(rgba), _mm_set1_ps(255.0f));
+      const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
+      const __m128i ints = _mm_cvtps_epi32(mixed);
+      const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
+      px[r] = static_cast<uint8_t>(packed);
+      px[g] = static_cast<uint8_t>(packed >> 8);
+      px[b] = static_cast<uint8_t>(packed >> 16);
 #else
-    const float keep = 1 - a, gain = a * 255.0f;
-    px[layout.r] = to_byte(gain * rgba[0] + keep * px[layout.r]);
-    px[layout.g] = to_byte(gain * rgba[1] + keep * px[layout.g]);
-    px[layout.b] = to_byte(gain * rgba[2] + keep * px[layout.b]);
+      const float keep = 1 - a, gain = a * 255.0f;
+      px[r] = to_byte(gain * rgba[0] + keep * px[r]);
+      px[g] = to_byte(gain * rgba[1] + keep * px[g]);
+      px[b] = to_byte(gain * rgba[2] + keep * px[b]);
 #endif
+    }
   });
 }
 
@@ -303,10 +319,8 @@ cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& fr
       clip;
   if (box.empty()) return {};
   YuvFaceBlend blend(view, box);
-  const cv::Rect drawn = rasterise(texture_frame, frame_image, shape, box, [&](int x, int y, const float* rgba) {
-    const float gain = rgba[3] * 255.0f;
-    blend.put(x, y, gain * rgba[0], gain * rgba[1], gain * rgba[2], rgba[3]);
-  });
+  const cv::Rect drawn = rasterise(texture_frame, frame_image, shape, box,
+                                   [&](int y, int lo, int hi, const float* rgba) { blend.put_row(y, lo, hi, rgba); });
   blend.finish(drawn);
   return drawn;
 }
