@@ -159,6 +159,55 @@ namespace {
 // pixels with alpha > 0. (Sampling a span before writing it keeps the
 // writes, bytes that may alias anything, out of the sampling loop, so that
 // the compiler keeps the image's pointers and steps in registers.)
+#if defined(__SSE2__)
+// The bilinear taps of four pixels: each one's four corners as float
+// offsets into the frame image, and their weights, as bilinear_tap and the
+// one-pixel loop compute them.
+struct Taps4 {
+  alignas(16) int o00[4], o01[4], o10[4], o11[4];
+  __m128 w00, w01, w10, w11;
+};
+
+inline Taps4 taps4(__m128 u, __m128 v, int w, int h, size_t row_floats) {
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  u = _mm_min_ps(_mm_max_ps(u, zero), _mm_set1_ps(static_cast<float>(w - 1)));
+  v = _mm_min_ps(_mm_max_ps(v, zero), _mm_set1_ps(static_cast<float>(h - 1)));
+  const __m128i x0 = _mm_cvttps_epi32(u), y0 = _mm_cvttps_epi32(v);
+  const __m128 fx = _mm_sub_ps(u, _mm_cvtepi32_ps(x0)), fy = _mm_sub_ps(v, _mm_cvtepi32_ps(y0));
+  // The next column and row, or the same at the last (min(x0 + 1, w - 1)).
+  const __m128i dx = _mm_and_si128(_mm_cmplt_epi32(x0, _mm_set1_epi32(w - 1)), _mm_set1_epi32(4));
+  const __m128i dy = _mm_and_si128(_mm_cmplt_epi32(y0, _mm_set1_epi32(h - 1)),
+                                   _mm_set1_epi32(static_cast<int>(row_floats)));
+  // y0 · row_floats, lane by lane (SSE2 multiplies two lanes at a time; the
+  // products, offsets into a frame image, fit in 32 bits).
+  const __m128i row = _mm_set1_epi32(static_cast<int>(row_floats));
+  const __m128i even = _mm_mul_epu32(y0, row), odd = _mm_mul_epu32(_mm_srli_si128(y0, 4), row);
+  const __m128i rows = _mm_unpacklo_epi32(_mm_shuffle_epi32(even, _MM_SHUFFLE(0, 0, 2, 0)),
+                                          _mm_shuffle_epi32(odd, _MM_SHUFFLE(0, 0, 2, 0)));
+  const __m128i o00 = _mm_add_epi32(rows, _mm_slli_epi32(x0, 2));
+  Taps4 t;
+  _mm_store_si128(reinterpret_cast<__m128i*>(t.o00), o00);
+  _mm_store_si128(reinterpret_cast<__m128i*>(t.o01), _mm_add_epi32(o00, dx));
+  _mm_store_si128(reinterpret_cast<__m128i*>(t.o10), _mm_add_epi32(o00, dy));
+  _mm_store_si128(reinterpret_cast<__m128i*>(t.o11), _mm_add_epi32(_mm_add_epi32(o00, dx), dy));
+  const __m128 gx = _mm_sub_ps(one, fx), gy = _mm_sub_ps(one, fy);
+  t.w00 = _mm_mul_ps(gx, gy), t.w01 = _mm_mul_ps(fx, gy), t.w10 = _mm_mul_ps(gx, fy), t.w11 = _mm_mul_ps(fx, fy);
+  return t;
+}
+
+// Pixel i of four: its RGBA from its four taps, summed as in the one-pixel loop.
+template <int i>
+inline void sample4(const float* base, const Taps4& t, float* out) {
+  constexpr int lane = _MM_SHUFFLE(i, i, i, i);
+  const __m128 sum =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(base + t.o00[i]), _mm_shuffle_ps(t.w00, t.w00, lane)),
+                            _mm_mul_ps(_mm_loadu_ps(base + t.o01[i]), _mm_shuffle_ps(t.w01, t.w01, lane))),
+                 _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(base + t.o10[i]), _mm_shuffle_ps(t.w10, t.w10, lane)),
+                            _mm_mul_ps(_mm_loadu_ps(base + t.o11[i]), _mm_shuffle_ps(t.w11, t.w11, lane))));
+  _mm_storeu_ps(out, sum);
+}
+#endif
+
 template <typename PutRow>
 cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
                    const PutRow& put_row) {
@@ -233,7 +282,24 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
       float v = static_cast<float>(A(1, 0) * lo + A(1, 1) * y + A(1, 2));
       bool any = false;
       float* s = span_data;
-      for (int x = lo; x <= hi; ++x, u += du, v += dv, s += 4) {
+      int x = lo;
+#if defined(__SSE2__)
+      // Four pixels at a time: their taps' corners and weights computed
+      // together, with the arithmetic of the one-pixel loop below, so that
+      // both give the same bits (u and v still step pixel by pixel).
+      for (; x + 3 <= hi; x += 4, s += 16) {
+        float us[4], vs[4];
+        for (int i = 0; i < 4; ++i, u += du, v += dv) us[i] = u, vs[i] = v;
+        const Taps4 t = taps4(_mm_loadu_ps(us), _mm_loadu_ps(vs), fw, fh, image_step / sizeof(float));
+        const float* const base = reinterpret_cast<const float*>(image_data);
+        sample4<0>(base, t, s);
+        sample4<1>(base, t, s + 4);
+        sample4<2>(base, t, s + 8);
+        sample4<3>(base, t, s + 12);
+        any |= _mm_movemask_ps(_mm_cmpgt_ps(_mm_setr_ps(s[3], s[7], s[11], s[15]), _mm_setzero_ps())) != 0;
+      }
+#endif
+      for (; x <= hi; ++x, u += du, v += dv, s += 4) {
         const BilinearTap b = bilinear_tap(u, v, fw, fh);
         const float* row0 = reinterpret_cast<const float*>(image_data + static_cast<size_t>(b.y0) * image_step);
         const float* row1 = reinterpret_cast<const float*>(image_data + static_cast<size_t>(b.y1) * image_step);
@@ -244,7 +310,6 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
         const float w00 = (1 - b.fx) * (1 - b.fy), w01 = b.fx * (1 - b.fy), w10 = (1 - b.fx) * b.fy,
                     w11 = b.fx * b.fy;
 #if defined(__SSE2__)
-        // The four RGBA taps at once.
         const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q00), _mm_set1_ps(w00)),
                                                  _mm_mul_ps(_mm_loadu_ps(q01), _mm_set1_ps(w01))),
                                       _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(q10), _mm_set1_ps(w10)),
