@@ -18,6 +18,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "aam/pixel_layout.h"
 
@@ -151,6 +154,30 @@ class YuvFaceBlend {
     const int luma_step = view_.y.pixel_stride, x_shift = x_shift_, first_sample = chroma_origin_.x;
     uint8_t* luma = view_.y.at_pixel(lo, y);
     float* sums = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y);
+#if defined(__SSE2__)
+    // The sums of the chroma sample under the pixels are held in a register
+    // while the pixels go on covering it (two in a row for 4:2:x), and
+    // written back when they leave it: the same additions in the same order,
+    // without reading back each sum just written.
+    int held = lo >> x_shift;
+    float* held_at = sums + 4 * (held - first_sample);
+    __m128 sum = _mm_loadu_ps(held_at);
+    for (int x = lo; x <= hi; ++x, luma += luma_step, rgba += 4) {
+      const float a = rgba[3];
+      if (!(a > 0.0f)) continue;
+      const float gain = a * 255.0f;
+      const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
+      *luma = to_byte(a * offset + ky0 * r + ky1 * g + ky2 * b + (1.0f - a) * *luma);
+      if ((x >> x_shift) != held) {
+        _mm_storeu_ps(held_at, sum);
+        held = x >> x_shift;
+        held_at = sums + 4 * (held - first_sample);
+        sum = _mm_loadu_ps(held_at);
+      }
+      sum = _mm_add_ps(sum, _mm_setr_ps(r, g, b, a));
+    }
+    _mm_storeu_ps(held_at, sum);
+#else
     for (int x = lo; x <= hi; ++x, luma += luma_step, rgba += 4) {
       const float a = rgba[3];
       if (!(a > 0.0f)) continue;
@@ -160,6 +187,7 @@ class YuvFaceBlend {
       float* sum = sums + 4 * ((x >> x_shift) - first_sample);
       sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
     }
+#endif
   }
   // Blends the chroma samples under the pixels put, those of `drawn` (the
   // bounding box of what was put).
