@@ -20,6 +20,22 @@ double detail(const cv::Mat& bgr) {
   return cv::mean(cv::abs(lap))[0];
 }
 
+// The colour layout of detailed_xrgb_frame: colour in bytes 1-3.
+const PixelLayout xrgb{4, 1, 2, 3};
+
+// A 320 x 240 xRGB frame with fine detail everywhere, as a face at close
+// range has (a synthetic texture and noise, from `seed`), and its x byte 0
+// set to a marker, 0x5a, that no write may touch.
+cv::Mat detailed_xrgb_frame(int seed) {
+  cv::Mat bgr = testing_support::synthetic_texture_image(320, 240, seed), noise(240, 320, CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
+  bgr += noise;
+  cv::Mat frame(240, 320, CV_8UC4, cv::Scalar(0x5a, 0, 0, 0));
+  const int to_xrgb[] = {2, 1, 1, 2, 0, 3};
+  cv::mixChannels(&bgr, 1, &frame, 1, to_xrgb, 3);
+  return frame;
+}
+
 }  // namespace
 
 TEST(Conceal, ModesByName) {
@@ -49,17 +65,7 @@ TEST(Conceal, AreaCoversTheForeheadAndStaysInTheFrame) {
 }
 
 TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
-  // Fine detail everywhere, as a face at close range has.
-  cv::Mat bgr = testing_support::synthetic_texture_image(320, 240, 9), noise(240, 320, CV_8UC3);
-  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
-  bgr += noise;
-  // An xRGB frame (colour in bytes 1-3, the x byte 0 set to a marker).
-  const PixelLayout xrgb{4, 1, 2, 3};
-  cv::Mat frame(240, 320, CV_8UC4);
-  const int to_xrgb[] = {2, 1, 1, 2, 0, 3};
-  cv::mixChannels(&bgr, 1, &frame, 1, to_xrgb, 3);
-  for (int y = 0; y < frame.rows; ++y)
-    for (int x = 0; x < frame.cols; ++x) frame.at<cv::Vec4b>(y, x)[0] = 0x5a;
+  const cv::Mat frame = detailed_xrgb_frame(9);
   const cv::Rect face(120, 90, 64, 80);
   for (ConcealMode mode : {ConcealMode::Blur, ConcealMode::Pixelate}) {
     SCOPED_TRACE(conceal_name(mode));
@@ -107,15 +113,7 @@ TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
 // around it, the face inside its landmarks' outline is kept for the pasted
 // face to cover, and nothing outside the oval or in the x byte changes.
 TEST(Conceal, AroundASwappedFaceHidesTheHeadAndKeepsTheFace) {
-  cv::Mat bgr = testing_support::synthetic_texture_image(320, 240, 5), noise(240, 320, CV_8UC3);
-  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
-  bgr += noise;
-  const PixelLayout xrgb{4, 1, 2, 3};
-  cv::Mat frame(240, 320, CV_8UC4);
-  const int to_xrgb[] = {2, 1, 1, 2, 0, 3};
-  cv::mixChannels(&bgr, 1, &frame, 1, to_xrgb, 3);
-  for (int y = 0; y < frame.rows; ++y)
-    for (int x = 0; x < frame.cols; ++x) frame.at<cv::Vec4b>(y, x)[0] = 0x5a;
+  const cv::Mat frame = detailed_xrgb_frame(5);
   // A face's landmarks: an oval outline from brows to chin, and points inside.
   const cv::Rect face(130, 100, 60, 80);
   std::vector<cv::Point2f> landmarks;

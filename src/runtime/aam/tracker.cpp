@@ -55,7 +55,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
-bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) {
+bool FaceFitting::fit_inside(const ImageView& frame, TrackResult& r) {
   FitState& state = r.state;
   if (!fitter_.prepare(frame, state, working_)) return false;
   fitter_.run(working_, state);
@@ -63,13 +63,11 @@ bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) 
   r.landmarks = shape_in_image(*model_, state);
   // The face must lie mostly inside the frame to be believed.
   const double cx = r.landmarks.col(0).mean(), cy = r.landmarks.col(1).mean();
-  const bool inside = cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
-  return inside && r.quality >= threshold;
+  return cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
 }
 
-static bool inside_frame(const ImageView& frame, const Shape& l) {
-  const double cx = l.col(0).mean(), cy = l.col(1).mean();
-  return cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
+bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) {
+  return fit_inside(frame, r) && r.quality >= threshold;
 }
 
 bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {
@@ -93,12 +91,13 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     }
     r.quality = 0;
     r.landmarks.resize(0, 2);
-    const bool good = fit(frame, r, threshold);
+    const bool inside = fit_inside(frame, r);
+    const bool good = inside && r.quality >= threshold;
     start_landmarks_[k] = r.landmarks;
     start_states_[k] = r.state;
     if (r.landmarks.rows() > 0) start_qualities_[k] = r.quality;
     start_good_[k] = good;
-    start_near_[k] = r.landmarks.rows() > 0 && r.quality >= threshold - keep_margin_ && inside_frame(frame, r.landmarks);
+    start_near_[k] = inside && r.quality >= threshold - keep_margin_;
     if (r.landmarks.rows() > 0 && r.quality > best_quality) {
       best_good = good;
       best_quality = r.quality;

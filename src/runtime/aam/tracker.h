@@ -166,6 +166,10 @@ class FaceFitting {
   Fitter& fitter() { return fitter_; }
 
  private:
+  // Fits from r.state as fit() does; whether the fitted face's centre lies
+  // inside the frame (false, with no landmarks, when it cannot be fitted).
+  bool fit_inside(const ImageView& frame, TrackResult& r);
+
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
   int box_starts_ = 1;
