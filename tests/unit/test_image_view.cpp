@@ -293,3 +293,53 @@ TEST(ConcealAround, OnI420KeepsTheFaceAndAllOutsideByteForByte) {
     }
   EXPECT_LT(spread_after, 0.3 * spread_before);
 }
+
+// Concealing a face that is not swapped, on I420 of an odd size with padded
+// rows: the bytes that change are the area's (luma, and chroma samples over
+// it), padding never; the face's detail is gone and its tone stays.
+TEST(Conceal, OnI420HidesTheAreaKeepsItsToneAndWritesNothingElse) {
+  I420Frame f(161, 121, 7, 0);
+  cv::RNG rng(11);
+  // A mid-grey, slightly warm picture with fine luma detail.
+  for (int r = 0; r < f.height; ++r)
+    for (int x = 0; x < f.width; ++x) *f.y(x, r) = static_cast<uint8_t>(rng.uniform(60, 200));
+  for (int r = 0; r < f.chroma_height; ++r)
+    for (int x = 0; x < f.chroma_width; ++x) *f.cb(x, r) = 110, *f.cr(x, r) = 150;
+  const std::vector<uint8_t> before = f.bytes;
+  const cv::Rect face(50, 40, 48, 56);
+  for (ConcealMode mode : {ConcealMode::Blur, ConcealMode::Pixelate}) {
+    SCOPED_TRACE(conceal_name(mode));
+    f.bytes = before;
+    ImageView view = f.view();
+    const cv::Rect area = Concealer().conceal(view, face, mode);
+    ASSERT_EQ(area, conceal_area(face, view.size()));
+    const uint8_t* base = f.bytes.data();
+    double sum_before = 0, sum_after = 0, spread_before = 0, spread_after = 0;
+    for (size_t i = 0; i < f.bytes.size(); ++i) {
+      const uint8_t* p = base + i;
+      if (p < f.cb(0, 0)) {
+        const int r = static_cast<int>(i) / f.stride, x = static_cast<int>(i) % f.stride;
+        if (f.bytes[i] != before[i]) {
+          ASSERT_LT(x, f.width) << "a padding byte of row " << r;
+          ASSERT_TRUE(area.contains(cv::Point(x, r))) << x << "," << r;
+        }
+        if (x < f.width && face.contains(cv::Point(x, r))) {
+          sum_before += before[i], sum_after += f.bytes[i];
+          if (face.contains(cv::Point(x + 1, r))) {
+            spread_before += std::abs(before[i] - before[i + 1]);
+            spread_after += std::abs(f.bytes[i] - f.bytes[i + 1]);
+          }
+        }
+      } else if (f.bytes[i] != before[i]) {
+        const size_t chroma = static_cast<size_t>(p - f.cb(0, 0)) % (static_cast<size_t>(f.chroma_stride) * f.chroma_height);
+        const int r = static_cast<int>(chroma) / f.chroma_stride, x = static_cast<int>(chroma) % f.chroma_stride;
+        ASSERT_LT(x, f.chroma_width) << "a padding byte of chroma row " << r;
+        ASSERT_TRUE((cv::Rect(2 * x, 2 * r, 2, 2) & area).area() > 0) << "chroma " << x << "," << r;
+      }
+    }
+    EXPECT_LT(spread_after, 0.15 * spread_before) << "the face keeps no fine detail";
+    EXPECT_NEAR(sum_after / face.area(), sum_before / face.area(), 4.0) << "its brightness stays";
+    EXPECT_NEAR(*f.cb(face.x / 2 + 12, face.y / 2 + 14), 110, 3) << "and its tint";
+    EXPECT_NEAR(*f.cr(face.x / 2 + 12, face.y / 2 + 14), 150, 3);
+  }
+}

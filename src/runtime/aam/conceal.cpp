@@ -60,10 +60,72 @@ cv::Rect Concealer::conceal(ImageView& frame, const cv::Rect& face, ConcealMode 
   if (mode == ConcealMode::None) return {};
   const cv::Rect area = conceal_area(face, frame.size());
   if (area.width < 2 || area.height < 2) return {};
-  read_rgb(frame, area, colour_);
+  if (!read_reduced(frame, face, area)) return {};
   hide(face, area.size(), mode);
-  write_rgb(frame, area.tl(), big_);
+  write_hidden(frame, area, cv::Mat());
   return area;
+}
+
+bool Concealer::read_reduced(const ImageView& frame, const cv::Rect& face, const cv::Rect& area) {
+  // Hidden, the area holds nothing finer than an eighth of the face: it is
+  // read at a quarter of that (reading and converting every pixel of a
+  // close face cost as much as the rest of its concealing together).
+  const double block = std::max(2.0, std::max(face.width, face.height) / kBlocksAcrossFace);
+  const int factor = std::max(1, std::min(static_cast<int>(block / 4), std::min(area.width, area.height) / 2));
+  shrink_to_bgr(frame, area, factor, colour_);
+  return !colour_.empty();
+}
+
+void Concealer::write_hidden(ImageView& frame, const cv::Rect& area, const cv::Mat& weight) {
+  // Only pixels under some weight are written: with weights, the face inside
+  // its outline and the area's corners keep their bytes.
+  constexpr float kLeastWeight = 0.5f / 255.0f;
+  const auto weight_at = [&](const float* w, int x) { return w ? w[x] : 1.0f; };
+  if (frame.is_yuv()) {
+    // Row by row as a drawn face is (YuvFaceBlend::put_row): straight
+    // colours on [0, 1] and their weight, four floats a pixel.
+    YuvFaceBlend blend(frame, area);
+    span_.resize(4 * static_cast<size_t>(area.width));
+    cv::Rect drawn;
+    constexpr float kToUnit = 1.0f / 255.0f;
+    for (int y = 0; y < area.height; ++y) {
+      const float* w = weight.empty() ? nullptr : weight.ptr<float>(y);
+      const uint8_t* hidden = big_.ptr<uint8_t>(y);
+      float* s = span_.data();
+      int first = -1, last = -1;
+      for (int x = 0; x < area.width; ++x, hidden += 3, s += 4) {
+        const float a = weight_at(w, x);
+        s[0] = kToUnit * hidden[2], s[1] = kToUnit * hidden[1], s[2] = kToUnit * hidden[0];
+        s[3] = a > kLeastWeight ? a : 0.0f;
+        if (!(a > kLeastWeight)) continue;
+        if (first < 0) first = x;
+        last = x;
+      }
+      if (first < 0) continue;
+      blend.put_row(area.y + y, area.x + first, area.x + last, span_.data() + 4 * first);
+      drawn |= cv::Rect(area.x + first, area.y + y, last - first + 1, 1);
+    }
+    blend.finish(drawn);
+    return;
+  }
+  const PixelLayout& l = frame.layout;
+  for (int y = 0; y < area.height; ++y) {
+    const float* w = weight.empty() ? nullptr : weight.ptr<float>(y);
+    const uint8_t* hidden = big_.ptr<uint8_t>(y);
+    uint8_t* px = frame.data + (area.y + y) * frame.stride + static_cast<ptrdiff_t>(area.x) * l.channels;
+    for (int x = 0; x < area.width; ++x, hidden += 3, px += l.channels) {
+      const float a = weight_at(w, x);
+      if (!(a > kLeastWeight)) continue;
+      if (l.channels == 1) {
+        const float grey = (hidden[0] + hidden[1] + hidden[2]) / 3.0f;
+        px[0] = to_byte(px[0] + a * (grey - px[0]));
+        continue;
+      }
+      px[l.r] = to_byte(px[l.r] + a * (hidden[2] - px[l.r]));
+      px[l.g] = to_byte(px[l.g] + a * (hidden[1] - px[l.g]));
+      px[l.b] = to_byte(px[l.b] + a * (hidden[0] - px[l.b]));
+    }
+  }
 }
 
 void Concealer::hide(const cv::Rect& face, cv::Size area, ConcealMode mode) {
@@ -89,13 +151,9 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
   const cv::Point oval_br(static_cast<int>(std::ceil(oval_x + half_w)), static_cast<int>(std::ceil(oval_y + half_h)));
   const cv::Rect area = cv::Rect(oval_tl, oval_br) & frame.bounds();
   if (area.width < 2 || area.height < 2) return {};
-  // Hidden, the area holds nothing finer than an eighth of the face: it is
-  // read at a quarter of that, and the weights are worked out there too
+  // The weights are worked out at the reduced scale the area is read at
   // (a frame-sized blur of the mask cost as much as the rest together).
-  const double block = std::max(2.0, std::max(face.width, face.height) / kBlocksAcrossFace);
-  const int factor = std::max(1, std::min(static_cast<int>(block / 4), std::min(area.width, area.height) / 2));
-  shrink_to_bgr(frame, area, factor, colour_);
-  if (colour_.empty()) return {};
+  if (!read_reduced(frame, face, area)) return {};
   hide(face, area.size(), mode);  // big_: the hidden area, BGR
   const cv::Size reduced = colour_.size();
   const float to_reduced_x = static_cast<float>(reduced.width) / static_cast<float>(area.width);
@@ -132,44 +190,7 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
     }
   }
   cv::resize(kept_, hidden_weight_, area.size(), 0, 0, cv::INTER_LINEAR);
-  // Only pixels under some weight are written: the face inside its outline
-  // and the area's corners keep their bytes.
-  constexpr float kLeastWeight = 0.5f / 255.0f;
-  if (frame.is_yuv()) {
-    YuvFaceBlend blend(frame, area);
-    cv::Rect drawn;
-    for (int y = 0; y < area.height; ++y) {
-      const float* w = hidden_weight_.ptr<float>(y);
-      const uint8_t* hidden = big_.ptr<uint8_t>(y);
-      int first = -1, last = -1;
-      for (int x = 0; x < area.width; ++x, hidden += 3) {
-        if (!(w[x] > kLeastWeight)) continue;
-        blend.put(area.x + x, area.y + y, w[x] * hidden[2], w[x] * hidden[1], w[x] * hidden[0], w[x]);
-        if (first < 0) first = x;
-        last = x;
-      }
-      if (first >= 0) drawn |= cv::Rect(area.x + first, area.y + y, last - first + 1, 1);
-    }
-    blend.finish(drawn);
-    return area;
-  }
-  const PixelLayout& l = frame.layout;
-  for (int y = 0; y < area.height; ++y) {
-    const float* w = hidden_weight_.ptr<float>(y);
-    const uint8_t* hidden = big_.ptr<uint8_t>(y);
-    uint8_t* px = frame.data + (area.y + y) * frame.stride + static_cast<ptrdiff_t>(area.x) * l.channels;
-    for (int x = 0; x < area.width; ++x, hidden += 3, px += l.channels) {
-      if (!(w[x] > kLeastWeight)) continue;
-      if (l.channels == 1) {
-        const float grey = (hidden[0] + hidden[1] + hidden[2]) / 3.0f;
-        px[0] = to_byte(px[0] + w[x] * (grey - px[0]));
-        continue;
-      }
-      px[l.r] = to_byte(px[l.r] + w[x] * (hidden[2] - px[l.r]));
-      px[l.g] = to_byte(px[l.g] + w[x] * (hidden[1] - px[l.g]));
-      px[l.b] = to_byte(px[l.b] + w[x] * (hidden[0] - px[l.b]));
-    }
-  }
+  write_hidden(frame, area, hidden_weight_);
   return area;
 }
 

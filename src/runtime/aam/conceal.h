@@ -28,7 +28,8 @@ class Concealer {
   // Hides the face at `face` (a landmark or detector box in frame
   // coordinates). Only colour bytes inside the returned rectangle are
   // written; alpha and padding bytes never are. Per-frame buffers are kept.
-  // On Y'CbCr the region is read and written through the frame's matrix.
+  // On Y'CbCr the region is read (at a quarter of the hiding's block) and
+  // written through the frame's matrix.
   cv::Rect conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode);
   cv::Rect conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode);
   // Hides the head around a face that is about to be swapped: the same area
@@ -43,14 +44,21 @@ class Concealer {
                           ConcealMode mode);
 
  private:
-  // colour_ (the area in r g b) hidden into big_.
+  // The frame's `area` around `face` into colour_ (b g r), averaged over
+  // blocks a quarter of the hiding's; false if there is nothing to read.
+  bool read_reduced(const ImageView& frame, const cv::Rect& face, const cv::Rect& area);
+  // colour_ hidden into big_, the area's size.
   void hide(const cv::Rect& face, cv::Size area, ConcealMode mode);
+  // big_ written over `area` of the frame through `weight` (CV_32F, the
+  // area's size), or opaque where `weight` is empty.
+  void write_hidden(ImageView& frame, const cv::Rect& area, const cv::Mat& weight);
   cv::Mat colour_, small_, big_;
   // conceal_around: what is kept, then the hidden colours' weight, at the
   // reduced scale (CV_32F); that weight over the area.
   cv::Mat kept_, hidden_weight_;
   std::vector<cv::Point2f> hull_;
   std::vector<cv::Point> outline_;
+  std::vector<float> span_;  // write_hidden: a row of the hidden colours and their weights
 };
 
 }  // namespace aam

@@ -318,29 +318,6 @@ void read_rgb(const ImageView& v, cv::Rect roi, cv::Mat& rgb) {
   }
 }
 
-void write_rgb(ImageView& v, cv::Point origin, const cv::Mat& rgb) {
-  if (rgb.type() != CV_8UC3) throw std::invalid_argument("write_rgb needs an 8-bit RGB image");
-  if (!v.is_yuv()) {
-    const cv::Rect area = cv::Rect(origin, rgb.size()) & v.bounds();
-    const PixelLayout& l = v.layout;
-    for (int y = area.y; y < area.br().y; ++y) {
-      uint8_t* px = v.data + y * v.stride + static_cast<ptrdiff_t>(area.x) * l.channels;
-      const uint8_t* src = rgb.ptr<uint8_t>(y - origin.y) + 3 * (area.x - origin.x);
-      for (int x = area.x; x < area.br().x; ++x, px += l.channels, src += 3)
-        px[l.r] = src[0], px[l.g] = src[1], px[l.b] = src[2];
-    }
-    return;
-  }
-  thread_local cv::Mat patch;  // grows to the largest region, then reused
-  patch.create(rgb.size(), CV_32FC4);
-  for (int y = 0; y < rgb.rows; ++y) {
-    const uint8_t* src = rgb.ptr<uint8_t>(y);
-    float* p = patch.ptr<float>(y);
-    for (int x = 0; x < rgb.cols; ++x, src += 3, p += 4) p[0] = src[0], p[1] = src[1], p[2] = src[2], p[3] = 1.0f;
-  }
-  blend_patch(v, origin, patch);
-}
-
 bool FormattedImage::matches(const ImageView& v) const {
   if (planes[0].rows != v.height || planes[0].cols != v.width || model != v.model) return false;
   if (!v.is_yuv()) return layout == v.layout;

@@ -200,9 +200,6 @@ class YuvFaceBlend {
   cv::Mat& sums_;            // CV_32FC4 per chroma sample of the box
 };
 
-// Writes an 8-bit RGB image (CV_8UC3, r g b order) over the frame at
-// `origin`, opaque (as blend_patch with a = 1 over the image).
-void write_rgb(ImageView& view, cv::Point origin, const cv::Mat& rgb);
 // Reads `roi` of the frame into `rgb` (CV_8UC3, r g b order).
 void read_rgb(const ImageView& view, cv::Rect roi, cv::Mat& rgb);
 
