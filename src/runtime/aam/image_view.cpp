@@ -283,21 +283,26 @@ YuvFaceBlend::YuvFaceBlend(ImageView& view, const cv::Rect& box)
 
 void YuvFaceBlend::finish(const cv::Rect& drawn) {
   if (drawn.empty()) return;
+  // The coefficients, pointers and steps in locals: the byte writes below
+  // could alias them, and they would be read again for every sample.
   const YuvCoefficients& k = view_.coefficients;
+  const float cb_off = k.offset[1], cb0 = k.to_yuv[1][0], cb1 = k.to_yuv[1][1], cb2 = k.to_yuv[1][2];
+  const float cr_off = k.offset[2], cr0 = k.to_yuv[2][0], cr1 = k.to_yuv[2][1], cr2 = k.to_yuv[2][2];
+  const int x_shift = x_shift_, y_shift = y_shift_, width = view_.width, height = view_.height;
+  const ComponentView cb = view_.cb, cr = view_.cr;
+  const int sx0 = drawn.x >> x_shift, sx1 = (drawn.br().x - 1) >> x_shift;
   // Each sample blended with the face's mean over the pixels it covers.
-  for (int sy = drawn.y >> y_shift_; sy <= (drawn.br().y - 1) >> y_shift_; ++sy) {
-    const int rows = footprint(sy, y_shift_, view_.height);
-    const float* sum = sums_.ptr<float>(sy - chroma_origin_.y) + 4 * ((drawn.x >> x_shift_) - chroma_origin_.x);
-    for (int sx = drawn.x >> x_shift_; sx <= (drawn.br().x - 1) >> x_shift_; ++sx, sum += 4) {
+  for (int sy = drawn.y >> y_shift; sy <= (drawn.br().y - 1) >> y_shift; ++sy) {
+    const int rows = footprint(sy, y_shift, height);
+    const float* sum = sums_.ptr<float>(sy - chroma_origin_.y) + 4 * (sx0 - chroma_origin_.x);
+    uint8_t* pcb = cb.sample(sx0, sy);
+    uint8_t* pcr = cr.sample(sx0, sy);
+    for (int sx = sx0; sx <= sx1; ++sx, sum += 4, pcb += cb.pixel_stride, pcr += cr.pixel_stride) {
       if (!(sum[3] > 0.0f)) continue;
-      const float n = static_cast<float>(rows * footprint(sx, x_shift_, view_.width));
+      const float n = static_cast<float>(rows * footprint(sx, x_shift, width));
       const float a = sum[3] / n;
-      uint8_t* pcb = view_.cb.sample(sx, sy);
-      uint8_t* pcr = view_.cr.sample(sx, sy);
-      const float over_cb =
-          (sum[3] * k.offset[1] + k.to_yuv[1][0] * sum[0] + k.to_yuv[1][1] * sum[1] + k.to_yuv[1][2] * sum[2]) / n;
-      const float over_cr =
-          (sum[3] * k.offset[2] + k.to_yuv[2][0] * sum[0] + k.to_yuv[2][1] * sum[1] + k.to_yuv[2][2] * sum[2]) / n;
+      const float over_cb = (sum[3] * cb_off + cb0 * sum[0] + cb1 * sum[1] + cb2 * sum[2]) / n;
+      const float over_cr = (sum[3] * cr_off + cr0 * sum[0] + cr1 * sum[1] + cr2 * sum[2]) / n;
       *pcb = to_byte(over_cb + (1.0f - a) * *pcb);
       *pcr = to_byte(over_cr + (1.0f - a) * *pcr);
     }
