@@ -484,3 +484,34 @@ TEST(Unfolding, TheCompositorDrawsAFoldingExpressionOnlyAsFarAsItGoes) {
   }
   EXPECT_EQ(turned, 0);
 }
+
+// A dark feature (a brow, an eyelid) under a colour map whose shift takes
+// darker colours below black in red first: it keeps the skin's hue, red
+// over green and blue, at the luma the map gives it; the mouth (kept) and
+// colours as bright as the skin take the map as it is.
+TEST(DarkHues, ADarkFeatureKeepsTheSkinsHueAtTheMapsLuma) {
+  const Eigen::Vector3d skin(0.74, 0.49, 0.43);
+  ColourMap map;  // the face's mean moved onto darker, browner skin by a shift
+  map.linear = Eigen::Matrix3d::Identity();
+  map.translation = Eigen::Vector3d(0.49 - 0.74, 0.31 - 0.49, 0.23 - 0.43);
+  cv::Mat image(1, 3, CV_32FC4);
+  const cv::Vec4f skin_px(0.74f, 0.49f, 0.43f, 1.0f), dark(0.25f, 0.22f, 0.22f, 1.0f);
+  image.at<cv::Vec4f>(0, 0) = skin_px;
+  image.at<cv::Vec4f>(0, 1) = dark;
+  image.at<cv::Vec4f>(0, 2) = dark;
+  cv::Mat keep(1, 3, CV_8U, cv::Scalar(0));
+  keep.at<uint8_t>(0, 2) = 255;
+  cv::Mat plain = image.clone();
+  map_colours(plain, map);
+  const cv::Vec4f by_map = plain.at<cv::Vec4f>(0, 1);
+  ASSERT_GT(by_map[1], by_map[0]) << "the map alone turns the dark grey green";
+  map_colours_keeping_dark_hues(image, map, skin, keep);
+  const cv::Vec4f out = image.at<cv::Vec4f>(0, 1);
+  EXPECT_GT(out[0], out[1]);
+  EXPECT_GT(out[0], out[2]);
+  const auto luma = [](const cv::Vec4f& c) { return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2]; };
+  EXPECT_NEAR(luma(out), std::max(0.0f, luma(by_map)), 1e-5);
+  EXPECT_EQ(out[3], 1.0f);
+  for (int x : {0, 2})
+    for (int k = 0; k < 4; ++k) EXPECT_FLOAT_EQ(image.at<cv::Vec4f>(0, x)[k], plain.at<cv::Vec4f>(0, x)[k]) << x;
+}

@@ -87,6 +87,18 @@ void Compositor::set_options(const CompositorOptions& options) {
     if (mask_.at<float>(y, x) >= 0.5f) visible_triangles_.push_back(static_cast<int>(k));
   }
   reference_shape_ = shape_from_flat(target_->shape.mean);
+  // The mouth, from its outer lip contour grown by a tenth of its width: its
+  // dark interior is what dlib reads the opening by, and it keeps the colour
+  // map as it is (map_colours_keeping_dark_hues).
+  mouth_ = cv::Mat::zeros(tf.height(), tf.width(), CV_8U);
+  for (const LandmarkGroup& g : target_->scheme->groups) {
+    if (g.name != "outer_lips") continue;
+    std::vector<cv::Point> lips;
+    for (int i : g.points) lips.emplace_back(cvRound(tf.vertices()(i, 0)), cvRound(tf.vertices()(i, 1)));
+    cv::fillPoly(mouth_, std::vector<std::vector<cv::Point>>{lips}, cv::Scalar(255));
+    const int grow = std::max(1, cvRound(0.1 * cv::boundingRect(lips).width));
+    cv::dilate(mouth_, mouth_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  }
 }
 
 namespace {
@@ -250,6 +262,51 @@ void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band
   }
 }
 
+void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
+                                   const cv::Mat& keep) {
+  if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
+  if (!keep.empty() && (keep.type() != CV_8U || keep.size() != frame_image.size()))
+    throw std::invalid_argument("the kept region must be a CV_8U image of the frame image's size");
+  // Where the skin goes, channel by channel: the gains that take a dark
+  // feature with it, keeping its own hue. (The map's shift, the same for
+  // every colour, takes a dark grey below black in one channel before the
+  // others, and it turns green or blue: results.md, "Dark features and their
+  // hue".)
+  const Eigen::Vector3d skin_to = colour.apply(skin);
+  Eigen::Vector3f gain;
+  for (int k = 0; k < 3; ++k)
+    gain[k] = skin[k] > 0.02 ? static_cast<float>(std::clamp(skin_to[k] / skin[k], 0.0, 4.0)) : 1.0f;
+  const float skin_grey = static_cast<float>(skin.mean());
+  // Colours from 0.8 of the skin's brightness down to 0.4 of it go over from
+  // the map's hue to the gains'.
+  const float from = 0.8f * skin_grey, span = 0.4f * skin_grey;
+  const bool by_darkness = skin_grey > 0.05f;
+  const Eigen::Matrix3f linear = colour.linear.cast<float>();
+  const Eigen::Vector3f shift = colour.translation.cast<float>();
+  const Eigen::Vector3f luma(0.299f, 0.587f, 0.114f);  // BT.601, r g b
+  for (int y = 0; y < frame_image.rows; ++y) {
+    float* px = frame_image.ptr<float>(y);
+    const uint8_t* kept = keep.empty() ? nullptr : keep.ptr<uint8_t>(y);
+    for (int x = 0; x < frame_image.cols; ++x, px += 4) {
+      const Eigen::Vector3f c(px[0], px[1], px[2]);
+      Eigen::Vector3f v = linear * c + shift;
+      if (by_darkness && !(kept && kept[x])) {
+        const float w = std::clamp((from - c.mean()) / span, 0.0f, 1.0f);
+        if (w > 0.0f) {
+          // The gains' hue at the map's luma: the map's contrast, which keeps
+          // brows and lashes as dark as the map makes them, stays, and so
+          // does the grey picture a landmark finder reads.
+          Eigen::Vector3f hue = gain.cwiseProduct(c);
+          const float bright = std::max(0.0f, luma.dot(v)), had = luma.dot(hue);
+          hue = had > 1e-4f ? Eigen::Vector3f(hue * (bright / had)) : Eigen::Vector3f::Constant(bright);
+          v += w * (hue - v);
+        }
+      }
+      px[0] = v[0], px[1] = v[1], px[2] = v[2];
+    }
+  }
+}
+
 double unfolded_share(const Shape& shape, const Shape& reference, const std::vector<Triangle>& triangles,
                       const std::vector<int>& which, double min_area) {
   // (A shape that cannot be drawn at all is refused where it is placed.)
@@ -395,7 +452,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
       // its face, so it takes only the brightness and colourfulness there.
       state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
     }
-    map_colours(frame_image_, state.colour);
+    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_);
   }
   state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();

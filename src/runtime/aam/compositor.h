@@ -125,6 +125,15 @@ struct CompositeState {
   void reset() { have_previous = false; }
 };
 
+// The colour map applied to a frame image (as map_colours), except that
+// colours darker than `skin` (the face's skin, before the map) take the hue
+// that the gains taking the skin where the map takes it, channel by channel,
+// give them, at the luma the map gives them, so that a dark feature keeps
+// its own hue: from 0.8 of the skin's brightness, fully at 0.4. Pixels where `keep` (CV_8U, the frame image's size; may be
+// empty) is set take the map as it is.
+void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
+                                   const cv::Mat& keep);
+
 class Compositor {
  public:
   Compositor(std::shared_ptr<const Model> target, const CompositorOptions& options = {});
@@ -182,6 +191,7 @@ class Compositor {
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
   std::vector<cv::Point> edge_band_;  // texture-frame pixels near the outline (fade_foreign_tints)
   std::vector<int> visible_triangles_;  // triangles the mask shows (not those at its very edge)
+  cv::Mat mouth_;  // CV_8U in the texture frame: 255 over the lips and the mouth between them
   Shape reference_shape_;               // the target's mean shape
   Shape unfolded_;                      // the synthesised shape, kept from folding
   double expression_share_ = 1.0;
