@@ -126,6 +126,15 @@ inline uint8_t to_byte(float v) {
   return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
 }
 
+// One luma pixel blended with a face's colour: the face's luma a·offset +
+// k·(r, g, b) (r, g, b premultiplied, on [0, 255]) over (1 − a)·under.
+struct LumaBlend {
+  float k0, k1, k2, offset;
+  uint8_t operator()(float a, float r, float g, float b, uint8_t under) const {
+    return to_byte(a * offset + k0 * r + k1 * g + k2 * b + (1.0f - a) * under);
+  }
+};
+
 // Blends a face into a Y'CbCr frame as it is drawn, with the arithmetic of
 // blend_patch but without a frame-sized patch in between: each luma pixel
 // when it is put (a pixel is put at most once), the chroma samples at
@@ -134,26 +143,17 @@ class YuvFaceBlend {
  public:
   // Over `box` (inside the frame) of a Y'CbCr `view`.
   YuvFaceBlend(ImageView& view, const cv::Rect& box);
-  // The face at pixel (x, y) of the box: premultiplied a·R, a·G, a·B
-  // (R, G, B on [0, 255]) and its alpha a > 0.
-  void put(int x, int y, float r, float g, float b, float a) {
-    const YuvCoefficients& k = view_.coefficients;
-    uint8_t* luma = view_.y.at_pixel(x, y);
-    const float over = a * k.offset[0] + k.to_yuv[0][0] * r + k.to_yuv[0][1] * g + k.to_yuv[0][2] * b;
-    *luma = to_byte(over + (1.0f - a) * *luma);
-    float* sum = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y) + 4 * ((x >> x_shift_) - chroma_origin_.x);
-    sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
-  }
-  // The pixels lo..hi of row y at once, as put() would: `rgba` holds each
-  // pixel's straight r, g, b on [0, 1] and its alpha, four floats a pixel;
-  // pixels with alpha <= 0 are skipped. (The coefficients and pointers are
-  // copied into locals first: the byte writes could alias them.)
+  // The pixels lo..hi of row y of the box: `rgba` holds each pixel's
+  // straight r, g, b on [0, 1] and its alpha, four floats a pixel; pixels
+  // with alpha <= 0 are skipped. (The coefficients and pointers are copied
+  // into locals first: the byte writes could alias them.)
   void put_row(int y, int lo, int hi, const float* rgba) {
     const YuvCoefficients& k = view_.coefficients;
-    const float ky0 = k.to_yuv[0][0], ky1 = k.to_yuv[0][1], ky2 = k.to_yuv[0][2], offset = k.offset[0];
+    const LumaBlend blend_luma{k.to_yuv[0][0], k.to_yuv[0][1], k.to_yuv[0][2], k.offset[0]};
     const int luma_step = view_.y.pixel_stride, x_shift = x_shift_, first_sample = chroma_origin_.x;
     uint8_t* luma = view_.y.at_pixel(lo, y);
     float* sums = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y);
+    int x = lo;
 #if defined(__SSE2__)
     // The sums of the chroma sample under the pixels are held in a register
     // while the pixels go on covering it (two in a row for 4:2:x), and
@@ -162,28 +162,58 @@ class YuvFaceBlend {
     int held = lo >> x_shift;
     float* held_at = sums + 4 * (held - first_sample);
     __m128 sum = _mm_loadu_ps(held_at);
-    for (int x = lo; x <= hi; ++x, luma += luma_step, rgba += 4) {
-      const float a = rgba[3];
-      if (!(a > 0.0f)) continue;
-      const float gain = a * 255.0f;
-      const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
-      *luma = to_byte(a * offset + ky0 * r + ky1 * g + ky2 * b + (1.0f - a) * *luma);
-      if ((x >> x_shift) != held) {
+    const auto add_to_sample = [&](int at, __m128 premultiplied) {
+      if ((at >> x_shift) != held) {
         _mm_storeu_ps(held_at, sum);
-        held = x >> x_shift;
+        held = at >> x_shift;
         held_at = sums + 4 * (held - first_sample);
         sum = _mm_loadu_ps(held_at);
       }
-      sum = _mm_add_ps(sum, _mm_setr_ps(r, g, b, a));
+      sum = _mm_add_ps(sum, premultiplied);
+    };
+    // Four pixels at a time, lane by lane with the one-pixel arithmetic
+    // below (the same products and sums in the same order: the same bytes).
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) {
+      __m128 r = _mm_loadu_ps(rgba), g = _mm_loadu_ps(rgba + 4), b = _mm_loadu_ps(rgba + 8), a = _mm_loadu_ps(rgba + 12);
+      _MM_TRANSPOSE4_PS(r, g, b, a);
+      const int drawn = _mm_movemask_ps(_mm_cmpgt_ps(a, zero));
+      if (drawn == 0) continue;
+      const __m128 gain = _mm_mul_ps(a, _mm_set1_ps(255.0f));
+      r = _mm_mul_ps(gain, r), g = _mm_mul_ps(gain, g), b = _mm_mul_ps(gain, b);
+      const __m128 under = _mm_setr_ps(luma[0], luma[luma_step], luma[2 * luma_step], luma[3 * luma_step]);
+      __m128 over = _mm_add_ps(_mm_mul_ps(a, _mm_set1_ps(blend_luma.offset)), _mm_mul_ps(_mm_set1_ps(blend_luma.k0), r));
+      over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k1), g));
+      over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k2), b));
+      over = _mm_add_ps(over, _mm_mul_ps(_mm_sub_ps(one, a), under));
+      // to_byte: rounded by adding a half and truncating, saturated to 0..255.
+      over = _mm_min_ps(_mm_max_ps(_mm_add_ps(over, _mm_set1_ps(0.5f)), zero), _mm_set1_ps(255.0f));
+      alignas(16) int bytes[4];
+      _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_cvttps_epi32(over));
+      _MM_TRANSPOSE4_PS(r, g, b, a);  // back to one (r, g, b, a) per pixel
+      const __m128 pixels[4] = {r, g, b, a};
+      for (int i = 0; i < 4; ++i) {
+        if (!(drawn & (1 << i))) continue;
+        luma[i * luma_step] = static_cast<uint8_t>(bytes[i]);
+        add_to_sample(x + i, pixels[i]);
+      }
     }
-    _mm_storeu_ps(held_at, sum);
-#else
-    for (int x = lo; x <= hi; ++x, luma += luma_step, rgba += 4) {
+    for (; x <= hi; ++x, luma += luma_step, rgba += 4) {
       const float a = rgba[3];
       if (!(a > 0.0f)) continue;
       const float gain = a * 255.0f;
       const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
-      *luma = to_byte(a * offset + ky0 * r + ky1 * g + ky2 * b + (1.0f - a) * *luma);
+      *luma = blend_luma(a, r, g, b, *luma);
+      add_to_sample(x, _mm_setr_ps(r, g, b, a));
+    }
+    _mm_storeu_ps(held_at, sum);
+#else
+    for (; x <= hi; ++x, luma += luma_step, rgba += 4) {
+      const float a = rgba[3];
+      if (!(a > 0.0f)) continue;
+      const float gain = a * 255.0f;
+      const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
+      *luma = blend_luma(a, r, g, b, *luma);
       float* sum = sums + 4 * ((x >> x_shift) - first_sample);
       sum[0] += r, sum[1] += g, sum[2] += b, sum[3] += a;
     }
