@@ -235,6 +235,16 @@ TEST(Schemes, TablesAreConsistent) {
     for (int i : s.group_points("jaw")) EXPECT_TRUE(outline.count(i));
     // Mirror maps the normalising pair onto itself, swapped.
     EXPECT_EQ(s.mirror[s.normalising_a], s.normalising_b);
+    // The mouth outline: distinct points, a left-right symmetric contour, and
+    // where the scheme marks no inner lips, the opening is measured on it.
+    const std::set<int> mouth(s.mouth_outline.begin(), s.mouth_outline.end());
+    EXPECT_GE(mouth.size(), 8u);
+    EXPECT_EQ(mouth.size(), s.mouth_outline.size());
+    for (int i : mouth) EXPECT_TRUE(mouth.count(s.mirror[i])) << "mouth point " << i;
+    if (!s.group("inner_lips")) {
+      EXPECT_TRUE(mouth.count(s.lip_top));
+      EXPECT_TRUE(mouth.count(s.lip_bottom));
+    }
     // Weights: non-negative, eye corners high, lips and jaw bottom zero.
     for (double w : s.default_weights) EXPECT_GE(w, 0.0);
     const auto& jaw = s.group_points("jaw");

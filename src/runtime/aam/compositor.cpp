@@ -41,9 +41,30 @@ cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& 
   return mask.mul(region);
 }
 
+namespace {
+
+// The mouth in the texture frame (CV_8U, 255 inside), from its outer lip
+// contour grown by a tenth of its width: its dark interior is what dlib reads
+// the opening by, and it keeps the colour map as it is
+// (map_colours_keeping_dark_hues). Empty where the scheme marks no mouth.
+cv::Mat mouth_mask(const TextureFrame& tf, const LandmarkScheme& scheme) {
+  cv::Mat mouth = cv::Mat::zeros(tf.height(), tf.width(), CV_8U);
+  if (scheme.mouth_outline.size() < 3) return mouth;
+  std::vector<cv::Point> lips;
+  for (int i : scheme.mouth_outline) lips.emplace_back(cvRound(tf.vertices()(i, 0)), cvRound(tf.vertices()(i, 1)));
+  cv::fillPoly(mouth, std::vector<std::vector<cv::Point>>{lips}, cv::Scalar(255));
+  const int grow = std::max(1, cvRound(0.1 * cv::boundingRect(lips).width));
+  cv::dilate(mouth, mouth, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  return mouth;
+}
+
+}  // namespace
+
 Compositor::Compositor(std::shared_ptr<const Model> target, const CompositorOptions& options)
     : target_(std::move(target)) {
   if (!target_) throw std::invalid_argument("compositing needs a target model");
+  reference_shape_ = shape_from_flat(target_->shape.mean);
+  mouth_ = mouth_mask(*target_->texture_frame, *target_->scheme);
   set_options(options);
 }
 
@@ -85,19 +106,6 @@ void Compositor::set_options(const CompositorOptions& options) {
     const int x = std::clamp(static_cast<int>(std::lround(middle.x())), 0, mask_.cols - 1);
     const int y = std::clamp(static_cast<int>(std::lround(middle.y())), 0, mask_.rows - 1);
     if (mask_.at<float>(y, x) >= 0.5f) visible_triangles_.push_back(static_cast<int>(k));
-  }
-  reference_shape_ = shape_from_flat(target_->shape.mean);
-  // The mouth, from its outer lip contour grown by a tenth of its width: its
-  // dark interior is what dlib reads the opening by, and it keeps the colour
-  // map as it is (map_colours_keeping_dark_hues).
-  mouth_ = cv::Mat::zeros(tf.height(), tf.width(), CV_8U);
-  for (const LandmarkGroup& g : target_->scheme->groups) {
-    if (g.name != "outer_lips") continue;
-    std::vector<cv::Point> lips;
-    for (int i : g.points) lips.emplace_back(cvRound(tf.vertices()(i, 0)), cvRound(tf.vertices()(i, 1)));
-    cv::fillPoly(mouth_, std::vector<std::vector<cv::Point>>{lips}, cv::Scalar(255));
-    const int grow = std::max(1, cvRound(0.1 * cv::boundingRect(lips).width));
-    cv::dilate(mouth_, mouth_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
   }
 }
 

@@ -45,6 +45,8 @@ void check(const LandmarkScheme& s) {
       throw std::logic_error("scheme " + s.name + ": mirror is not an involution");
   for (int i : s.outline)
     if (!in_range(i)) throw std::logic_error("scheme " + s.name + ": outline index out of range");
+  for (int i : s.mouth_outline)
+    if (!in_range(i)) throw std::logic_error("scheme " + s.name + ": mouth outline index out of range");
 }
 
 // Sets weight `w` on every listed point.
@@ -70,6 +72,7 @@ LandmarkScheme make_ibug68() {
       {"inner_lips", range(60, 67), true},
   };
   s.outline = concat({range(0, 16), reversed(range(17, 26))});
+  s.mouth_outline = range(48, 59);
   s.normalising_a = 36;
   s.normalising_b = 45;
   s.normalising_name = "outer eye corners (36, 45)";
@@ -128,6 +131,7 @@ LandmarkScheme make_fgnet68() {
       {"inner_lips", range(60, 66), false},
   };
   s.outline = concat({range(0, 14), {15, 16, 17, 23, 22, 21}});
+  s.mouth_outline = range(48, 59);
   s.normalising_a = 31;
   s.normalising_b = 36;
   s.normalising_name = "pupil centres (31, 36)";
@@ -182,6 +186,7 @@ LandmarkScheme make_imm58() {
       {"nose", range(47, 57), false},
   };
   s.outline = concat({range(0, 12), {33, 32, 31, 30, 29, 34, 35, 36, 37, 38}});
+  s.mouth_outline = range(39, 46);  // IMM marks the outer lips only
   s.normalising_a = 21;
   s.normalising_b = 13;
   s.normalising_name = "outer eye corners (21, 13)";

@@ -36,6 +36,10 @@ struct LandmarkScheme {
   int normalising_b = 0;
   std::string normalising_name;
 
+  // The outer lip contour, in polygon order: the mouth that compositing
+  // keeps the colour map on (map_colours_keeping_dark_hues).
+  std::vector<int> mouth_outline;
+
   // The inner-lip pair whose distance measures mouth opening.
   int lip_top = 0;
   int lip_bottom = 0;
