@@ -53,10 +53,6 @@ cv::Rect conceal_area(const cv::Rect& face, cv::Size frame_size) {
 }
 
 cv::Rect Concealer::conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode) {
-  if (!frame.is_yuv()) {
-    cv::Mat image = frame.packed_mat();
-    return conceal(image, frame.layout, face, mode);
-  }
   if (mode == ConcealMode::None) return {};
   const cv::Rect area = conceal_area(face, frame.size());
   if (area.width < 2 || area.height < 2) return {};
@@ -195,28 +191,10 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
 }
 
 cv::Rect Concealer::conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode) {
-  if (mode == ConcealMode::None) return {};
-  const cv::Rect area = conceal_area(face, frame.size());
-  if (area.width < 2 || area.height < 2) return {};
   if (frame.channels() != layout.channels || frame.depth() != CV_8U)
     throw std::invalid_argument("conceal: image does not match its pixel layout");
-  cv::Mat roi = frame(area);
-  // The colour bytes only, in r g b order.
-  colour_.create(area.size(), CV_8UC3);
-  if (layout.channels == 1) {
-    cv::cvtColor(roi, colour_, cv::COLOR_GRAY2RGB);
-  } else {
-    const int from_frame[] = {layout.r, 0, layout.g, 1, layout.b, 2};
-    cv::mixChannels(&roi, 1, &colour_, 1, from_frame, 3);
-  }
-  hide(face, area.size(), mode);
-  if (layout.channels == 1) {
-    cv::cvtColor(big_, roi, cv::COLOR_RGB2GRAY);
-  } else {
-    const int to_frame[] = {0, layout.r, 1, layout.g, 2, layout.b};
-    cv::mixChannels(&big_, 1, &roi, 1, to_frame, 3);
-  }
-  return area;
+  ImageView view = ImageView::packed(frame, layout);
+  return conceal(view, face, mode);
 }
 
 }  // namespace aam

@@ -28,8 +28,8 @@ class Concealer {
   // Hides the face at `face` (a landmark or detector box in frame
   // coordinates). Only colour bytes inside the returned rectangle are
   // written; alpha and padding bytes never are. Per-frame buffers are kept.
-  // On Y'CbCr the region is read (at a quarter of the hiding's block) and
-  // written through the frame's matrix.
+  // The region is read at a quarter of the hiding's block (on Y'CbCr through
+  // the frame's matrix), and written as conceal_around writes.
   cv::Rect conceal(ImageView& frame, const cv::Rect& face, ConcealMode mode);
   cv::Rect conceal(cv::Mat& frame, const PixelLayout& layout, const cv::Rect& face, ConcealMode mode);
   // Hides the head around a face that is about to be swapped: the same area
