@@ -92,24 +92,66 @@ void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const Ima
   }
 }
 
+namespace {
+
+// A grey image's value at each of `count` positions, bilinearly, as
+// bilinear_tap and the blend below compute it one position at a time.
+template <typename Sample>
+void sample_bilinear(const float* xs, const float* ys, int count, const cv::Mat& grey, float* out) {
+  const int w = grey.cols, h = grey.rows;
+  const uint8_t* const data = grey.data;
+  const size_t step = grey.step[0];
+  const auto at = [&](int x, int y) { return static_cast<float>(reinterpret_cast<const Sample*>(data + y * step)[x]); };
+  int k = 0;
+#if defined(__SSE2__)
+  // Four at a time: the taps and the blend in the lanes, the reads one by one.
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  const __m128 last_x = _mm_set1_ps(static_cast<float>(w - 1)), last_y = _mm_set1_ps(static_cast<float>(h - 1));
+  for (; k + 4 <= count; k += 4) {
+    const __m128 x = _mm_min_ps(_mm_max_ps(_mm_loadu_ps(xs + k), zero), last_x);
+    const __m128 y = _mm_min_ps(_mm_max_ps(_mm_loadu_ps(ys + k), zero), last_y);
+    const __m128i x0 = _mm_cvttps_epi32(x), y0 = _mm_cvttps_epi32(y);
+    const __m128 fx = _mm_sub_ps(x, _mm_cvtepi32_ps(x0)), fy = _mm_sub_ps(y, _mm_cvtepi32_ps(y0));
+    alignas(16) int cx[4], cy[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(cx), x0);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cy), y0);
+    alignas(16) float v00[4], v01[4], v10[4], v11[4];
+    for (int i = 0; i < 4; ++i) {
+      const int x1 = std::min(cx[i] + 1, w - 1), y1 = std::min(cy[i] + 1, h - 1);
+      v00[i] = at(cx[i], cy[i]), v01[i] = at(x1, cy[i]), v10[i] = at(cx[i], y1), v11[i] = at(x1, y1);
+    }
+    const __m128 gx = _mm_sub_ps(one, fx), gy = _mm_sub_ps(one, fy);
+    const __m128 top = _mm_add_ps(_mm_mul_ps(gx, _mm_load_ps(v00)), _mm_mul_ps(fx, _mm_load_ps(v01)));
+    const __m128 bottom = _mm_add_ps(_mm_mul_ps(gx, _mm_load_ps(v10)), _mm_mul_ps(fx, _mm_load_ps(v11)));
+    _mm_storeu_ps(out + k, _mm_add_ps(_mm_mul_ps(gy, top), _mm_mul_ps(fy, bottom)));
+  }
+#endif
+  for (; k < count; ++k) {
+    const BilinearTap b = bilinear_tap(xs[k], ys[k], w, h);
+    const float v00 = at(b.x0, b.y0), v01 = at(b.x1, b.y0), v10 = at(b.x0, b.y1), v11 = at(b.x1, b.y1);
+    out[k] = (1 - b.fy) * ((1 - b.fx) * v00 + b.fx * v01) + b.fy * ((1 - b.fx) * v10 + b.fx * v11);
+  }
+}
+
+}  // namespace
+
 void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& grey, float* texture) {
   if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
     throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
-  const bool is_float = grey.depth() == CV_32F;
-  for (const auto& p : texture_frame.pixels()) {
-    const Eigen::Vector2d at = texture_frame.position_at(p, shape);
-    const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), grey.cols, grey.rows);
-    float v00, v01, v10, v11;
-    if (is_float) {
-      const float* r0 = grey.ptr<float>(b.y0);
-      const float* r1 = grey.ptr<float>(b.y1);
-      v00 = r0[b.x0], v01 = r0[b.x1], v10 = r1[b.x0], v11 = r1[b.x1];
-    } else {
-      const uint8_t* r0 = grey.ptr<uint8_t>(b.y0);
-      const uint8_t* r1 = grey.ptr<uint8_t>(b.y1);
-      v00 = r0[b.x0], v01 = r0[b.x1], v10 = r1[b.x0], v11 = r1[b.x1];
+  // The pixels' positions first, in batches, then their values.
+  constexpr int kBatch = 256;
+  float xs[kBatch], ys[kBatch];
+  const auto& pixels = texture_frame.pixels();
+  for (size_t first = 0; first < pixels.size(); first += kBatch) {
+    const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
+    for (int k = 0; k < count; ++k) {
+      const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
+      xs[k] = static_cast<float>(at.x()), ys[k] = static_cast<float>(at.y());
     }
-    *texture++ = (1 - b.fy) * ((1 - b.fx) * v00 + b.fx * v01) + b.fy * ((1 - b.fx) * v10 + b.fx * v11);
+    if (grey.depth() == CV_32F)
+      sample_bilinear<float>(xs, ys, count, grey, texture + first);
+    else
+      sample_bilinear<uint8_t>(xs, ys, count, grey, texture + first);
   }
 }
 
