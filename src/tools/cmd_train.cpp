@@ -112,6 +112,9 @@ int cmd_train(int argc, char** argv) {
                                      std::to_string(defaults.validation_every) + ")"},
           {"seed", "N", "random seed of the simulated starts (default " + std::to_string(fitting_defaults.seed) + ")"},
           {"resolutions", "S,S,...", "also learn fitting from the images shrunk by these factors (< 1)"},
+          {"rotations", "D,D,...", "also learn fitting from the images turned by these angles (degrees)"},
+          {"side-light", "", "also learn fitting from the images lit from one side"},
+          {"occlusion", "", "also learn fitting from the images with a third of the face covered"},
           {"outline-margin", "F", "fitting features also see this far outside the face outline (default " +
                                  number_text(fitting_defaults.outline_margin) + ")"},
           {"shape-limit", "SD", "how far fitted shape parameters may go, in standard deviations (default " +
@@ -184,6 +187,9 @@ int cmd_train(int argc, char** argv) {
   fo.shape_limit = cl.get_double("shape-limit", fo.shape_limit, 0.5, 100);
   fo.outline_margin = cl.get_double("outline-margin", fo.outline_margin, 0, 1);
   if (cl.has("resolutions")) fo.extra_resolutions = cl.get_number_list("resolutions", 0.05, 0.99);
+  if (cl.has("rotations")) fo.extra_rotations = cl.get_number_list("rotations", -90, 90);
+  if (cl.has("side-light")) fo.extra_side_light = true;
+  if (cl.has("occlusion")) fo.extra_occlusion = true;
   fo.threads = options.threads;
   fo.mirror = options.mirror;
   {

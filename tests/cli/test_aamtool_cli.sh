@@ -115,6 +115,11 @@ else
 fi
 run 0 "fitting: +2 stages" -- "$AAMTOOL" train "${small[@]}" --stages 24,32 --preset generic --output "$T/preset2.aam"
 run 0 "features: +gradient" -- "$AAMTOOL" inspect "$T/preset2.aam"
+# Augmented copies (turned, side-lit, covered) are learnt with the rest; angles out of range are refused.
+run 0 "fitting: +2 stages" -- "$AAMTOOL" train "${small[@]}" --stages 24,32 --rotations 10,-10 --side-light --occlusion \
+  --output "$T/augmented.aam"
+run 2 "--rotations must be a comma-separated list of numbers from -90 to 90" -- \
+  "$AAMTOOL" train "${small[@]}" --rotations 120 --output "$T/x.aam"
 # The ridge is not kept in the model: its default is read from the options struct.
 ridge=$(sed -nE 's/^ *double ridge = ([0-9.e-]+);.*/\1/p' "$AAM_SOURCE_ROOT/src/training/aam/fitter_training.h")
 [ -n "$ridge" ] || fail "no ridge default found in src/training/aam/fitter_training.h"

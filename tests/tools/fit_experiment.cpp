@@ -4,7 +4,7 @@
 // the still-picture starts, and prints the normalised errors. Options as
 // key=value: modes=N (0: chosen by validation), samples=N, widths=24,32,...,
 // ridge=R, features=grey|gradient|greygradient, cell=N, bins=N,
-// resolutions=0.5,..., threads=N, save=PATH, set=helen|franck (franck: the
+// resolutions=0.5,..., rotations=15,-15,..., light=1, occlusion=1, threads=N, save=PATH, set=helen|franck (franck: the
 // person-specific Talking Face protocol of bench_tracking instead).
 //   fit_experiment features=gradient cell=4 bins=8
 #include <Eigen/Core>
@@ -56,6 +56,9 @@ int main(int argc, char** argv) {
   if (opt.count("widths")) o.stage_widths = numbers(opt["widths"]);
   o.ridge = std::stod(get("ridge", "0.01"));
   if (opt.count("resolutions")) o.extra_resolutions = numbers(opt["resolutions"]);
+  if (opt.count("rotations")) o.extra_rotations = numbers(opt["rotations"]);
+  o.extra_side_light = get("light", "0") == "1";
+  o.extra_occlusion = get("occlusion", "0") == "1";
   const std::string kind = get("features", "grey");
   o.features.kind = kind == "gradient"       ? FeatureKind::Gradient
                     : kind == "greygradient" ? FeatureKind::GreyGradient

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "aam/fitter_training.h"
@@ -107,6 +109,68 @@ TEST(FittingTrainingSet, ReadsTheImagesWithoutRunningAnyDetector) {
   EXPECT_EQ(calibrations[0].training_images, 4);
 }
 
+// The augmented copies: a turned copy's landmarks still lie on the same
+// parts of the face, a side-lit copy is darker on one side than the other and
+// keeps its landmarks, and a covered copy differs from its image only in one
+// band of the face.
+TEST(FittingTrainingSet, AugmentedCopiesKeepTheirLandmarksOnTheFace) {
+  TempDir dir;
+  const auto images = testing_support::write_synthetic_dataset(dir.path(), 4, 11);
+  const Model m = testing_support::small_model_of(images, 3);
+  FitterTrainingOptions fo;
+  fo.detectors = {"no such detector"};
+  fo.extra_rotations = {20};
+  fo.extra_side_light = true;
+  fo.extra_occlusion = true;
+  const FittingTrainingSet set(m, images, fo);
+  ASSERT_EQ(set.crops().size(), 16u) << "each image, turned, side-lit and covered";
+  const auto at = [](const cv::Mat& grey, double x, double y) {
+    cv::Mat patch;
+    cv::getRectSubPix(grey, cv::Size(1, 1), cv::Point2f(static_cast<float>(x), static_cast<float>(y)), patch, CV_32F);
+    return static_cast<double>(patch.at<float>(0, 0));
+  };
+  for (int i = 0; i < 4; ++i) {
+    SCOPED_TRACE(i);
+    const auto& original = set.crops()[i];
+    const auto& turned = set.crops()[4 + i];
+    const auto& lit = set.crops()[8 + i];
+    const auto& covered = set.crops()[12 + i];
+    EXPECT_EQ(turned.image_index, i);
+    // Turned: the points moved by 20 degrees about the face's centre...
+    const Eigen::Vector2d a = original.shape.row(0) - original.shape.row(16);
+    const Eigen::Vector2d b = turned.shape.row(0) - turned.shape.row(16);
+    const double turn = std::atan2(a.x() * b.y() - a.y() * b.x(), a.dot(b)) * 180.0 / M_PI;
+    EXPECT_NEAR(std::abs(turn), 20.0, 0.01);
+    EXPECT_NEAR(a.norm(), b.norm(), 1e-9);
+    // ...and the image with them: the grey values under the points agree.
+    double diff = 0;
+    for (Eigen::Index k = 0; k < original.shape.rows(); ++k)
+      diff += std::abs(at(original.grey, original.shape(k, 0), original.shape(k, 1)) -
+                       at(turned.grey, turned.shape(k, 0), turned.shape(k, 1)));
+    EXPECT_LT(diff / original.shape.rows(), 6.0);
+    // Side-lit: the same points, one side of the face darker.
+    EXPECT_EQ((lit.shape - original.shape).norm(), 0.0);
+    const cv::Mat ratio = [&] {
+      cv::Mat o, l;
+      original.grey.convertTo(o, CV_32F);
+      lit.grey.convertTo(l, CV_32F);
+      return cv::Mat((l + 1) / (o + 1));
+    }();
+    const double left = cv::mean(ratio(cv::Rect(0, 0, ratio.cols / 4, ratio.rows)))[0];
+    const double right = cv::mean(ratio(cv::Rect(ratio.cols * 3 / 4, 0, ratio.cols / 4, ratio.rows)))[0];
+    EXPECT_GT(std::abs(left - right), 0.4);
+    // Covered: the same points; changed pixels only in a band of the face.
+    EXPECT_EQ((covered.shape - original.shape).norm(), 0.0);
+    cv::Mat changed = covered.grey != original.grey;
+    ASSERT_GT(cv::countNonZero(changed), 0);
+    const cv::Rect band = cv::boundingRect(changed);
+    const Eigen::Vector2d lo = original.shape.colwise().minCoeff(), hi = original.shape.colwise().maxCoeff();
+    EXPECT_LT(band.area(), 0.4 * (hi - lo).prod());
+    EXPECT_GE(band.x, std::floor(lo.x()) - 1);
+    EXPECT_LE(band.br().x, std::ceil(hi.x()) + 1);
+  }
+}
+
 // `aamtool train --preset generic` and bench_tracking train the shipped
 // generic model's fitting: the settings models/README.md and docs/training.md
 // state (--features gradient --stages 24,32,40,48,56,64 --resolutions 0.5),
@@ -121,6 +185,9 @@ TEST(FittingPreset, GenericIsTheShippedGenericModelsSettings) {
   EXPECT_EQ(o.features.bins, 8);
   EXPECT_EQ(o.stage_widths, (std::vector<double>{24, 32, 40, 48, 56, 64}));
   EXPECT_EQ(o.extra_resolutions, std::vector<double>{0.5});
+  EXPECT_FALSE(o.extra_side_light);
+  EXPECT_TRUE(o.extra_rotations.empty());
+  EXPECT_FALSE(o.extra_occlusion);
   const FitterTrainingOptions d;
   EXPECT_EQ(o.samples_per_image, d.samples_per_image);
   EXPECT_EQ(o.mirror, d.mirror);

@@ -738,6 +738,72 @@ FittingTrainingSet::FittingTrainingSet(const Model& model, const std::vector<Tra
       crops_.push_back(std::move(r));
     }
   }
+  // Augmented copies of the original crops (before mirroring, which doubles them).
+  const auto add_crop = [&](cv::Mat grey, Shape shape, int i) {
+    Crop c;
+    c.grey = std::move(grey);
+    c.shape = std::move(shape);
+    c.image_index = i;
+    crops_.push_back(std::move(c));
+  };
+  const auto face_box = [](const Shape& shape) {
+    const Eigen::Vector2d lo = shape.colwise().minCoeff(), hi = shape.colwise().maxCoeff();
+    return cv::Rect2d(lo.x(), lo.y(), hi.x() - lo.x(), hi.y() - lo.y());
+  };
+  for (double degrees : options.extra_rotations) {
+    for (int i = 0; i < image_count_; ++i) {
+      const Crop& c = crops_[i];
+      const cv::Rect2d box = face_box(c.shape);
+      const cv::Point2f centre(static_cast<float>(box.x + box.width / 2), static_cast<float>(box.y + box.height / 2));
+      const cv::Mat turn = cv::getRotationMatrix2D(centre, degrees, 1.0);
+      cv::Mat turned;
+      cv::warpAffine(c.grey, turned, turn, c.grey.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      Shape shape = c.shape;
+      for (Eigen::Index k = 0; k < shape.rows(); ++k) {
+        const double x = c.shape(k, 0), y = c.shape(k, 1);
+        shape(k, 0) = turn.at<double>(0, 0) * x + turn.at<double>(0, 1) * y + turn.at<double>(0, 2);
+        shape(k, 1) = turn.at<double>(1, 0) * x + turn.at<double>(1, 1) * y + turn.at<double>(1, 2);
+      }
+      add_crop(std::move(turned), std::move(shape), i);
+    }
+  }
+  if (options.extra_side_light) {
+    for (int i = 0; i < image_count_; ++i) {
+      const Crop& c = crops_[i];
+      const cv::Rect2d box = face_box(c.shape);
+      cv::Mat lit(c.grey.size(), CV_8U);
+      for (int y = 0; y < lit.rows; ++y) {
+        const uint8_t* in = c.grey.ptr<uint8_t>(y);
+        uint8_t* out = lit.ptr<uint8_t>(y);
+        for (int x = 0; x < lit.cols; ++x) {
+          double t = std::clamp((x - box.x) / std::max(1.0, box.width), 0.0, 1.0);
+          if (i % 2) t = 1.0 - t;
+          out[x] = cv::saturate_cast<uint8_t>(in[x] * (1.25 - 0.8 * t));
+        }
+      }
+      add_crop(std::move(lit), c.shape, i);
+    }
+  }
+  if (options.extra_occlusion) {
+    cv::RNG rng(options.seed);
+    for (int i = 0; i < image_count_; ++i) {
+      const Crop& c = crops_[i];
+      const cv::Rect2d b = face_box(c.shape);
+      const cv::Rect2d bands[] = {{b.x, b.y + b.height * 2 / 3, b.width, b.height / 3},
+                                  {b.x, b.y, b.width / 3, b.height},
+                                  {b.x + b.width * 2 / 3, b.y, b.width / 3, b.height},
+                                  {b.x, b.y, b.width, b.height / 3}};
+      const cv::Rect band = cv::Rect(bands[i % 4]) & cv::Rect(0, 0, c.grey.cols, c.grey.rows);
+      cv::Mat covered = c.grey.clone();
+      if (!band.empty()) {
+        cv::Mat noise(band.size(), CV_8U);
+        rng.fill(noise, cv::RNG::UNIFORM, 40, 200);
+        cv::GaussianBlur(noise, noise, cv::Size(0, 0), 2.0);
+        noise.copyTo(covered(band));
+      }
+      add_crop(std::move(covered), c.shape, i);
+    }
+  }
   if (options.mirror) {
     const size_t unmirrored = crops_.size();
     for (size_t i = 0; i < unmirrored; ++i) {

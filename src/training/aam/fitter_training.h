@@ -31,6 +31,15 @@ struct FitterTrainingOptions {
   // Also learn from the images shrunk by these factors (each < 1), so that a
   // model trained on large faces also fits small, blurrier ones.
   std::vector<double> extra_resolutions;
+  // Also learn from copies of the images turned by these angles (degrees,
+  // about the face's centre), lit from one side (brightness falling from
+  // 1.25 to 0.45 across the face, the side alternating from image to image),
+  // and with part of the face covered (a band of noise over a third of it,
+  // from below, the left, the right or the top in turn): the heads, light
+  // and hands of photos the training faces do not show.
+  std::vector<double> extra_rotations;
+  bool extra_side_light = false;
+  bool extra_occlusion = false;
   double working_face_width = 64;
   double outline_margin = 0.2;  // see FittingData::outline_margin
   double ridge = 0.01;         // regularisation, relative to the mean feature variance
