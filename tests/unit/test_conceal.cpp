@@ -64,6 +64,31 @@ TEST(Conceal, AreaCoversTheForeheadAndStaysInTheFrame) {
   EXPECT_TRUE(conceal_area(cv::Rect(700, 500, 50, 50), {640, 480}).empty());
 }
 
+TEST(Conceal, AFaceCutByTheFrameEdgeIsHiddenFurtherAlongAndPastIt) {
+  // A detector box at the edge shows only the visible part of a face: the
+  // head below and beside it is larger than the box says (a man cut off at
+  // the right of a held-back HELEN photo kept his beard bare).
+  const cv::Size frame(1024, 1023);
+  const cv::Rect inside(500, 18, 255, 255), at_right(768, 18, 255, 255);
+  const cv::Rect a = conceal_area(inside, frame), b = conceal_area(at_right, frame);
+  EXPECT_EQ(a.br().y, 337) << "a box off the edges keeps its area (1.25 of its height down)";
+  EXPECT_GE(b.br().y, 18 + 1.6 * 255) << "the chin and beard below a cut face";
+  EXPECT_EQ(b.br().x, frame.width);
+  EXPECT_GE(b.x, at_right.x - 0.4 * at_right.width) << "grown past the edge, not much into the frame";
+  // Cut at the top: a forehead above the frame, a face wider than its box.
+  const cv::Rect at_top(400, 0, 200, 150);
+  const cv::Rect c = conceal_area(at_top, frame);
+  EXPECT_EQ(c.y, 0);
+  EXPECT_LT(c.x, 400 - 0.25 * 200 - 40);
+  EXPECT_GT(c.br().x, 600 + 0.25 * 200 + 40);
+  EXPECT_GE(c.br().y, 150 + 0.375 * 150) << "below the chin, a quarter of the whole face";
+  // In a corner both ways, and still inside the frame.
+  const cv::Rect d = conceal_area(cv::Rect(0, 0, 100, 100), frame);
+  EXPECT_EQ(d & cv::Rect(cv::Point(), frame), d);
+  EXPECT_GE(d.br().x, 100 + 0.25 * 150);
+  EXPECT_GE(d.br().y, 100 + 0.25 * 150);
+}
+
 TEST(Conceal, WritesOnlyTheColourBytesOfTheAreaAndLeavesNoDetail) {
   const cv::Mat frame = detailed_xrgb_frame(9);
   const cv::Rect face(120, 90, 64, 80);

@@ -24,6 +24,9 @@ constexpr double kOvalCentreDown = 0.225, kOvalAcross = 0.85, kOvalUpDown = 0.97
 constexpr float kRimWidth = 0.15f;
 // The kept outline is the landmarks' hull shrunk by this about its centre.
 constexpr float kKeptShrink = 0.85f;
+// A face box within this share of its size of the frame's edge is taken to
+// be cut by it, and the face it shows to be this much larger than the box.
+constexpr double kEdgeMargin = 0.05, kCutFaceGrowth = 1.5;
 
 }  // namespace
 
@@ -44,9 +47,25 @@ ConcealMode conceal_mode_of(const std::string& name) {
 
 cv::Rect conceal_area(const cv::Rect& face, cv::Size frame_size) {
   if (face.width <= 0 || face.height <= 0) return {};
-  const double w = face.width, h = face.height;
-  const double x0 = face.x - 0.25 * w, x1 = face.x + 1.25 * w;
-  const double y0 = face.y - 0.5 * h, y1 = face.y + 1.25 * h;
+  double x = face.x, y = face.y, w = face.width, h = face.height;
+  // A box at the frame's edge is the detector's view of a face that the
+  // edge cuts: only its visible part, so the head goes on further than the
+  // box says, along the edge as well as past it (seen on held-back HELEN: a
+  // man cut off at the right kept his beard bare below the area). Such a
+  // face is taken as kCutFaceGrowth times its box, grown past the edge and
+  // evenly along it.
+  const double margin = std::max(2.0, kEdgeMargin * std::max(w, h));
+  const bool cut_left = x <= margin, cut_right = x + w >= frame_size.width - margin;
+  const bool cut_top = y <= margin, cut_bottom = y + h >= frame_size.height - margin;
+  if (cut_left || cut_right || cut_top || cut_bottom) {
+    const double extra_w = (kCutFaceGrowth - 1) * w, extra_h = (kCutFaceGrowth - 1) * h;
+    x -= cut_left == cut_right ? 0.5 * extra_w : (cut_left ? extra_w : 0.0);
+    y -= cut_top == cut_bottom ? 0.5 * extra_h : (cut_top ? extra_h : 0.0);
+    w += extra_w;
+    h += extra_h;
+  }
+  const double x0 = x - 0.25 * w, x1 = x + 1.25 * w;
+  const double y0 = y - 0.5 * h, y1 = y + 1.25 * h;
   const cv::Rect grown(cv::Point(static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0))),
                        cv::Point(static_cast<int>(std::ceil(x1)), static_cast<int>(std::ceil(y1))));
   return grown & cv::Rect(0, 0, frame_size.width, frame_size.height);

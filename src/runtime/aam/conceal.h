@@ -20,7 +20,8 @@ ConcealMode conceal_mode_of(const std::string& name);
 
 // The part of a frame that concealing a face region covers: the region grown
 // by a quarter of its size on the sides and below and by half above (the
-// forehead), clipped to the frame.
+// forehead), clipped to the frame. A region at the frame's edge is taken
+// as the visible part of a face the edge cuts, half as large again.
 cv::Rect conceal_area(const cv::Rect& face, cv::Size frame_size);
 
 class Concealer {
