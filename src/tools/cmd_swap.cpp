@@ -133,7 +133,7 @@ int cmd_swap(int argc, char** argv) {
           {"target-model", "FILE", "model of an identity to render (same scheme and frame); repeatable", true},
           {"input", "PATH", "video file or folder of images"},
           {"output", "PATH", "video file (.mp4, .avi, .mkv, .webm) or folder for PNG frames"},
-          {"stills", "", "the input's images are unrelated photos: each is searched afresh"},
+          {"stills", "", "the input's images are unrelated photos: each is searched afresh (its faces fitted from more starts)"},
           {"alpha", "A", "transfer weight from 0 (projection) to 1 (direct), default " + number_text(defaults.alpha)},
           {"scene", "IMAGE", "expression transfer onto this still image of the (first) target"},
           {"mode", "MODE", "face-swap (default), expression-transfer (needs --scene) or track"},
@@ -185,6 +185,7 @@ int cmd_swap(int argc, char** argv) {
   if (files.target_models.empty()) throw UsageError("--target-model is required");
   files.target_scene = cl.get("scene");
   const bool stills = cl.has("stills");
+  if (stills) options = aam::still_photo_options(options);
   const auto [first, last] = frame_range(cl);
   aam::ModelCache models;
   std::vector<aam::SwapSetupError> warnings;

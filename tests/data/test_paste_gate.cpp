@@ -97,27 +97,40 @@ void print(const char* label, const GateRun& r) {
                 worst[k].quality);
 }
 
-}  // namespace
-
-TEST(PasteGate, NoPastedFitMissesTheFace) {
+// Checks the gate with the given options: prints the figures and returns the
+// number of learnt photos whose face is pasted.
+int check_gate(const char* label, const SwapOptions& o) {
   const auto helen = load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
-  ASSERT_EQ(helen.size(), 250u);
-  SwapOptions o;
-  o.background_detection = false;
+  EXPECT_EQ(helen.size(), 250u);
+  if (helen.size() != 250u) return 0;
   FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), o);
   const GateRun learnt = run(swapper, std::vector<TrainingImage>(helen.begin(), helen.begin() + 200));
   const GateRun held = run(swapper, std::vector<TrainingImage>(helen.begin() + 200, helen.end()));
+  std::printf("%s:\n", label);
   print("HELEN 0-199 (learnt by the shipped generic model)", learnt);
   print("HELEN 200-249 (held back)", held);
   // The faces the model never saw: none pasted wrong.
   EXPECT_EQ(held.over(0.15), 0) << "a pasted fit missed the face (worst NME " << held.worst() << ")";
   // On the photos it learnt from, at most one in a hundred pasted (today
-  // one: 3048153244_1, a greyscale face turned up, where two starts agree on
-  // a fit shifted up the forehead).
+  // none; in earlier models 3048153244_1, a greyscale face turned up, where
+  // two starts agreed on a fit shifted up the forehead).
   EXPECT_LE(learnt.over(0.15), learnt.pasted / 100) << "pasted fits that missed the face (worst NME " << learnt.worst() << ")";
-  // The gate must not buy that by pasting nothing: 37 of the 50 held-back
-  // faces are pasted today (46 reach the quality threshold).
-  EXPECT_GE(held.pasted, 35) << "of 50 held-back faces";
+  // The gate must not buy that by pasting nothing: 49 of the 50 held-back
+  // faces are pasted today with a video's starts, 50 with a photo's.
+  EXPECT_GE(held.pasted, 45) << "of 50 held-back faces";
+  return learnt.pasted;
+}
+
+}  // namespace
+
+TEST(PasteGate, NoPastedFitMissesTheFace) {
+  SwapOptions video;
+  video.background_detection = false;
+  const int video_pasted = check_gate("A video's first frame (SwapOptions)", video);
+  // Unrelated photos (aamtool swap --stills) fit from more starts: more
+  // faces pasted, still none that missed.
+  const int photo_pasted = check_gate("Unrelated photos (still_photo_options)", still_photo_options(video));
+  EXPECT_GT(photo_pasted, video_pasted) << "a photo's extra starts paste more of the learnt faces";
 }
 
 int main(int argc, char** argv) {

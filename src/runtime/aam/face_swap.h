@@ -61,6 +61,19 @@ struct SwapOptions {
   bool draw_landmarks = true;
 };
 
+// The options for unrelated photos, each searched afresh (aamtool swap
+// --stills): a face there has one picture to be found in, not the frames
+// that follow, so where the fits from the detector's box vouch for none, it
+// takes more starts (TrackerOptions::box_starts_in_doubt). Chosen on HELEN
+// 0-199 with the paste gate (docs/results.md, "Only good fits are pasted"):
+// 2 more paste 191 of the 200 faces against 189, none of them a fit that
+// missed the face; 4 paste 193, one of them at NME 0.265.
+inline constexpr int kStillPhotoStartsInDoubt = 2;
+inline SwapOptions still_photo_options(SwapOptions options) {
+  options.tracker.box_starts_in_doubt = kStillPhotoStartsInDoubt;
+  return options;
+}
+
 // What happened to one face in a frame.
 enum class FaceOutcome {
   Swapped,    // the target's face was drawn over it (or, in expression transfer, it drove the scene)

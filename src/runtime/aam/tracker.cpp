@@ -45,6 +45,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
     : model_(model),
       calibration_(calibration),
       box_starts_(std::max(1, options.box_starts)),
+      starts_in_doubt_(box_starts_ > 1 ? std::max(0, options.box_starts_in_doubt) : 0),
       agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
       keep_margin_(options.keep_margin),
       fitter_(model),
@@ -73,15 +74,12 @@ bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) 
 bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {
   const FitState predicted = state_from_box(*model_, calibration_, box);
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
-  bool best_good = false;
-  double best_quality = -1;
-  int best_start = -1;
-  start_landmarks_.resize(box_starts_);
-  start_states_.resize(box_starts_);
-  start_qualities_.assign(box_starts_, -1.0);
-  start_good_.assign(box_starts_, 0);
-  start_near_.assign(box_starts_, 0);
-  for (int k = 0; k < box_starts_; ++k) {
+  start_landmarks_.clear();
+  start_states_.clear();
+  start_qualities_.clear();
+  start_good_.clear();
+  start_near_.clear();
+  const auto fit_start = [&](int k) {
     // Centre, left, right, up, down; then the same two spreads out, ...
     const int ring = (k + 3) / 4, dir = (k - 1) % 4;
     r.state = predicted;
@@ -92,35 +90,34 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     r.quality = 0;
     r.landmarks.resize(0, 2);
     const bool inside = fit_inside(frame, r);
-    const bool good = inside && r.quality >= threshold;
-    start_landmarks_[k] = r.landmarks;
-    start_states_[k] = r.state;
-    if (r.landmarks.rows() > 0) start_qualities_[k] = r.quality;
-    start_good_[k] = good;
-    start_near_[k] = inside && r.quality >= threshold - keep_margin_;
-    if (r.landmarks.rows() > 0 && r.quality > best_quality) {
-      best_good = good;
-      best_quality = r.quality;
-      best_start = k;
-      best_.state = r.state;
-      best_.landmarks = r.landmarks;
-    }
-  }
-  if (best_quality < 0) return false;
-  r.state = best_.state;
-  r.quality = best_quality;
-  r.landmarks = best_.landmarks;
+    start_landmarks_.push_back(r.landmarks);
+    start_states_.push_back(r.state);
+    start_qualities_.push_back(r.landmarks.rows() > 0 ? r.quality : -1.0);
+    start_good_.push_back(inside && r.quality >= threshold);
+    start_near_.push_back(inside && r.quality >= threshold - keep_margin_);
+  };
+  for (int k = 0; k < box_starts_; ++k) fit_start(k);
   if (box_starts_ == 1) {
+    if (start_qualities_[0] < 0) return false;
+    r.state = start_states_[0];
+    r.quality = start_qualities_[0];
+    r.landmarks = start_landmarks_[0];
     r.starts_agree = true;
-    return best_good;
+    return start_good_[0];
   }
-  const StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
+  StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
+  // Where the first starts vouch for no fit, the extra ones (further out)
+  // are tried too, and the choice is made again among all of them; a fit the
+  // first starts vouch for stays as it is.
+  if (starts_in_doubt_ > 0 && !(choice.good && choice.agree)) {
+    for (int k = box_starts_; k < box_starts_ + starts_in_doubt_; ++k) fit_start(k);
+    choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
+  }
+  if (choice.start < 0) return false;
   r.starts_agree = choice.agree;
-  if (choice.start != best_start) {
-    r.state = start_states_[choice.start];
-    r.quality = start_qualities_[choice.start];
-    r.landmarks = start_landmarks_[choice.start];
-  }
+  r.state = start_states_[choice.start];
+  r.quality = start_qualities_[choice.start];
+  r.landmarks = start_landmarks_[choice.start];
   return choice.good;
 }
 

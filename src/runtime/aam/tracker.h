@@ -49,6 +49,14 @@ struct TrackerOptions {
   // over the threshold: 0.043 mean error on HELEN 0-199 with 5 starts (16
   // over 0.1), 0.057 on 200-249 (6 over 0.1).
   int box_starts = 5;
+  // Where the fits from those starts vouch for none (no good fit that
+  // another start ended on), this many more starts, further out, are tried
+  // and the choice made again among all of them. A fit the first starts
+  // vouch for stays as it is: more starts for every face let the quality
+  // measure pick a worse minimum now and then (HELEN 200-249 with 7 starts
+  // for every box: median error of pasted fits 0.047 against 0.044). 0 for
+  // video, where the next detection tries again; still_photo_options sets it.
+  int box_starts_in_doubt = 0;
   // A fit from a box is vouched for only if another start ended on the same
   // face: the mean distance of their landmarks at most this fraction of the
   // face's size (ignored with one start). Where the starts disagree, the
@@ -173,6 +181,7 @@ class FaceFitting {
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
   int box_starts_ = 1;
+  int starts_in_doubt_ = 0;  // TrackerOptions::box_starts_in_doubt
   StartAgreement agreement_;
   double keep_margin_ = 0.05;  // TrackerOptions::keep_margin
   double reference_width_ = 0;  // of the model's reference shape
@@ -183,7 +192,7 @@ class FaceFitting {
   QuantisedMatrix texture_basis_;
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
-  TrackResult kept_, best_;  // fits kept while others are tried
+  TrackResult kept_;  // a fit kept while others are tried
   std::vector<Shape> start_landmarks_;  // each start's fit, for their agreement
   std::vector<FitState> start_states_;
   std::vector<double> start_qualities_;  // -1: the start gave no fit
