@@ -166,6 +166,50 @@ TEST(Transfer, SynthesisIsTheTargetMeanPlusTheTransferredVector) {
   EXPECT_THROW(t.synthesise(Eigen::VectorXd::Zero(3), shape, texture), std::invalid_argument);
 }
 
+// The shape weight w cannot change a transfer between models that keep every
+// appearance mode, as the shipped ones do (--appearance-variance 1.0): Y_t
+// then spans blockdiag(Φ_s, Φ_t) whatever rotation Φ_c the combined PCA of
+// [w·p_s; p_t] gives, so Q_t treats shape and texture apart, and the w that
+// scales the shape part of y* is divided out again (issue 14: w takes no
+// mouth amplitude; docs/results.md, "Expression fidelity").
+TEST(Transfer, TheShapeWeightCancelsWhenEveryAppearanceModeIsKept) {
+  const auto& m = models();
+  for (const Model* model : {m.source.get(), m.target.get()})
+    ASSERT_EQ(model->appearance_modes(), model->shape.modes() + model->texture.modes());
+  // The models as training with w four times as large would make them: the
+  // combined PCA of [4w·p_s; p_t] (its covariance, D Φ_c Λ Φ_cᵀ D, known
+  // exactly when every mode is kept).
+  const auto reweighted = [](const Model& model, double factor) {
+    auto copy = std::make_shared<Model>(model);
+    Eigen::VectorXd d = Eigen::VectorXd::Ones(model.appearance_modes());
+    d.head(model.shape.modes()).setConstant(factor);
+    const Eigen::MatrixXd scaled = d.asDiagonal() * model.combined.basis;
+    const Eigen::MatrixXd covariance = scaled * model.combined.variances.asDiagonal() * scaled.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(covariance);
+    copy->combined.basis = eig.eigenvectors().rowwise().reverse();
+    copy->combined.variances = eig.eigenvalues().reverse();
+    copy->reference_frame.shape_weight *= factor;
+    return copy;
+  };
+  const std::shared_ptr<const Model> source4 = reweighted(*m.source, 4), target4 = reweighted(*m.target, 4);
+  ASSERT_GT((source4->combined.basis.cwiseAbs() - m.source->combined.basis.cwiseAbs()).norm(), 0.1)
+      << "w moves the combined modes";
+  std::mt19937 gen(11);
+  std::normal_distribution<double> z(0, 1);
+  Eigen::VectorXd ps(m.source->shape.modes()), pt(m.source->texture.modes());
+  for (int k = 0; k < ps.size(); ++k) ps[k] = std::sqrt(m.source->shape.variances[k]) * z(gen);
+  for (int k = 0; k < pt.size(); ++k) pt[k] = std::sqrt(m.source->texture.variances[k]) * z(gen);
+  for (double alpha : {0.0, 0.6, 1.0}) {
+    const TransferMatrix t(m.source, m.target, alpha), t4(source4, target4, alpha);
+    Shape shape, shape4;
+    Eigen::VectorXf texture, texture4;
+    t.synthesise(m.source->appearance_params(ps, pt), shape, texture);
+    t4.synthesise(source4->appearance_params(ps, pt), shape4, texture4);
+    EXPECT_LT((flat(shape4) - flat(shape)).norm(), 1e-5 * flat(shape).norm()) << "alpha " << alpha;
+    EXPECT_LT((texture4 - texture).cwiseAbs().maxCoeff(), 1e-4) << "alpha " << alpha;
+  }
+}
+
 TEST(Transfer, ModelsOfAnotherFrameOrSchemeAreRefused) {
   const auto& m = models();
   try {
