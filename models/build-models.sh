@@ -86,10 +86,15 @@ echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 # Features inside the face only (the ring around it changes when the face is
 # pasted on another head), and learnt at smaller sizes too: the Talking Face
 # is filmed large, but the model must also find its face small.
+# As the default target, franck keeps 40 shape modes (99.9 % of the
+# variance) instead of the 20 that validation picks for tracking: what a
+# target's shape space cannot hold of a source's expression is lost at
+# alpha < 1 (docs/results.md, "Expression fidelity": judged by dlib, the
+# eyes' correlation is 0.42 with 20 modes, 0.49 with 30, 0.51 with 40).
 start=$SECONDS
 "$aamtool" train --scheme ibug68 --reference "$here/generic-ibug68.aam" \
   --images "$data/fgnet_talking_face/images" --annotations "$data/fgnet_talking_face/points_ibug68_dlib" \
-  --texture-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 "${extra[@]}" \
+  --texture-modes 40 --shape-modes 40 --appearance-variance 1.0 --outline-margin 0 --resolutions 0.6,0.4 --samples 10 "${extra[@]}" \
   --output "$here/franck-ibug68.aam"
 echo "franck-ibug68.aam built in $((SECONDS - start)) s"
 
