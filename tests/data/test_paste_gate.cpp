@@ -99,10 +99,7 @@ void print(const char* label, const GateRun& r) {
 
 // Checks the gate with the given options: prints the figures and returns the
 // number of learnt photos whose face is pasted.
-int check_gate(const char* label, const SwapOptions& o) {
-  const auto helen = load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
-  EXPECT_EQ(helen.size(), 250u);
-  if (helen.size() != 250u) return 0;
+int check_gate(const char* label, const std::vector<TrainingImage>& helen, const SwapOptions& o) {
   FaceSwapper swapper(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), o);
   const GateRun learnt = run(swapper, std::vector<TrainingImage>(helen.begin(), helen.begin() + 200));
   const GateRun held = run(swapper, std::vector<TrainingImage>(helen.begin() + 200, helen.end()));
@@ -124,12 +121,14 @@ int check_gate(const char* label, const SwapOptions& o) {
 }  // namespace
 
 TEST(PasteGate, NoPastedFitMissesTheFace) {
+  const auto helen = load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
+  ASSERT_EQ(helen.size(), 250u);
   SwapOptions video;
   video.background_detection = false;
-  const int video_pasted = check_gate("A video's first frame (SwapOptions)", video);
+  const int video_pasted = check_gate("A video's first frame (SwapOptions)", helen, video);
   // Unrelated photos (aamtool swap --stills) fit from more starts: more
   // faces pasted, still none that missed.
-  const int photo_pasted = check_gate("Unrelated photos (still_photo_options)", still_photo_options(video));
+  const int photo_pasted = check_gate("Unrelated photos (still_photo_options)", helen, still_photo_options(video));
   EXPECT_GT(photo_pasted, video_pasted) << "a photo's extra starts paste more of the learnt faces";
 }
 

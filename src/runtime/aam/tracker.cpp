@@ -2,6 +2,7 @@
 #include "aam/timing.h"
 #include "aam/warp.h"
 
+#include <algorithm>
 #include <chrono>
 
 namespace aam {
@@ -52,6 +53,12 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
   texture_projection_.resize(model_->texture.modes());
+  const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_);
+  start_landmarks_.resize(starts);
+  start_states_.resize(starts);
+  start_qualities_.resize(starts);
+  start_good_.resize(starts);
+  start_near_.resize(starts);
   const Shape& ref = model_->reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
@@ -74,11 +81,8 @@ bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) 
 bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {
   const FitState predicted = state_from_box(*model_, calibration_, box);
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
-  start_landmarks_.clear();
-  start_states_.clear();
-  start_qualities_.clear();
-  start_good_.clear();
-  start_near_.clear();
+  // Each start's fit is kept at its index in storage sized once (the
+  // constructor), so that a detection box allocates nothing.
   const auto fit_start = [&](int k) {
     // Centre, left, right, up, down; then the same two spreads out, ...
     const int ring = (k + 3) / 4, dir = (k - 1) % 4;
@@ -90,41 +94,38 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     r.quality = 0;
     r.landmarks.resize(0, 2);
     const bool inside = fit_inside(frame, r);
-    start_landmarks_.push_back(r.landmarks);
-    start_states_.push_back(r.state);
-    start_qualities_.push_back(r.landmarks.rows() > 0 ? r.quality : -1.0);
-    start_good_.push_back(inside && r.quality >= threshold);
-    start_near_.push_back(inside && r.quality >= threshold - keep_margin_);
+    const size_t i = static_cast<size_t>(k);
+    start_landmarks_[i] = r.landmarks;
+    start_states_[i] = r.state;
+    start_qualities_[i] = r.landmarks.rows() > 0 ? r.quality : -1.0;
+    start_good_[i] = inside && r.quality >= threshold;
+    start_near_[i] = inside && r.quality >= threshold - keep_margin_;
   };
   for (int k = 0; k < box_starts_; ++k) fit_start(k);
-  if (box_starts_ == 1) {
-    if (start_qualities_[0] < 0) return false;
-    r.state = start_states_[0];
-    r.quality = start_qualities_[0];
-    r.landmarks = start_landmarks_[0];
-    r.starts_agree = true;
-    return start_good_[0];
-  }
-  StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
+  StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_,
+                                    static_cast<size_t>(box_starts_));
   // Where the first starts vouch for no fit, the extra ones (further out)
   // are tried too, and the choice is made again among all of them; a fit the
   // first starts vouch for stays as it is.
   if (starts_in_doubt_ > 0 && !(choice.good && choice.agree)) {
     for (int k = box_starts_; k < box_starts_ + starts_in_doubt_; ++k) fit_start(k);
-    choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_);
+    choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_,
+                          static_cast<size_t>(box_starts_ + starts_in_doubt_));
   }
   if (choice.start < 0) return false;
-  r.starts_agree = choice.agree;
-  r.state = start_states_[choice.start];
-  r.quality = start_qualities_[choice.start];
-  r.landmarks = start_landmarks_[choice.start];
+  // A single start has nothing to disagree with.
+  r.starts_agree = choice.agree || box_starts_ == 1;
+  const size_t chosen = static_cast<size_t>(choice.start);
+  r.state = start_states_[chosen];
+  r.quality = start_qualities_[chosen];
+  r.landmarks = start_landmarks_[chosen];
   return choice.good;
 }
 
 namespace {
 
 // How many other fits ended on the same face as fit k.
-int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qualities, size_t k,
+int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qualities, size_t count, size_t k,
                   const StartAgreement& a) {
   const Shape& fit = fits[k];
   if (fit.rows() == 0) return 0;
@@ -132,7 +133,7 @@ int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qua
       std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
   const double tolerance = qualities[k] >= a.confident_quality ? std::max(a.agreement, a.confident_agreement) : a.agreement;
   int agreeing = 0;
-  for (size_t j = 0; j < fits.size(); ++j) {
+  for (size_t j = 0; j < count; ++j) {
     if (j == k || fits[j].rows() != fit.rows()) continue;
     agreeing += (fits[j] - fit).rowwise().norm().mean() <= tolerance * size;
   }
@@ -142,14 +143,16 @@ int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qua
 }  // namespace
 
 StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
-                         const std::vector<char>& good, const std::vector<char>& near, const StartAgreement& agreement) {
+                         const std::vector<char>& good, const std::vector<char>& near, const StartAgreement& agreement,
+                         size_t count) {
+  count = std::min(count, fits.size());
   StartChoice c;
-  for (size_t k = 0; k < fits.size(); ++k)
+  for (size_t k = 0; k < count; ++k)
     if (fits[k].rows() > 0 && (c.start < 0 || qualities[k] > qualities[static_cast<size_t>(c.start)]))
       c.start = static_cast<int>(k);
   if (c.start < 0) return c;
   const size_t best = static_cast<size_t>(c.start);
-  c.agreeing = agreeing_fits(fits, qualities, best, agreement);
+  c.agreeing = agreeing_fits(fits, qualities, count, best, agreement);
   c.agree = c.agreeing > 0;
   // A fit that three or more starts ended on is good a little under the
   // threshold too (`near`: as far under it as a tracked face is kept): on
@@ -163,10 +166,10 @@ StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<doubl
   // minimum can fool; the best of them is taken if it is good enough. (Two
   // was too few: on HELEN 0-199 it pasted a fit of NME 0.27.)
   int agreed = -1, agreed_by = 0;
-  for (size_t k = 0; k < fits.size(); ++k) {
+  for (size_t k = 0; k < count; ++k) {
     if (k == best || fits[k].rows() == 0 || (agreed >= 0 && qualities[k] <= qualities[static_cast<size_t>(agreed)]))
       continue;
-    const int n = agreeing_fits(fits, qualities, k, agreement);
+    const int n = agreeing_fits(fits, qualities, count, k, agreement);
     if (n >= 2 && good_enough(k, n)) agreed = static_cast<int>(k), agreed_by = n;
   }
   if (agreed >= 0) {

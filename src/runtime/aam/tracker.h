@@ -3,6 +3,7 @@
 // detector runs again. Frames without a face are reported as such.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 
 #include "aam/detector.h"
@@ -112,7 +113,8 @@ struct StartAgreement {
 // three or more others ended on; otherwise the best, with agree false. A fit
 // is good enough when `good` (it reached the threshold, inside the frame)
 // or, with three or more fits on the same face, `near` (within the keep
-// margin under it). `fits` empty for a start that gave no fit.
+// margin under it). `fits` empty for a start that gave no fit. Only the
+// first `count` entries are read (storage may hold more).
 struct StartChoice {
   int start = -1;      // -1: no start gave a fit
   bool agree = false;  // another fit ended on the same face as that start
@@ -121,7 +123,7 @@ struct StartChoice {
 };
 StartChoice choose_start(const std::vector<Shape>& fits, const std::vector<double>& qualities,
                          const std::vector<char>& good, const std::vector<char>& near,
-                         const StartAgreement& agreement);
+                         const StartAgreement& agreement, size_t count = SIZE_MAX);
 
 // Fitting one face at a time: the model's learnt cascade, its working image
 // and the per-frame buffers, shared by every face a tracker follows (all on
@@ -193,7 +195,9 @@ class FaceFitting {
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
   TrackResult kept_;  // a fit kept while others are tried
-  std::vector<Shape> start_landmarks_;  // each start's fit, for their agreement
+  // Each start's fit, for their agreement, at its start's index (sized for
+  // box_starts_ + starts_in_doubt_ once).
+  std::vector<Shape> start_landmarks_;
   std::vector<FitState> start_states_;
   std::vector<double> start_qualities_;  // -1: the start gave no fit
   std::vector<char> start_good_, start_near_;
