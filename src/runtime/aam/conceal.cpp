@@ -160,6 +160,9 @@ void Concealer::hide(const cv::Rect& face, cv::Size area, ConcealMode mode) {
 cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const std::vector<cv::Point2f>& landmarks,
                                    ConcealMode mode) {
   if (mode == ConcealMode::None || landmarks.size() < 3) return {};
+  // No edge rule as conceal_area has: `face` comes from fitted landmarks,
+  // which draw the whole face past the frame's edge, not a detector's view of
+  // its visible part (docs/results.md, "Identity removal").
   const double oval_x = face.x + 0.5 * face.width, oval_y = face.y + kOvalCentreDown * face.height;
   const double half_w = kOvalAcross * face.width, half_h = kOvalUpDown * face.height;
   const cv::Point oval_tl(static_cast<int>(std::floor(oval_x - half_w)), static_cast<int>(std::floor(oval_y - half_h)));
