@@ -6,7 +6,9 @@
 //
 // Prints the figures of docs/results.md ("Only good fits are pasted"),
 // separately for the photos 0-199 the model learnt from and 200-249 held
-// back. With AAM_DUMP_DIR set, writes the worst pasted faces for looking at.
+// back. With AAM_DUMP_DIR set, writes the worst pasted faces for looking at;
+// AAM_PRINT_FITS lists every pasted fit, AAM_PRINT_REFUSED the fits of an
+// annotated face that were not pasted.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -60,6 +62,10 @@ GateRun run(FaceSwapper& swapper, const std::vector<TrainingImage>& stills) {
     const cv::Rect truth_box = face_region(im.shape);
     bool pasted_on_it = false;
     for (const FaceReport& f : reports) {
+      if (std::getenv("AAM_PRINT_REFUSED") && f.outcome != FaceOutcome::Swapped && f.landmarks.rows() > 0 &&
+          same_face(f.region, truth_box))
+        std::printf("    refused %s nme %.4f quality %.4f\n", file_stem(im.image_path).c_str(),
+                    normalised_error(scheme, f.landmarks, im.shape), f.quality);
       if (f.outcome != FaceOutcome::Swapped || f.landmarks.rows() == 0) continue;
       // Other people in the photo are not annotated: only a paste that
       // overlaps the annotated face can be judged.
@@ -130,6 +136,51 @@ TEST(PasteGate, NoPastedFitMissesTheFace) {
   // faces pasted, still none that missed.
   const int photo_pasted = check_gate("Unrelated photos (still_photo_options)", helen, still_photo_options(video));
   EXPECT_GT(photo_pasted, video_pasted) << "a photo's extra starts paste more of the learnt faces";
+}
+
+// A photo's restarts from its best fit (TrackerOptions::box_confirmations)
+// vouch for a face they all end on, and not for a wrong minimum they hold
+// only loosely.
+TEST(PasteGate, RestartsVouchForAFaceTheyHoldTightlyAndNotForASign) {
+  const auto helen = load_annotated(g_data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
+  ASSERT_EQ(helen.size(), 250u);
+  const auto photo = [&](const std::string& stem) {
+    for (const TrainingImage& im : helen)
+      if (file_stem(im.image_path) == stem) return std::vector<TrainingImage>{im};
+    ADD_FAILURE() << stem << " not in HELEN";
+    return std::vector<TrainingImage>{};
+  };
+  SwapOptions confirmed = still_photo_options(SwapOptions());
+  confirmed.background_detection = false;
+  SwapOptions unconfirmed = confirmed;
+  unconfirmed.tracker.box_confirmations = 0;
+  FaceSwapper with(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), confirmed);
+  FaceSwapper without(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), unconfirmed);
+  // Faces whose starts disagreed, each held by both restarts (HELEN 0-199):
+  // a boy turned away, a greyscale girl, a turned woman.
+  for (const char* stem : {"3067126321_1", "3081187199_1", "3035796193_1"}) {
+    const GateRun before = run(without, photo(stem));
+    EXPECT_EQ(before.pasted, 0) << stem << " was pasted without restarts: pick another photo for this test";
+    const GateRun after = run(with, photo(stem));
+    EXPECT_EQ(after.pasted, 1) << stem;
+    EXPECT_LT(after.worst(), 0.05) << stem;
+  }
+  // A round shop sign beside the annotated woman, which the CNN takes for a
+  // face (score 0.998) and the fit holds at quality 0.83: nothing may be
+  // pasted on it, only on her.
+  const auto sign_photo = photo("3173901928_1");
+  ASSERT_EQ(sign_photo.size(), 1u);
+  cv::Mat img = cv::imread(sign_photo[0].image_path);
+  ASSERT_FALSE(img.empty());
+  with.reset();
+  int swapped = 0;
+  for (const FaceReport& f : with.process(img, PixelLayout::bgr())) {
+    if (f.outcome != FaceOutcome::Swapped) continue;
+    ++swapped;
+    EXPECT_TRUE(same_face(f.region, face_region(sign_photo[0].shape)))
+        << "a face was pasted at " << f.region << ", away from the annotated woman";
+  }
+  EXPECT_EQ(swapped, 1);
 }
 
 int main(int argc, char** argv) {

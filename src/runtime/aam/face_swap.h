@@ -67,10 +67,15 @@ struct SwapOptions {
 // takes more starts (TrackerOptions::box_starts_in_doubt). Chosen on HELEN
 // 0-199 with the paste gate (docs/results.md, "Only good fits are pasted"):
 // 2 more paste 191 of the 200 faces against 189, none of them a fit that
-// missed the face; 4 paste 193, one of them at NME 0.265.
+// missed the face; 4 paste 193, one of them at NME 0.265. Where even those
+// vouch for none, two restarts from the best fit
+// (TrackerOptions::box_confirmations) paste 196, none of the 5 added over
+// NME 0.031, and pass over a shop sign the detector took for a face.
 inline constexpr int kStillPhotoStartsInDoubt = 2;
+inline constexpr int kStillPhotoConfirmations = 2;
 inline SwapOptions still_photo_options(SwapOptions options) {
   options.tracker.box_starts_in_doubt = kStillPhotoStartsInDoubt;
+  options.tracker.box_confirmations = kStillPhotoConfirmations;
   return options;
 }
 

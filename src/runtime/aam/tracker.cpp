@@ -47,13 +47,15 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       calibration_(calibration),
       box_starts_(std::max(1, options.box_starts)),
       starts_in_doubt_(box_starts_ > 1 ? std::max(0, options.box_starts_in_doubt) : 0),
+      confirmations_(box_starts_ > 1 ? std::max(0, options.box_confirmations) : 0),
+      confirm_agreement_(options.confirm_agreement),
       agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
       keep_margin_(options.keep_margin),
       fitter_(model),
       texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
   texture_projection_.resize(model_->texture.modes());
-  const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_);
+  const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_ + confirmations_);
   start_landmarks_.resize(starts);
   start_states_.resize(starts);
   start_qualities_.resize(starts);
@@ -83,14 +85,8 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
   // Each start's fit is kept at its index in storage sized once (the
   // constructor), so that a detection box allocates nothing.
-  const auto fit_start = [&](int k) {
-    // Centre, left, right, up, down; then the same two spreads out, ...
-    const int ring = (k + 3) / 4, dir = (k - 1) % 4;
-    r.state = predicted;
-    if (k > 0) {
-      const double step = ring * shift * (dir % 2 ? 1 : -1);
-      (dir < 2 ? r.state.pose.translation.x() : r.state.pose.translation.y()) += step;
-    }
+  const auto fit_from = [&](int k, const FitState& start) {
+    r.state = start;
     r.quality = 0;
     r.landmarks.resize(0, 2);
     const bool inside = fit_inside(frame, r);
@@ -100,6 +96,16 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     start_qualities_[i] = r.landmarks.rows() > 0 ? r.quality : -1.0;
     start_good_[i] = inside && r.quality >= threshold;
     start_near_[i] = inside && r.quality >= threshold - keep_margin_;
+  };
+  const auto fit_start = [&](int k) {
+    // Centre, left, right, up, down; then the same two spreads out, ...
+    const int ring = (k + 3) / 4, dir = (k - 1) % 4;
+    FitState start = predicted;
+    if (k > 0) {
+      const double step = ring * shift * (dir % 2 ? 1 : -1);
+      (dir < 2 ? start.pose.translation.x() : start.pose.translation.y()) += step;
+    }
+    fit_from(k, start);
   };
   for (int k = 0; k < box_starts_; ++k) fit_start(k);
   StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_,
@@ -112,6 +118,23 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_,
                           static_cast<size_t>(box_starts_ + starts_in_doubt_));
   }
+  // Where still none is vouched for, the best good fit is tested by restarts
+  // from it (TrackerOptions::box_confirmations).
+  if (confirmations_ > 0 && choice.start >= 0 && !(choice.good && choice.agree) &&
+      start_good_[static_cast<size_t>(choice.start)]) {
+    const int first = box_starts_ + starts_in_doubt_;
+    confirm_from_ = start_states_[static_cast<size_t>(choice.start)];
+    for (int c = 0; c < confirmations_; ++c) {
+      FitState start = confirm_from_;
+      start.pose.translation.x() += 0.5 * shift * (c % 2 ? 1 : -1) * (1 + c / 2);
+      fit_from(first + c, start);
+    }
+    if (const int confirmed = confirmed_start(first); confirmed >= 0) {
+      choice.start = confirmed;
+      choice.agree = choice.good = true;
+      choice.agreeing = confirmations_ - 1;
+    }
+  }
   if (choice.start < 0) return false;
   // A single start has nothing to disagree with.
   r.starts_agree = choice.agree || box_starts_ == 1;
@@ -120,6 +143,25 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   r.quality = start_qualities_[chosen];
   r.landmarks = start_landmarks_[chosen];
   return choice.good;
+}
+
+int FaceFitting::confirmed_start(int first) const {
+  int best = -1;
+  for (int c = first; c < first + confirmations_; ++c) {
+    const size_t i = static_cast<size_t>(c);
+    if (!start_good_[i]) return -1;
+    if (best < 0 || start_qualities_[i] > start_qualities_[static_cast<size_t>(best)]) best = c;
+  }
+  const Shape& fit = start_landmarks_[static_cast<size_t>(best)];
+  const double size =
+      std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
+  for (int a = first; a < first + confirmations_; ++a)
+    for (int b = a + 1; b < first + confirmations_; ++b) {
+      const Shape& fa = start_landmarks_[static_cast<size_t>(a)];
+      const Shape& fb = start_landmarks_[static_cast<size_t>(b)];
+      if (fa.rows() != fb.rows() || (fa - fb).rowwise().norm().mean() > confirm_agreement_ * size) return -1;
+    }
+  return best;
 }
 
 namespace {

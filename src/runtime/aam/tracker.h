@@ -58,6 +58,17 @@ struct TrackerOptions {
   // for every box: median error of pasted fits 0.047 against 0.044). 0 for
   // video, where the next detection tries again; still_photo_options sets it.
   int box_starts_in_doubt = 0;
+  // Where even those vouch for none, the best good fit is put to a test:
+  // this many fits restart from it, shifted half a spread left and right.
+  // If every one reaches the threshold and all end within
+  // `confirm_agreement` of the face's size of each other, the face sits in
+  // one narrow minimum and the best of them is vouched for. A wrong minimum
+  // (a shop sign, HELEN 3173901928_1) holds restarts only loosely: 0.036
+  // apart, against 0.009 or less on the five faces it vouched for (HELEN
+  // 0-199, docs/results.md "Only good fits are pasted"). 0 for video, where
+  // the next detection tries again; still_photo_options sets it.
+  int box_confirmations = 0;
+  double confirm_agreement = 0.015;
   // A fit from a box is vouched for only if another start ended on the same
   // face: the mean distance of their landmarks at most this fraction of the
   // face's size (ignored with one start). Where the starts disagree, the
@@ -179,11 +190,16 @@ class FaceFitting {
   // Fits from r.state as fit() does; whether the fitted face's centre lies
   // inside the frame (false, with no landmarks, when it cannot be fitted).
   bool fit_inside(const ImageView& frame, TrackResult& r);
+  // Of the confirmations stored from index `first`: the best, if every one
+  // is good and all lie within confirm_agreement_ of each other; else -1.
+  int confirmed_start(int first) const;
 
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
   int box_starts_ = 1;
   int starts_in_doubt_ = 0;  // TrackerOptions::box_starts_in_doubt
+  int confirmations_ = 0;    // TrackerOptions::box_confirmations
+  double confirm_agreement_ = 0.015;
   StartAgreement agreement_;
   double keep_margin_ = 0.05;  // TrackerOptions::keep_margin
   double reference_width_ = 0;  // of the model's reference shape
@@ -195,8 +211,9 @@ class FaceFitting {
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
   TrackResult kept_;  // a fit kept while others are tried
-  // Each start's fit, for their agreement, at its start's index (sized for
-  // box_starts_ + starts_in_doubt_ once).
+  FitState confirm_from_;  // the fit the confirmations restart from
+  // Each start's fit, for their agreement, at its start's index, then the
+  // confirmations' (sized once for all of them).
   std::vector<Shape> start_landmarks_;
   std::vector<FitState> start_states_;
   std::vector<double> start_qualities_;  // -1: the start gave no fit
