@@ -4,7 +4,8 @@
 // the still-picture starts, and prints the normalised errors. Options as
 // key=value: modes=N (0: chosen by validation), samples=N, widths=24,32,...,
 // ridge=R, features=grey|gradient|greygradient, cell=N, bins=N,
-// resolutions=0.5,..., rotations=15,-15,..., light=1, occlusion=1, threads=N, save=PATH, set=helen|franck (franck: the
+// resolutions=0.5,..., rotations=15,-15,..., light=1, occlusion=1, threads=N, save=PATH,
+// load=PATH (a saved model, not trained again), set=helen|franck (franck: the
 // person-specific Talking Face protocol of bench_tracking instead).
 //   fit_experiment features=gradient cell=4 bins=8
 #include <Eigen/Core>
@@ -124,7 +125,9 @@ int main(int argc, char** argv) {
   const auto helen = load_annotated(data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));
   const std::vector<TrainingImage> train(helen.begin(), helen.begin() + 200), test(helen.begin() + 200, helen.end());
   const auto t0 = std::chrono::steady_clock::now();
-  const auto model = std::make_shared<const Model>(train_tracking_model(scheme_by_name("ibug68"), train, o, modes, true));
+  // load=FILE: a model saved by an earlier run (save=FILE), to measure fitting changes without training again.
+  const auto model = std::make_shared<const Model>(
+      opt.count("load") ? load_model(opt["load"]) : train_tracking_model(scheme_by_name("ibug68"), train, o, modes, true));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (opt.count("save")) save_model(*model, opt["save"]);
 
