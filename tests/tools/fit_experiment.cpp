@@ -5,7 +5,7 @@
 // key=value: modes=N (0: chosen by validation), samples=N, widths=24,32,...,
 // ridge=R, features=grey|gradient|greygradient, cell=N, bins=N,
 // resolutions=0.5,..., rotations=15,-15,..., light=1, occlusion=1, threads=N, save=PATH,
-// load=PATH (a saved model, not trained again), set=helen|franck (franck: the
+// load=PATH (a saved model, not trained again), stills=1, set=helen|franck (franck: the
 // person-specific Talking Face protocol of bench_tracking instead).
 //   fit_experiment features=gradient cell=4 bins=8
 #include <Eigen/Core>
@@ -17,6 +17,7 @@
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
+#include "aam/face_swap.h"
 #include "aam/model_io.h"
 #include "data_sets.h"
 #include "test_support.h"
@@ -131,7 +132,11 @@ int main(int argc, char** argv) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (opt.count("save")) save_model(*model, opt["save"]);
 
-  Tracker tracker(model);
+  // stills=1: the test stills fitted as aamtool swap --stills fits a photo
+  // (more starts and restarts where the first ones vouch for no fit).
+  TrackerOptions still_options;
+  if (get("stills", "0") == "1") still_options = still_photo_options(SwapOptions()).tracker;
+  Tracker tracker(model, still_options);
   const StillsResult stills = fit_stills(tracker, test);
   const std::vector<double>& errors = stills.errors;
   const int misses = stills.misses;
