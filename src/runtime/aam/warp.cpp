@@ -31,6 +31,25 @@ inline BilinearTap bilinear_tap(float x, float y, int w, int h) {
   return t;
 }
 
+#if defined(__SSE2__)
+// Four positions at once, clamped and split as bilinear_tap splits one: the
+// top-left corners and the fractions past them.
+struct Corners4 {
+  __m128i x0, y0;
+  __m128 fx, fy;
+};
+
+inline Corners4 clamped_corners4(__m128 x, __m128 y, int w, int h) {
+  const __m128 zero = _mm_setzero_ps();
+  x = _mm_min_ps(_mm_max_ps(x, zero), _mm_set1_ps(static_cast<float>(w - 1)));
+  y = _mm_min_ps(_mm_max_ps(y, zero), _mm_set1_ps(static_cast<float>(h - 1)));
+  Corners4 c;
+  c.x0 = _mm_cvttps_epi32(x), c.y0 = _mm_cvttps_epi32(y);
+  c.fx = _mm_sub_ps(x, _mm_cvtepi32_ps(c.x0)), c.fy = _mm_sub_ps(y, _mm_cvtepi32_ps(c.y0));
+  return c;
+}
+#endif
+
 
 void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
   if (image.depth() != CV_8U || image.channels() != layout.channels || (layout.channels != 3 && layout.channels != 4))
@@ -105,16 +124,13 @@ void sample_bilinear(const float* xs, const float* ys, int count, const cv::Mat&
   int k = 0;
 #if defined(__SSE2__)
   // Four at a time: the taps and the blend in the lanes, the reads one by one.
-  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-  const __m128 last_x = _mm_set1_ps(static_cast<float>(w - 1)), last_y = _mm_set1_ps(static_cast<float>(h - 1));
+  const __m128 one = _mm_set1_ps(1.0f);
   for (; k + 4 <= count; k += 4) {
-    const __m128 x = _mm_min_ps(_mm_max_ps(_mm_loadu_ps(xs + k), zero), last_x);
-    const __m128 y = _mm_min_ps(_mm_max_ps(_mm_loadu_ps(ys + k), zero), last_y);
-    const __m128i x0 = _mm_cvttps_epi32(x), y0 = _mm_cvttps_epi32(y);
-    const __m128 fx = _mm_sub_ps(x, _mm_cvtepi32_ps(x0)), fy = _mm_sub_ps(y, _mm_cvtepi32_ps(y0));
+    const Corners4 c = clamped_corners4(_mm_loadu_ps(xs + k), _mm_loadu_ps(ys + k), w, h);
+    const __m128 fx = c.fx, fy = c.fy;
     alignas(16) int cx[4], cy[4];
-    _mm_store_si128(reinterpret_cast<__m128i*>(cx), x0);
-    _mm_store_si128(reinterpret_cast<__m128i*>(cy), y0);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cx), c.x0);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cy), c.y0);
     alignas(16) float v00[4], v01[4], v10[4], v11[4];
     for (int i = 0; i < 4; ++i) {
       const int x1 = std::min(cx[i] + 1, w - 1), y1 = std::min(cy[i] + 1, h - 1);
@@ -211,11 +227,10 @@ struct Taps4 {
 };
 
 inline Taps4 taps4(__m128 u, __m128 v, int w, int h, size_t row_floats) {
-  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-  u = _mm_min_ps(_mm_max_ps(u, zero), _mm_set1_ps(static_cast<float>(w - 1)));
-  v = _mm_min_ps(_mm_max_ps(v, zero), _mm_set1_ps(static_cast<float>(h - 1)));
-  const __m128i x0 = _mm_cvttps_epi32(u), y0 = _mm_cvttps_epi32(v);
-  const __m128 fx = _mm_sub_ps(u, _mm_cvtepi32_ps(x0)), fy = _mm_sub_ps(v, _mm_cvtepi32_ps(y0));
+  const __m128 one = _mm_set1_ps(1.0f);
+  const Corners4 c = clamped_corners4(u, v, w, h);
+  const __m128i x0 = c.x0, y0 = c.y0;
+  const __m128 fx = c.fx, fy = c.fy;
   // The next column and row, or the same at the last (min(x0 + 1, w - 1)).
   const __m128i dx = _mm_and_si128(_mm_cmplt_epi32(x0, _mm_set1_epi32(w - 1)), _mm_set1_epi32(4));
   const __m128i dy = _mm_and_si128(_mm_cmplt_epi32(y0, _mm_set1_epi32(h - 1)),
