@@ -4,7 +4,9 @@
 # and 1, with the webcam man's own model (cap12-ibug68) and with the generic
 # default as the source; dlib's 68 landmarks on every 3rd output frame
 # against dlib's landmarks of the input (tests/support/expression_judge.sh):
-# correlation and slope of the mouth opening and of the eye opening.
+# correlation and slope of the mouth opening and of the eye opening. First,
+# the judge's ceiling: dlib on the input moved by one pixel against dlib on
+# the input (GStreamer's videobox, gst-plugins-good).
 # Prints figures; fails only on a tool's error. Skips (77) without the shared
 # data or without dlib-label (a build with Debian's libdlib-dev).
 # Keep the outputs: AAM_EXPRESSION_KEEP=DIR.
@@ -26,6 +28,25 @@ alphas=("$@")
 
 expression_openings "$webcam/points_ibug68_dlib" > "$work/input-openings.txt"
 echo "Expression fidelity: webcam clip (1337 frames) onto franck-ibug68, judged by dlib on every ${step}rd frame"
+
+# The judge's own ceiling: dlib on the input itself, moved by one pixel
+# (left and up, a black column and row added at the far edges), against dlib
+# on the input. An output that gave back the input's mouth and eyes exactly
+# could score no better.
+frames=$(ls "$webcam/frames" | wc -l)
+mkdir -p "$work/moved/frames" "$work/moved/judged" "$work/moved/dlib"
+if gst-launch-1.0 -q multifilesrc location="$webcam/frames/cap12_%06d.jpg" index=0 stop-index=$((frames - 1)) \
+    caps=image/jpeg,framerate=25/1 ! jpegdec ! videoconvert ! videobox left=1 top=1 right=-1 bottom=-1 \
+    ! videoconvert ! pngenc compression-level=1 \
+    ! multifilesink location="$work/moved/frames/cap12_%06d.png" > "$work/moved.log" 2>&1; then
+  ls "$work/moved/frames" | awk -v s=$step 'NR % s == 1' | while read -r f; do ln -sf "$work/moved/frames/$f" "$work/moved/judged/$f"; done
+  "$labeller" ibug68 "$work/moved/judged" "$work/moved/dlib" > "$work/moved/dlib.log" 2>&1 ||
+    { echo "dlib-label failed: $(tail -3 "$work/moved/dlib.log")" >&2; exit 1; }
+  expression_openings "$work/moved/dlib" > "$work/moved/openings.txt"
+  expression_fidelity "$work/input-openings.txt" "$work/moved/openings.txt" "the judge's ceiling: the input moved by one pixel"
+else
+  echo "  the judge's ceiling: not measured (gst-launch-1.0 could not move the frames: $(tail -1 "$work/moved.log"))"
+fi
 for source in cap12-ibug68 generic-ibug68; do
   for alpha in "${alphas[@]}"; do
     out=$work/$source-$alpha
