@@ -84,9 +84,8 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   const FitState predicted = state_from_box(*model_, calibration_, box);
   const double shift = calibration_.offset_sd * predicted.pose.scale * reference_width_;
   // Each start's fit is kept at its index in storage sized once (the
-  // constructor), so that a detection box allocates nothing.
-  const auto fit_from = [&](int k, const FitState& start) {
-    r.state = start;
+  // constructor) and reused from box to box. Fits from r.state as set.
+  const auto fit_from_state = [&](int k) {
     r.quality = 0;
     r.landmarks.resize(0, 2);
     const bool inside = fit_inside(frame, r);
@@ -100,12 +99,12 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   const auto fit_start = [&](int k) {
     // Centre, left, right, up, down; then the same two spreads out, ...
     const int ring = (k + 3) / 4, dir = (k - 1) % 4;
-    FitState start = predicted;
+    r.state = predicted;
     if (k > 0) {
       const double step = ring * shift * (dir % 2 ? 1 : -1);
-      (dir < 2 ? start.pose.translation.x() : start.pose.translation.y()) += step;
+      (dir < 2 ? r.state.pose.translation.x() : r.state.pose.translation.y()) += step;
     }
-    fit_from(k, start);
+    fit_from_state(k);
   };
   for (int k = 0; k < box_starts_; ++k) fit_start(k);
   StartChoice choice = choose_start(start_landmarks_, start_qualities_, start_good_, start_near_, agreement_,
@@ -125,9 +124,10 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
     const int first = box_starts_ + starts_in_doubt_;
     confirm_from_ = start_states_[static_cast<size_t>(choice.start)];
     for (int c = 0; c < confirmations_; ++c) {
-      FitState start = confirm_from_;
-      start.pose.translation.x() += 0.5 * shift * (c % 2 ? 1 : -1) * (1 + c / 2);
-      fit_from(first + c, start);
+      // Half a spread left and right; more, further out.
+      r.state = confirm_from_;
+      r.state.pose.translation.x() += 0.5 * shift * (c % 2 ? 1 : -1) * (1 + c / 2);
+      fit_from_state(first + c);
     }
     if (const int confirmed = confirmed_start(first); confirmed >= 0) {
       choice.start = confirmed;

@@ -59,7 +59,8 @@ struct TrackerOptions {
   // video, where the next detection tries again; still_photo_options sets it.
   int box_starts_in_doubt = 0;
   // Where even those vouch for none, the best good fit is put to a test:
-  // this many fits restart from it, shifted half a spread left and right.
+  // this many fits restart from it, shifted half a spread left and right
+  // (more go further out).
   // If every one reaches the threshold and all end within
   // `confirm_agreement` of the face's size of each other, the face sits in
   // one narrow minimum and the best of them is vouched for. A wrong minimum
