@@ -515,3 +515,97 @@ TEST(DarkHues, ADarkFeatureKeepsTheSkinsHueAtTheMapsLuma) {
   for (int x : {0, 2})
     for (int k = 0; k < 4; ++k) EXPECT_FLOAT_EQ(image.at<cv::Vec4f>(0, x)[k], plain.at<cv::Vec4f>(0, x)[k]) << x;
 }
+
+// The colour map measured on a pale woman's photo (HELEN 3035796193_1) for
+// franck-ibug68's face: it makes the skin paler by its shift, and alone it
+// takes grey, and colours half as colourful as the skin, past grey to
+// grey-green. Kept pale, they stay on the skin's side of grey, at the map's
+// luma; the skin itself goes where the map takes it.
+TEST(PaleHues, ColoursPalerThanTheSkinDoNotTurnPastGrey) {
+  const Eigen::Vector3d skin(0.749, 0.492, 0.436);
+  ColourMap map;
+  map.linear << 1.17454, 0.302442, 0.134696, 0.187154, 1.1576, 0.337769, 0.356052, 0.135812, 1.15928;
+  map.translation = Eigen::Vector3d(-0.351982, -0.21771, -0.245651);
+  cv::Mat image(1, 3, CV_32FC4);
+  image.at<cv::Vec4f>(0, 0) = cv::Vec4f(0.749f, 0.492f, 0.436f, 1.0f);
+  image.at<cv::Vec4f>(0, 1) = cv::Vec4f(0.56f, 0.56f, 0.56f, 1.0f);
+  image.at<cv::Vec4f>(0, 2) = cv::Vec4f(0.60f, 0.50f, 0.47f, 0.8f);
+  cv::Mat plain = image.clone();
+  map_colours(plain, map);
+  for (int x : {1, 2}) ASSERT_GT(plain.at<cv::Vec4f>(0, x)[1], plain.at<cv::Vec4f>(0, x)[0]) << "the map alone, " << x;
+  map_colours_keeping_dark_hues(image, map, skin, cv::Mat());
+  const auto luma = [](const cv::Vec4f& c) { return 0.299f * c[0] + 0.587f * c[1] + 0.114f * c[2]; };
+  const cv::Vec4f grey = image.at<cv::Vec4f>(0, 1), half = image.at<cv::Vec4f>(0, 2);
+  EXPECT_NEAR(grey[0], grey[1], 1e-5);
+  EXPECT_NEAR(grey[1], grey[2], 1e-5);
+  EXPECT_GT(half[0], half[1]);
+  EXPECT_GT(half[1], half[2]);
+  for (int x : {1, 2}) EXPECT_NEAR(luma(image.at<cv::Vec4f>(0, x)), luma(plain.at<cv::Vec4f>(0, x)), 1e-5) << x;
+  EXPECT_EQ(half[3], 0.8f);
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(image.at<cv::Vec4f>(0, 0)[k], plain.at<cv::Vec4f>(0, 0)[k], 1e-5);
+}
+
+// What lies under a pasted face that reaches past the head (a green backdrop)
+// is left out of colour matching, its face colours with it; where most of
+// what lies under the face is not skin-like, nothing is.
+TEST(ColourMatching, ColoursUnderTheFaceUnlikeItsSkinAreLeftOut) {
+  ColourPairs face(10, 3), under(10, 3);
+  for (int i = 0; i < 10; ++i) {
+    face.row(i) << 0.7 + 0.01 * i, 0.5, 0.45;
+    if (i % 3 == 1)
+      under.row(i) << 0.30, 0.42, 0.28;  // green backdrop
+    else
+      under.row(i) << 0.85 - 0.02 * i, 0.72 - 0.02 * i, 0.65 - 0.02 * i;  // skin, some in shadow
+  }
+  ColourPairs kept_face = face, kept_under = under;
+  const Eigen::Index kept = keep_skin_pairs(kept_face, kept_under);
+  ASSERT_EQ(kept, 7);
+  for (Eigen::Index i = 0; i < kept; ++i) {
+    EXPECT_GT(kept_under(i, 0), kept_under(i, 1)) << "row " << i << " is skin";
+    const int from = static_cast<int>(std::lround((kept_face(i, 0) - 0.7) / 0.01));
+    EXPECT_NE(from % 3, 1);
+    EXPECT_TRUE(kept_under.row(i).isApprox(under.row(from))) << "the pairs stay pairs";
+  }
+  // Mostly backdrop: every pair stays.
+  ColourPairs mostly = under;
+  for (int i = 0; i < 6; ++i) mostly.row(i) << 0.30, 0.42, 0.28;
+  ColourPairs face_copy = face;
+  EXPECT_EQ(keep_skin_pairs(face_copy, mostly), 10);
+  // A greyscale photo says nothing about skin.
+  ColourPairs greys = ColourPairs::Constant(10, 3, 0.5);
+  greys.row(3) << 0.3, 0.42, 0.28;
+  face_copy = face;
+  EXPECT_EQ(keep_skin_pairs(face_copy, greys), 10);
+}
+
+// Beside a target's jaw: skin mixed with its backdrop (pale and greyish) and
+// the faded backdrop itself take the skin's hue at their own brightness, with
+// their alpha; skin, dark stubble and pixels outside the band stay; a grey
+// skin recolours nothing.
+TEST(ColourMatching, SkinMixedWithTheBackdropBesideTheJawTakesTheSkinsHue) {
+  const Eigen::Vector3d skin(0.749, 0.492, 0.436);
+  const float colours[5][4] = {{0.749f, 0.492f, 0.436f, 1.0f},
+                               {0.65f, 0.55f, 0.59f, 0.76f},
+                               {0.25f, 0.48f, 0.92f, 0.05f},
+                               {0.25f, 0.24f, 0.24f, 1.0f},
+                               {0.65f, 0.55f, 0.59f, 1.0f}};
+  cv::Mat image(1, 5, CV_32FC4);
+  for (int x = 0; x < 5; ++x) image.at<cv::Vec4f>(0, x) = cv::Vec4f(colours[x]);
+  const std::vector<cv::Point> band = {{0, 0}, {1, 0}, {2, 0}, {3, 0}};
+  cv::Mat out = image.clone();
+  recolour_backdrop_mix(out, band, skin);
+  const Eigen::Vector3d skin_chroma = skin - Eigen::Vector3d::Constant(skin.mean());
+  for (int x : {1, 2}) {
+    const cv::Vec4f c = out.at<cv::Vec4f>(0, x), had = image.at<cv::Vec4f>(0, x);
+    const Eigen::Vector3d rgb(c[0], c[1], c[2]);
+    const Eigen::Vector3d chroma = rgb - Eigen::Vector3d::Constant(rgb.mean());
+    EXPECT_GT(chroma.normalized().dot(skin_chroma.normalized()), 0.999) << x;
+    EXPECT_NEAR(rgb.mean(), (had[0] + had[1] + had[2]) / 3.0, 1e-5) << x;
+    EXPECT_EQ(c[3], had[3]) << x;
+  }
+  for (int x : {0, 3, 4})
+    for (int k = 0; k < 4; ++k) EXPECT_FLOAT_EQ(out.at<cv::Vec4f>(0, x)[k], image.at<cv::Vec4f>(0, x)[k]) << x;
+  cv::Mat grey_skin = image.clone();
+  recolour_backdrop_mix(grey_skin, band, Eigen::Vector3d(0.5, 0.5, 0.5));
+  EXPECT_EQ(cv::norm(grey_skin, image, cv::NORM_INF), 0.0);
+}

@@ -96,6 +96,16 @@ void Compositor::set_options(const CompositorOptions& options) {
   edge_band_.clear();
   for (const auto& p : tf.pixels())
     if (visible.at<uchar>(p.y, p.x) && from_edge.at<float>(p.y, p.x) < 0.1 * face_width) edge_band_.emplace_back(p.x, p.y);
+  // Its part below the eyes, beside the jaw, where the backdrop is: above,
+  // the band holds the brows and the corners of the eyes, whose whites are
+  // as pale as a mix with the backdrop.
+  double below_eyes = tf.vertices().col(1).minCoeff();
+  for (const char* eye : {"left_eye", "right_eye"})
+    if (const LandmarkGroup* group = target_->scheme->group(eye))
+      for (int i : group->points) below_eyes = std::max(below_eyes, tf.vertices()(i, 1));
+  cheek_band_.clear();
+  for (const cv::Point& p : edge_band_)
+    if (p.y > below_eyes) cheek_band_.push_back(p);
   // Triangles whose middle the mask shows at least half: a fold of one of
   // the slivers at the outline's corners (between a brow's end and the jaw)
   // is drawn at alpha 0, and they fold in most frames.
@@ -244,6 +254,49 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
   return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
 }
 
+Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under) {
+  const Eigen::Index n = under.rows();
+  if (n == 0 || face.rows() != n) return n;
+  // The median colour, channel by channel: under the face, its skin, whatever
+  // lies under its edges.
+  thread_local std::vector<double> channel;
+  channel.resize(static_cast<size_t>(n));
+  const auto median = [&](const ColourPairs& colours) {
+    Eigen::Vector3d m;
+    for (int k = 0; k < 3; ++k) {
+      for (Eigen::Index i = 0; i < n; ++i) channel[static_cast<size_t>(i)] = colours(i, k);
+      std::nth_element(channel.begin(), channel.begin() + n / 2, channel.end());
+      m[k] = channel[static_cast<size_t>(n / 2)];
+    }
+    return m;
+  };
+  const Eigen::Vector3d skin = median(under), face_skin_chroma = chroma(median(face));
+  const Eigen::Vector3d skin_chroma = chroma(skin);
+  if (!(skin_chroma.norm() > 0.02) || !(skin.mean() > 0.05)) return n;
+  // Skin-like: within 45° of the skin's hue and at least 0.3 of its
+  // colourfulness (chroma over brightness, which a shadow keeps).
+  constexpr double kHueKept = 0.70710678, kPaleKept = 0.3;
+  // A median of a hue no skin of the face's has is the backdrop.
+  if (skin_chroma.dot(face_skin_chroma) < kHueKept * skin_chroma.norm() * face_skin_chroma.norm()) return n;
+  const double skin_saturation = skin_chroma.norm() / skin.mean();
+  Eigen::Index kept = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d rgb = under.row(i).transpose();
+    const Eigen::Vector3d c = chroma(rgb);
+    const double norm = c.norm();
+    if (!(rgb.mean() > 1e-6) || norm / rgb.mean() < kPaleKept * skin_saturation) continue;
+    if (c.dot(skin_chroma) < kHueKept * norm * skin_chroma.norm()) continue;
+    if (kept != i) {
+      face.row(kept).swap(face.row(i));
+      under.row(kept).swap(under.row(i));
+    }
+    ++kept;
+  }
+  // Where most of what lies under the face is not like its middle, which is
+  // the face is not known: every pair is kept.
+  return 2 * kept >= n ? kept : n;
+}
+
 void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
   const Eigen::Vector3d skin_chroma = chroma(skin);
@@ -270,6 +323,39 @@ void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band
   }
 }
 
+void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin) {
+  if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
+  const Eigen::Vector3d skin_chroma = chroma(skin);
+  const double skin_grey = skin.mean();
+  if (!(skin_chroma.norm() > 0.02) || !(skin_grey > 0.05)) return;
+  // Colourfulness as chroma over brightness: a shadow on skin keeps it, a mix
+  // of skin and a grey or blue backdrop loses it.
+  const double skin_saturation = skin_chroma.norm() / skin_grey;
+  // Fully recoloured at 0.3 of the skin's colourfulness or less, or at a hue
+  // 90° from the skin's; untouched from 0.6 of it, or within 45°. Only
+  // colours at least 0.8 of the skin's brightness are recoloured fully, none
+  // under 0.6 of it: darker ones are stubble and shadow, features of the face.
+  constexpr double kPaleFull = 0.3, kPaleNone = 0.6, kHueKept = 0.70710678;
+  for (const cv::Point& p : band) {
+    float* px = frame_image.ptr<float>(p.y) + 4 * p.x;
+    const Eigen::Vector3d rgb(px[0], px[1], px[2]);
+    const double grey = rgb.mean();
+    const double by_brightness = std::clamp((grey / skin_grey - 0.6) / 0.2, 0.0, 1.0);
+    if (by_brightness <= 0) continue;
+    const Eigen::Vector3d c = chroma(rgb);
+    const double norm = c.norm();
+    const double paleness = std::clamp((kPaleNone - norm / grey / skin_saturation) / (kPaleNone - kPaleFull), 0.0, 1.0);
+    const double cosine = norm > 1e-9 ? c.dot(skin_chroma) / (norm * skin_chroma.norm()) : 1.0;
+    const double off_hue = std::clamp(1.0 - cosine / kHueKept, 0.0, 1.0);
+    const double share = by_brightness * std::max(paleness, off_hue);
+    if (share <= 0) continue;
+    // The skin's chroma at this pixel's brightness; the brightness is kept.
+    const Eigen::Vector3d recoloured = Eigen::Vector3d::Constant(grey) + (grey / skin_grey) * skin_chroma;
+    const Eigen::Vector3d mixed = rgb + share * (recoloured - rgb);
+    px[0] = static_cast<float>(mixed[0]), px[1] = static_cast<float>(mixed[1]), px[2] = static_cast<float>(mixed[2]);
+  }
+}
+
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
                                    const cv::Mat& keep) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
@@ -289,6 +375,24 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
   // the map's hue to the gains'.
   const float from = 0.8f * skin_grey, span = 0.4f * skin_grey;
   const bool by_darkness = skin_grey > 0.05f;
+  // Where the skin's chroma goes, as a turn about the grey axis and a gain:
+  // the map that takes paler colours with it, so that grey stays grey. (A
+  // map that makes the skin paler by its shift keeps how far other colours
+  // lie from the skin, and takes those paler than it past grey, to the
+  // opposite hue: a target's greyish jaw turns grey-green on pale skin.)
+  const Eigen::Vector3d skin_chroma = chroma(skin), skin_to_chroma = chroma(skin_to);
+  const bool by_paleness = skin_chroma.norm() > 0.02 && skin_grey > 0.05f;
+  Eigen::Matrix3f pale_chroma = Eigen::Matrix3f::Zero();
+  float skin_saturation = 1.0f;
+  if (by_paleness) {
+    const Eigen::Matrix3d across_grey = Eigen::Matrix3d::Identity() - Eigen::Matrix3d::Constant(1.0 / 3.0);
+    const double gain_across = std::min(skin_to_chroma.norm() / skin_chroma.norm(), 4.0);
+    const Eigen::Matrix3d turn = skin_to_chroma.norm() > 1e-6
+                                     ? Eigen::Quaterniond::FromTwoVectors(skin_chroma, skin_to_chroma).toRotationMatrix()
+                                     : Eigen::Matrix3d::Identity();
+    pale_chroma = (gain_across * turn * across_grey).cast<float>();
+    skin_saturation = static_cast<float>(skin_chroma.norm() / skin_grey);
+  }
   const Eigen::Matrix3f linear = colour.linear.cast<float>();
   const Eigen::Vector3f shift = colour.translation.cast<float>();
   const Eigen::Vector3f luma(0.299f, 0.587f, 0.114f);  // BT.601, r g b
@@ -308,6 +412,22 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
           const float bright = std::max(0.0f, luma.dot(v)), had = luma.dot(hue);
           hue = had > 1e-4f ? Eigen::Vector3f(hue * (bright / had)) : Eigen::Vector3f::Constant(bright);
           v += w * (hue - v);
+        }
+      }
+      if (by_paleness && !(kept && kept[x])) {
+        // Colourfulness (chroma over brightness) against the skin's: from
+        // the skin's down to half of it, colours go over to the turn and
+        // gain about grey, at the luma the map gives them. At the skin
+        // itself the two maps agree.
+        const float grey = c.mean();
+        const Eigen::Vector3f c_chroma = c - Eigen::Vector3f::Constant(grey);
+        const float relative = grey > 1e-4f ? c_chroma.norm() / (grey * skin_saturation) : 0.0f;
+        const float w = std::clamp(2.0f * (1.0f - relative), 0.0f, 1.0f);
+        if (w > 0.0f) {
+          const Eigen::Vector3f across = pale_chroma * c;
+          const float bright = std::max(0.0f, luma.dot(v));
+          const Eigen::Vector3f pale = across + Eigen::Vector3f::Constant(bright - luma.dot(across));
+          v += w * (pale - v);
         }
       }
       px[0] = v[0], px[1] = v[1], px[2] = v[2];
@@ -384,7 +504,11 @@ ColourMap Compositor::estimate_colour(const ImageView& frame, const Similarity2&
       under_rgb_(row, k) = n ? sum[k] / (255.0 * n) : synth[k];
     }
   }
-  return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how, mapped_rgb_);
+  const Eigen::Index kept = keep_skin_pairs(synth_rgb_, under_rgb_);
+  if (kept == synth_rgb_.rows()) return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how, mapped_rgb_);
+  kept_synth_rgb_ = synth_rgb_.topRows(kept);
+  kept_under_rgb_ = under_rgb_.topRows(kept);
+  return matched_colour(kept_synth_rgb_, kept_under_rgb_, options_.colour_bounds, how, mapped_rgb_);
 }
 
 Eigen::Vector3d Compositor::skin_colour(const TextureFrame& tf) {
@@ -445,6 +569,8 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   // the pixels it covers in the frame.
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
   fade_foreign_tints(frame_image_, edge_band_, skin_colour(tf));
+  recolour_backdrop_mix(frame_image_, cheek_band_, skin_);
+  extend_frame_image_border(tf, frame_image_);
   if (options_.colour_transfer) {
     if (match_colour) {
       const ColourMap measured = estimate_colour(frame, state.placement, ColourMatch::Full);

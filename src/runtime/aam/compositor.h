@@ -72,6 +72,17 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
 ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, const ColourBounds& bounds,
                          ColourMatch how, ColourPairs& scratch);
 
+// Moves the colour pairs (rows of `face` and `under` alike) whose colour
+// under the face is like skin to the top, and returns how many they are. Like
+// skin is within 45° of the hue of the median colour under the face and at
+// least 0.3 of its colourfulness (chroma over brightness). A pasted face often
+// reaches past the head under it (a turned head's far cheek, a loose fit), and
+// the backdrop there would tint the whole face: a green one turns its paler
+// parts grey-green. Where fewer than half the pairs are like skin, or the
+// median is grey or more than 45° from the hue of the face's own median
+// (then it is the backdrop), all are kept (returns the count of rows).
+Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under);
+
 // Fades out (alpha towards 0) the pixels `band` of a frame image (from
 // texture_to_frame_image) whose colour is of a hue foreign to the face's skin
 // colour `skin`: more than 45° away from the skin's hue, gone at 90°, unless
@@ -80,6 +91,18 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
 // mix with the skin, purple, which colour matching would carry onto the
 // photo. A grey `skin` fades nothing.
 void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin);
+
+// Gives the pixels `band` of a frame image that are pale beside the skin
+// colour `skin` (under 0.6 of its colourfulness, chroma over brightness), or
+// of a hue foreign to it, the skin's hue and colourfulness at their own
+// brightness; alpha is left as it is. What lies beside a target's jaw is
+// often its skin mixed with the backdrop: greyish, it passes
+// fade_foreign_tints, and colour matching, whose shift moves every colour
+// alike, turns a grey blue-green beside warm skin. The faded backdrop itself
+// is recoloured too, because bilinear sampling mixes its colour into the
+// visible pixels beside it. Colours darker than 0.6 of the skin's brightness
+// (stubble, shadow) are left; a grey skin recolours nothing.
+void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin);
 
 // How far from `reference` towards `shape` (both shapes of one mesh) the
 // face can go before any of `triangles` turns over: the largest t in [0, 1]
@@ -125,12 +148,18 @@ struct CompositeState {
   void reset() { have_previous = false; }
 };
 
-// The colour map applied to a frame image (as map_colours), except that
-// colours darker than `skin` (the face's skin, before the map) take the hue
-// that the gains taking the skin where the map takes it, channel by channel,
-// give them, at the luma the map gives them, so that a dark feature keeps
-// its own hue: from 0.8 of the skin's brightness, fully at 0.4. Pixels where `keep` (CV_8U, the frame image's size; may be
-// empty) is set take the map as it is.
+// The colour map applied to a frame image (as map_colours), except for two
+// kinds of colour, each at the luma the map gives it:
+// - colours darker than `skin` (the face's skin, before the map) take the hue
+//   that the gains taking the skin where the map takes it, channel by
+//   channel, give them, so that a dark feature keeps its own hue: from 0.8 of
+//   the skin's brightness, fully at 0.4;
+// - colours paler than the skin (less chroma over brightness) take the turn
+//   about the grey axis and the gain across it that take the skin's chroma
+//   where the map takes it, so that grey stays grey: from the skin's
+//   colourfulness, fully at half of it.
+// Pixels where `keep` (CV_8U, the frame image's size; may be empty) is set
+// take the map as it is.
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
                                    const cv::Mat& keep);
 
@@ -190,12 +219,14 @@ class Compositor {
   cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
   std::vector<cv::Point> edge_band_;  // texture-frame pixels near the outline (fade_foreign_tints)
+  std::vector<cv::Point> cheek_band_;  // its part below the eyes (recolour_backdrop_mix)
   std::vector<int> visible_triangles_;  // triangles the mask shows (not those at its very edge)
   cv::Mat mouth_;  // CV_8U in the texture frame: 255 over the lips and the mouth between them
   Shape reference_shape_;               // the target's mean shape
   Shape unfolded_;                      // the synthesised shape, kept from folding
   double expression_share_ = 1.0;
   ColourPairs synth_rgb_, under_rgb_, mapped_rgb_;
+  ColourPairs kept_synth_rgb_, kept_under_rgb_;  // the pairs keep_skin_pairs keeps, when not all
   std::vector<float> skin_samples_;  // the inside samples' red, then green, then blue values (skin_colour)
   Eigen::Vector3d skin_ = Eigen::Vector3d::Zero();
   CompositeState own_state_;

@@ -186,6 +186,11 @@ void texture_to_frame_image(const TextureFrame& texture_frame, const float* text
     out[2] = texture[3 * k + 2];
     out[3] = alpha.empty() ? 1.0f : alpha.at<float>(pixels[k].y, pixels[k].x);
   }
+  extend_frame_image_border(texture_frame, frame_image);
+}
+
+void extend_frame_image_border(const TextureFrame& texture_frame, cv::Mat& frame_image) {
+  const auto& pixels = texture_frame.pixels();
   for (const auto& f : texture_frame.border_fill()) {
     const auto& src = pixels[f.source_pixel];
     const float* in = frame_image.ptr<float>(src.y) + 4 * src.x;

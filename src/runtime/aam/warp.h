@@ -31,6 +31,10 @@ void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv
 // are clean. `alpha` (frame-sized CV_32FC1) may be empty for an opaque face.
 void texture_to_frame_image(const TextureFrame& texture_frame, const float* texture, const cv::Mat& alpha,
                             cv::Mat& frame_image);
+// Copies the pixels just outside the region from the inside pixels they
+// extend again (texture_to_frame_image does it once): for a frame image whose
+// inside was changed after, such as its edge recoloured.
+void extend_frame_image_border(const TextureFrame& texture_frame, cv::Mat& frame_image);
 
 // An affine map of RGB colours (on [0, 1]): what colour matching paints a
 // face with. A similarity (ColourTransform) turns and scales the colours as a
