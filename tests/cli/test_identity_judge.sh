@@ -59,6 +59,24 @@ out=$("$IDENTITY_JUDGE" compare --input "$T/grid" --output "$T/grid" --annotatio
 echo "$out" | grep -q "recognisable 8 of 8 faces" || fail "compositions: $out"
 echo "$out" | grep -q "detector missed" && fail "the judge missed a composed face: $out"
 
+# tints: an output whose hue is turned half way round (videobalance) is all of
+# the opposite hue; one made brighter keeps the skin's hue.
+mkdir -p "$T/tint_in" "$T/tint_turned" "$T/tint_brighter"
+cp "$I/01-1m.jpg" "$T/tint_in/a.jpg"
+printf 'version: 1\nn_points: 4\n{\n250 150\n390 150\n250 330\n390 330\n}\n' > "$T/tint_in/a.pts"
+for variant in "turned hue=1.0" "brighter brightness=0.25"; do
+  gst-launch-1.0 -q filesrc location="$T/tint_in/a.jpg" ! jpegdec ! videoconvert ! videobalance ${variant#* } ! \
+    videoconvert ! pngenc ! filesink location="$T/tint_${variant%% *}/a.png" || fail "videobalance ${variant#* }"
+done
+out=$("$IDENTITY_JUDGE" tints --input "$T/tint_in" --output "$T/tint_turned" --annotations "$T/tint_in" 2>&1) ||
+  fail "tints: $out"
+echo "$out"
+echo "$out" | grep -q "faces with colour skin and changed: 1 " || fail "tints: the face was not judged: $out"
+echo "$out" | grep -Eq "max (9[0-9]|100)\.[0-9]+ %; faces over 5 %: 1" || fail "tints: a turned hue is not opposite: $out"
+out=$("$IDENTITY_JUDGE" tints --input "$T/tint_in" --output "$T/tint_brighter" --annotations "$T/tint_in" 2>&1) ||
+  fail "tints: $out"
+echo "$out" | grep -q "max 0\.[0-9]* %; faces over 5 %: 0" || fail "tints: a brighter face is not of its own hue: $out"
+
 # Errors name what is wrong.
 expect_error() {  # STATUS PATTERN COMMAND...
   local status=$1 pattern=$2 got

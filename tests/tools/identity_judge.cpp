@@ -959,6 +959,99 @@ int cmd_faces(int argc, char** argv) {
   return 0;
 }
 
+// ---------------------------------------------------------------------------
+// tints
+
+// The share of an annotated face's changed pixels whose hue is opposite to
+// the skin of the input there: a pasted face whose colour matching painted a
+// tint no skin has (a grey-green cheek, a blue rim).
+int cmd_tints(int argc, char** argv) {
+  const Options o(argc, argv, 2, {"input", "output", "annotations", "range", "worst"});
+  if (o.help()) {
+    std::printf(
+        "identity_judge tints --input DIR --output DIR --annotations DIR [--range A:B] [--worst N]\n\n"
+        "For every annotated face of the pictures of --input with a colour skin (the median of the\n"
+        "input over the middle half of the landmarks' box has chroma above 0.03 of the range): the\n"
+        "pixels of the box, grown by a tenth each side, that the output changed by more than 12 in a\n"
+        "channel, and the share of them whose chroma (above 0.03) points away from that skin's\n"
+        "(a negative dot product across the grey axis). Prints the share's mean, median, 90th\n"
+        "percentile and maximum, how many faces are over 5 %%, and the --worst N (default 5) faces.\n");
+    return 0;
+  }
+  o.no_positional();
+  const std::string input = o.require("input"), output = o.require("output"), annotations = o.require("annotations");
+  const int worst = o.integer("worst", 5, 0, 1000);
+  std::vector<std::pair<double, std::string>> shares;
+  int greyscale = 0, untouched = 0;
+  const auto chroma = [](const cv::Vec3f& c) {
+    const float m = (c[0] + c[1] + c[2]) / 3;
+    return cv::Vec3f(c[0] - m, c[1] - m, c[2] - m);
+  };
+  for (const fs::path& in_path : pictures_in_range(input, o)) {
+    const std::string stem = in_path.stem().string();
+    const std::optional<fs::path> out_path = output_picture(output, stem);
+    if (!out_path) continue;
+    const cv::Mat in = read_picture(in_path), out = read_picture(*out_path);
+    if (in.size() != out.size()) throw std::runtime_error(out_path->string() + ": not the size of its input");
+    const auto faces = annotated_faces(annotations, stem);
+    for (size_t k = 0; k < faces.size(); ++k) {
+      const cv::Rect2f b = points_box(faces[k]);
+      const cv::Rect whole(0, 0, in.cols, in.rows);
+      const cv::Rect inner = cv::Rect(cvRound(b.x + b.width / 4), cvRound(b.y + b.height / 4), cvRound(b.width / 2),
+                                      cvRound(b.height / 2)) & whole;
+      const cv::Rect grown = cv::Rect(cvRound(b.x - b.width / 10), cvRound(b.y - b.height / 10),
+                                      cvRound(b.width * 1.2f), cvRound(b.height * 1.2f)) & whole;
+      if (inner.area() == 0) continue;
+      std::vector<float> channel[3];
+      for (int y = inner.y; y < inner.br().y; ++y)
+        for (int x = inner.x; x < inner.br().x; ++x)
+          for (int c = 0; c < 3; ++c) channel[c].push_back(in.at<cv::Vec3b>(y, x)[c] / 255.0f);
+      cv::Vec3f skin;
+      for (int c = 0; c < 3; ++c) {
+        std::nth_element(channel[c].begin(), channel[c].begin() + channel[c].size() / 2, channel[c].end());
+        skin[c] = channel[c][channel[c].size() / 2];
+      }
+      const cv::Vec3f skin_chroma = chroma(skin);
+      if (cv::norm(skin_chroma) < 0.03) {
+        ++greyscale;
+        continue;
+      }
+      int changed = 0, opposite = 0;
+      for (int y = grown.y; y < grown.br().y; ++y)
+        for (int x = grown.x; x < grown.br().x; ++x) {
+          const cv::Vec3b a = in.at<cv::Vec3b>(y, x), z = out.at<cv::Vec3b>(y, x);
+          if (std::max({std::abs(a[0] - z[0]), std::abs(a[1] - z[1]), std::abs(a[2] - z[2])}) <= 12) continue;
+          ++changed;
+          const cv::Vec3f c = chroma(cv::Vec3f(z[0], z[1], z[2]) / 255.0f);
+          if (cv::norm(c) > 0.03 && c.dot(skin_chroma) < 0) ++opposite;
+        }
+      if (changed < 100) {
+        ++untouched;
+        continue;
+      }
+      shares.emplace_back(static_cast<double>(opposite) / changed,
+                          faces.size() > 1 ? stem + "." + std::to_string(k + 1) : stem);
+    }
+  }
+  std::printf("faces with colour skin and changed: %zu (greyscale skipped %d, unchanged %d)\n", shares.size(),
+              greyscale, untouched);
+  if (shares.empty()) return 0;
+  std::vector<double> v;
+  for (const auto& s : shares) v.push_back(s.first);
+  double mean = 0;
+  for (double x : v) mean += x;
+  mean /= static_cast<double>(v.size());
+  const long over = std::count_if(v.begin(), v.end(), [](double x) { return x > 0.05; });
+  std::printf("changed pixels of a hue opposite to the skin: mean %.2f %%, median %.2f %%, p90 %.2f %%, max %.2f %%; "
+              "faces over 5 %%: %ld\n",
+              100 * mean, 100 * percentile(v, 50), 100 * percentile(v, 90), 100 * *std::max_element(v.begin(), v.end()),
+              over);
+  std::sort(shares.rbegin(), shares.rend());
+  for (int i = 0; i < worst && i < static_cast<int>(shares.size()); ++i)
+    std::printf("  %s %.2f %%\n", shares[static_cast<size_t>(i)].second.c_str(), 100 * shares[static_cast<size_t>(i)].first);
+  return 0;
+}
+
 void usage(FILE* to) {
   std::fprintf(to,
                "identity_judge COMMAND [options]: a face recogniser the project did not write\n"
@@ -967,7 +1060,8 @@ void usage(FILE* to) {
                "  compare     how many faces of the input pictures are still recognised in the outputs\n"
                "  identify    how many pictures show the person of a gallery of pictures\n"
                "  compose     write pictures of several faces side by side from the shared data\n"
-               "  faces       print (and crop) the faces the judge finds in pictures\n\n"
+               "  faces       print (and crop) the faces the judge finds in pictures\n"
+               "  tints       how much of the pasted faces has a hue opposite to the skin (no networks)\n\n"
                "identity_judge COMMAND --help says more.\n");
 }
 
@@ -985,6 +1079,7 @@ int main(int argc, char** argv) {
     if (command == "compose") return cmd_compose(argc, argv);
     if (command == "identify") return cmd_identify(argc, argv);
     if (command == "faces") return cmd_faces(argc, argv);
+    if (command == "tints") return cmd_tints(argc, argv);
     std::fprintf(stderr, "identity_judge: unknown command '%s'\n", command.c_str());
     usage(stderr);
     return 2;
