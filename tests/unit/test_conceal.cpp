@@ -188,3 +188,39 @@ TEST(Conceal, AroundASwappedFaceHidesTheHeadAndKeepsTheFace) {
   EXPECT_TRUE(Concealer().conceal_around(view, face, {}, ConcealMode::Blur).empty());
   EXPECT_EQ(cv::norm(untouched, frame, cv::NORM_INF), 0.0);
 }
+
+// A pasted face narrower than the person's (the target's face placed on a
+// wide head): the cheek between its outline and the person's is hidden as
+// well, and the middle that both cover is kept.
+TEST(Conceal, AroundASwappedFaceHidesTheCheekThePastedFaceDoesNotCover) {
+  const cv::Mat frame = detailed_xrgb_frame(5);
+  const cv::Rect face(130, 100, 60, 80);
+  std::vector<cv::Point2f> landmarks, covered;
+  for (int i = 0; i < 24; ++i) {
+    const double t = 2 * M_PI * i / 24;
+    landmarks.emplace_back(static_cast<float>(160 + 30 * std::cos(t)), static_cast<float>(140 + 40 * std::sin(t)));
+    // Covered: the left half as wide as the face, the right half half as wide.
+    const double across = std::cos(t) > 0 ? 15 : 30;
+    covered.emplace_back(static_cast<float>(160 + across * std::cos(t)), static_cast<float>(140 + 40 * std::sin(t)));
+  }
+  const cv::Rect right_cheek(176, 130, 5, 20), left_cheek(139, 130, 5, 20), middle(152, 130, 8, 20);
+  const auto changed = [&](const cv::Mat& out, const cv::Rect& r) {
+    cv::Mat a, b;
+    cv::cvtColor(frame(r), a, cv::COLOR_BGRA2BGR);
+    cv::cvtColor(out(r), b, cv::COLOR_BGRA2BGR);
+    return cv::norm(a, b, cv::NORM_INF);
+  };
+  cv::Mat landmarks_only = frame.clone(), both = frame.clone();
+  ImageView view_landmarks = ImageView::packed(landmarks_only, xrgb), view_both = ImageView::packed(both, xrgb);
+  ASSERT_FALSE(Concealer().conceal_around(view_landmarks, face, landmarks, ConcealMode::Blur).empty());
+  ASSERT_FALSE(Concealer().conceal_around(view_both, face, landmarks, ConcealMode::Blur, covered).empty());
+  EXPECT_LE(changed(landmarks_only, right_cheek), 2.0) << "without the covered outline the cheek is kept";
+  EXPECT_GT(changed(both, right_cheek), 0.0) << "the cheek the pasted face leaves is hidden";
+  cv::Mat before, after;
+  cv::cvtColor(frame(right_cheek), before, cv::COLOR_BGRA2BGR);
+  cv::cvtColor(both(right_cheek), after, cv::COLOR_BGRA2BGR);
+  EXPECT_LT(detail(after), 0.5 * detail(before));
+  // Where the two outlines agree, the same as without.
+  EXPECT_EQ(cv::norm(both(left_cheek), landmarks_only(left_cheek), cv::NORM_INF), 0.0);
+  EXPECT_EQ(changed(both, middle), 0.0);
+}

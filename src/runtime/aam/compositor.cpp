@@ -530,6 +530,25 @@ Eigen::Vector3d Compositor::skin_colour(const TextureFrame& tf) {
   return skin_;
 }
 
+void Compositor::mean_outline_on(const Shape& head, const Eigen::VectorXd& weights,
+                                 std::vector<cv::Point2f>& outline) const {
+  outline.clear();
+  Similarity2 placement;
+  try {
+    placement = place_face(reference_shape_, head, weights);
+  } catch (const DegenerateAlignment&) {
+    return;
+  }
+  for (int i : target_->scheme->outline) {
+    const Eigen::Vector2d p = placement.apply(Eigen::Vector2d(reference_shape_.row(i).transpose()));
+    if (!p.allFinite()) {
+      outline.clear();
+      return;
+    }
+    outline.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+  }
+}
+
 cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
                           const Eigen::VectorXd& weights, ImageView& frame, CompositeState& state,
                           bool match_colour) {

@@ -207,6 +207,12 @@ class Compositor {
   double expression_share() const { return expression_share_; }
   const CompositeTimings& timings() const { return timings_; }
 
+  // The outline (scheme order, frame coordinates) of the target's mean face
+  // placed on `head` as draw places a face, without smoothing: about where
+  // a face drawn there will lie, before it is drawn. Empty when the
+  // placement degenerates.
+  void mean_outline_on(const Shape& head, const Eigen::VectorXd& weights, std::vector<cv::Point2f>& outline) const;
+
  private:
   ColourMap estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how);
   // The synthesised face's skin colour (in frame_image_, before matching).

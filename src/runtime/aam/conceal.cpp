@@ -158,7 +158,7 @@ void Concealer::hide(const cv::Rect& face, cv::Size area, ConcealMode mode) {
 }
 
 cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const std::vector<cv::Point2f>& landmarks,
-                                   ConcealMode mode) {
+                                   ConcealMode mode, const std::vector<cv::Point2f>& covered) {
   if (mode == ConcealMode::None || landmarks.size() < 3) return {};
   // No edge rule as conceal_area has: `face` comes from fitted landmarks,
   // which draw the whole face past the frame's edge, not a detector's view of
@@ -178,22 +178,30 @@ cv::Rect Concealer::conceal_around(ImageView& frame, const cv::Rect& face, const
   const float to_reduced_y = static_cast<float>(reduced.height) / static_cast<float>(area.height);
   // What is kept: the landmarks' hull, drawn 15 % smaller about its centre
   // and feathered by 3 % of its width, so that little of the face's own edge
-  // (jaw, brows) is kept sharp.
-  cv::convexHull(landmarks, hull_);
-  cv::Point2f centre(0, 0);
-  for (const auto& p : hull_) centre += p;
-  centre *= 1.0f / static_cast<float>(hull_.size());
-  const cv::Rect2f extent = cv::boundingRect(hull_);
-  outline_.clear();
-  for (const auto& p : hull_) {
-    const cv::Point2f q = centre + kKeptShrink * (p - centre) - cv::Point2f(cv::Point(area.x, area.y));
-    outline_.emplace_back(static_cast<int>(std::lround(q.x * to_reduced_x)), static_cast<int>(std::lround(q.y * to_reduced_y)));
+  // (jaw, brows) is kept sharp; and as much of the covered outline's hull.
+  const cv::Point2f area_origin(cv::Point(area.x, area.y));
+  const auto draw_kept = [&](const std::vector<cv::Point2f>& points, cv::Mat& kept) {
+    cv::convexHull(points, hull_);
+    cv::Point2f centre(0, 0);
+    for (const auto& p : hull_) centre += p;
+    centre *= 1.0f / static_cast<float>(hull_.size());
+    outline_.clear();
+    for (const auto& p : hull_) {
+      const cv::Point2f q = centre + kKeptShrink * (p - centre) - area_origin;
+      outline_.emplace_back(static_cast<int>(std::lround(q.x * to_reduced_x)),
+                            static_cast<int>(std::lround(q.y * to_reduced_y)));
+    }
+    kept.create(reduced, CV_32F);
+    kept.setTo(0);
+    cv::fillConvexPoly(kept, outline_, cv::Scalar(1.0), cv::LINE_AA);
+    const double feather = std::max(0.5, 0.03 * cv::boundingRect(hull_).width * to_reduced_x);
+    cv::GaussianBlur(kept, kept, cv::Size(0, 0), feather, feather, cv::BORDER_CONSTANT);
+  };
+  draw_kept(landmarks, kept_);
+  if (covered.size() >= 3) {
+    draw_kept(covered, kept_covered_);
+    cv::min(kept_, kept_covered_, kept_);
   }
-  kept_.create(reduced, CV_32F);
-  kept_.setTo(0);
-  cv::fillConvexPoly(kept_, outline_, cv::Scalar(1.0), cv::LINE_AA);
-  const double feather = std::max(0.5, 0.03 * extent.width * to_reduced_x);
-  cv::GaussianBlur(kept_, kept_, cv::Size(0, 0), feather, feather, cv::BORDER_CONSTANT);
   // The weight of the hidden colours: outside what is kept, and fading back
   // into the frame over the oval's rim (a soft oval, not a box).
   const float cx = static_cast<float>(oval_x - area.x) * to_reduced_x, cy = static_cast<float>(oval_y - area.y) * to_reduced_y;

@@ -40,9 +40,13 @@ class Concealer {
   // recogniser still knows them by (docs/results.md, "Identity removal").
   // The kept part fades into the hidden one over a few percent of the face's
   // width, inside the outline, so that the pasted face's own feathered edge
-  // lies over hidden pixels. Returns the rectangle written.
+  // lies over hidden pixels. With `covered` (the outline of where the pasted
+  // face will lie, frame coordinates; may be empty), only what is inside
+  // both outlines is kept: a target's face narrower than the person's would
+  // leave a band of their own cheek bare between it and what is hidden.
+  // Returns the rectangle written.
   cv::Rect conceal_around(ImageView& frame, const cv::Rect& face, const std::vector<cv::Point2f>& landmarks,
-                          ConcealMode mode);
+                          ConcealMode mode, const std::vector<cv::Point2f>& covered = {});
 
  private:
   // The frame's `area` around `face` into colour_ (b g r), averaged over
@@ -56,7 +60,7 @@ class Concealer {
   cv::Mat colour_, small_, big_;
   // conceal_around: what is kept, then the hidden colours' weight, at the
   // reduced scale (CV_32F); that weight over the area.
-  cv::Mat kept_, hidden_weight_;
+  cv::Mat kept_, kept_covered_, hidden_weight_;
   std::vector<cv::Point2f> hull_;
   std::vector<cv::Point> outline_;
   std::vector<float> span_;  // write_hidden: a row of the hidden colours and their weights

@@ -255,7 +255,11 @@ void FaceSwapper::conceal_around(const TrackedFace& face, ImageView& frame) {
   for (Eigen::Index i = 0; i < points.rows(); ++i)
     outline_points_[static_cast<size_t>(i)] =
         cv::Point2f(static_cast<float>(points(i, 0)), static_cast<float>(points(i, 1)));
-  concealer_.conceal_around(frame, face.region, outline_points_, options_.conceal);
+  // Where the pasted face will lie: its target's mean face placed on the
+  // head (an expression moves its outline a little; the kept part is drawn
+  // smaller than both outlines).
+  targets_[state_of(face.id).target].compositor.mean_outline_on(points, weights_, covered_points_);
+  concealer_.conceal_around(frame, face.region, outline_points_, options_.conceal, covered_points_);
   timings_.conceal_ms += ms_since(t0);
 }
 

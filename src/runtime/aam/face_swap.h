@@ -238,6 +238,7 @@ class FaceSwapper {
   Eigen::VectorXf synth_texture_;
   Concealer concealer_;
   std::vector<cv::Point2f> outline_points_;  // a face's landmarks, for conceal_around
+  std::vector<cv::Point2f> covered_points_;  // where its pasted face will lie, for conceal_around
   SwapTimings timings_;
   // The scene, as given and fitted, and as scaled to the current frame size.
   cv::Mat scene_;
