@@ -81,7 +81,9 @@ for variant in "${VARIANTS[@]}"; do
   compare "HELEN stills, all 250, $name" "$helen" "$dir/helen" --annotations "$helen"
   compare "HELEN stills 200-249 (held back), $name" "$helen" "$dir/helen" --annotations "$helen" --range 200:250
   # What colour matching painted: tints no skin has (no networks; the face's own input is the reference).
-  judge tints --input "$helen" --output "$dir/helen" --annotations "$helen" --worst 3 | sed 's/^/  HELEN tints: /'
+  # Only where nothing is concealed: a blurred backdrop counts as changed pixels of its own hue.
+  [ ${#options[@]} = 0 ] &&
+    judge tints --input "$helen" --output "$dir/helen" --annotations "$helen" --worst 3 | sed 's/^/  HELEN tints: /'
   swapped=$(nice "$AAMTOOL" swap "${SWAP_OPTIONS[@]}" "${options[@]}" --input "$frames" --output "$dir/webcam" 2>&1) ||
     { echo "aamtool swap failed on the webcam frames: $swapped" >&2; exit 1; }
   echo "  webcam clip: $(echo "$swapped" | tail -1)"

@@ -134,9 +134,9 @@ int main(int argc, char** argv) {
 
   // stills=1: the test stills fitted as aamtool swap --stills fits a photo
   // (more starts and restarts where the first ones vouch for no fit).
-  TrackerOptions still_options;
-  if (get("stills", "0") == "1") still_options = still_photo_options(SwapOptions()).tracker;
-  Tracker tracker(model, still_options);
+  TrackerOptions tracker_options;
+  if (get("stills", "0") == "1") tracker_options = still_photo_options(SwapOptions()).tracker;
+  Tracker tracker(model, tracker_options);
   const StillsResult stills = fit_stills(tracker, test);
   const std::vector<double>& errors = stills.errors;
   const int misses = stills.misses;

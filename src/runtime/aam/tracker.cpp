@@ -145,6 +145,19 @@ bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResu
   return choice.good;
 }
 
+namespace {
+
+// A fit's size, against which fits are compared: the larger side of its
+// landmarks' extent.
+double fit_size(const Shape& fit) {
+  return std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
+}
+
+// How far apart two fits of the same points end: their landmarks' mean distance.
+double fit_distance(const Shape& a, const Shape& b) { return (a - b).rowwise().norm().mean(); }
+
+}  // namespace
+
 int FaceFitting::confirmed_start(int first) const {
   int best = -1;
   for (int c = first; c < first + confirmations_; ++c) {
@@ -152,14 +165,12 @@ int FaceFitting::confirmed_start(int first) const {
     if (!start_good_[i]) return -1;
     if (best < 0 || start_qualities_[i] > start_qualities_[static_cast<size_t>(best)]) best = c;
   }
-  const Shape& fit = start_landmarks_[static_cast<size_t>(best)];
-  const double size =
-      std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
+  const double size = fit_size(start_landmarks_[static_cast<size_t>(best)]);
   for (int a = first; a < first + confirmations_; ++a)
     for (int b = a + 1; b < first + confirmations_; ++b) {
       const Shape& fa = start_landmarks_[static_cast<size_t>(a)];
       const Shape& fb = start_landmarks_[static_cast<size_t>(b)];
-      if (fa.rows() != fb.rows() || (fa - fb).rowwise().norm().mean() > confirm_agreement_ * size) return -1;
+      if (fa.rows() != fb.rows() || fit_distance(fa, fb) > confirm_agreement_ * size) return -1;
     }
   return best;
 }
@@ -171,13 +182,12 @@ int agreeing_fits(const std::vector<Shape>& fits, const std::vector<double>& qua
                   const StartAgreement& a) {
   const Shape& fit = fits[k];
   if (fit.rows() == 0) return 0;
-  const double size =
-      std::max(fit.col(0).maxCoeff() - fit.col(0).minCoeff(), fit.col(1).maxCoeff() - fit.col(1).minCoeff());
+  const double size = fit_size(fit);
   const double tolerance = qualities[k] >= a.confident_quality ? std::max(a.agreement, a.confident_agreement) : a.agreement;
   int agreeing = 0;
   for (size_t j = 0; j < count; ++j) {
     if (j == k || fits[j].rows() != fit.rows()) continue;
-    agreeing += (fits[j] - fit).rowwise().norm().mean() <= tolerance * size;
+    agreeing += fit_distance(fits[j], fit) <= tolerance * size;
   }
   return agreeing;
 }
