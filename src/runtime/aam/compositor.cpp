@@ -258,15 +258,17 @@ Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under) {
   const Eigen::Index n = under.rows();
   if (n == 0 || face.rows() != n) return n;
   // The median colour, channel by channel: under the face, its skin, whatever
-  // lies under its edges.
+  // lies under its edges. (Of about a hundred of the pairs, evenly spread:
+  // it runs on every swapped frame.)
+  const Eigen::Index step = std::max<Eigen::Index>(1, n / 100), taken = (n + step - 1) / step;
   thread_local std::vector<double> channel;
-  channel.resize(static_cast<size_t>(n));
+  channel.resize(static_cast<size_t>(taken));
   const auto median = [&](const ColourPairs& colours) {
     Eigen::Vector3d m;
     for (int k = 0; k < 3; ++k) {
-      for (Eigen::Index i = 0; i < n; ++i) channel[static_cast<size_t>(i)] = colours(i, k);
-      std::nth_element(channel.begin(), channel.begin() + n / 2, channel.end());
-      m[k] = channel[static_cast<size_t>(n / 2)];
+      for (Eigen::Index i = 0; i < taken; ++i) channel[static_cast<size_t>(i)] = colours(i * step, k);
+      std::nth_element(channel.begin(), channel.begin() + taken / 2, channel.end());
+      m[k] = channel[static_cast<size_t>(taken / 2)];
     }
     return m;
   };
@@ -336,6 +338,7 @@ void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& b
   // colours at least 0.8 of the skin's brightness are recoloured fully, none
   // under 0.6 of it: darker ones are stubble and shadow, features of the face.
   constexpr double kPaleFull = 0.3, kPaleNone = 0.6, kHueKept = 0.70710678;
+  const double skin_norm = skin_chroma.norm();
   for (const cv::Point& p : band) {
     float* px = frame_image.ptr<float>(p.y) + 4 * p.x;
     const Eigen::Vector3d rgb(px[0], px[1], px[2]);
@@ -343,9 +346,15 @@ void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& b
     const double by_brightness = std::clamp((grey / skin_grey - 0.6) / 0.2, 0.0, 1.0);
     if (by_brightness <= 0) continue;
     const Eigen::Vector3d c = chroma(rgb);
-    const double norm = c.norm();
+    // Skin itself, most of the band, without roots: colourful enough and
+    // within 45° of the skin's hue.
+    const double squared = c.squaredNorm(), along = c.dot(skin_chroma);
+    const double colourful = kPaleNone * grey * skin_saturation;
+    if (squared >= colourful * colourful && along >= 0 && along * along >= 0.5 * squared * skin_norm * skin_norm)
+      continue;
+    const double norm = std::sqrt(squared);
     const double paleness = std::clamp((kPaleNone - norm / grey / skin_saturation) / (kPaleNone - kPaleFull), 0.0, 1.0);
-    const double cosine = norm > 1e-9 ? c.dot(skin_chroma) / (norm * skin_chroma.norm()) : 1.0;
+    const double cosine = norm > 1e-9 ? along / (norm * skin_norm) : 1.0;
     const double off_hue = std::clamp(1.0 - cosine / kHueKept, 0.0, 1.0);
     const double share = by_brightness * std::max(paleness, off_hue);
     if (share <= 0) continue;
@@ -420,9 +429,14 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
         // gain about grey, at the luma the map gives them. At the skin
         // itself the two maps agree.
         const float grey = c.mean();
-        const Eigen::Vector3f c_chroma = c - Eigen::Vector3f::Constant(grey);
-        const float relative = grey > 1e-4f ? c_chroma.norm() / (grey * skin_saturation) : 0.0f;
-        const float w = std::clamp(2.0f * (1.0f - relative), 0.0f, 1.0f);
+        const float skin_like = grey * skin_saturation;  // the chroma of skin this bright
+        const float chroma_squared = (c - Eigen::Vector3f::Constant(grey)).squaredNorm();
+        // (Most of a face is as colourful as its skin or more: no root for those.)
+        // (Black, outside the face, is grey already: the dark hues' gains
+        // take it there.)
+        const float w = !(grey > 1e-4f) || chroma_squared >= skin_like * skin_like
+                            ? 0.0f
+                            : std::clamp(2.0f * (1.0f - std::sqrt(chroma_squared) / skin_like), 0.0f, 1.0f);
         if (w > 0.0f) {
           const Eigen::Vector3f across = pale_chroma * c;
           const float bright = std::max(0.0f, luma.dot(v));
