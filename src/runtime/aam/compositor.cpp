@@ -431,9 +431,8 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
         const float grey = c.mean();
         const float skin_like = grey * skin_saturation;  // the chroma of skin this bright
         const float chroma_squared = (c - Eigen::Vector3f::Constant(grey)).squaredNorm();
-        // (Most of a face is as colourful as its skin or more: no root for those.)
-        // (Black, outside the face, is grey already: the dark hues' gains
-        // take it there.)
+        // (No root for what is as colourful as the skin or more, most of a
+        // face; black, outside the face, the dark hues' gains made grey.)
         const float w = !(grey > 1e-4f) || chroma_squared >= skin_like * skin_like
                             ? 0.0f
                             : std::clamp(2.0f * (1.0f - std::sqrt(chroma_squared) / skin_like), 0.0f, 1.0f);
