@@ -543,6 +543,19 @@ TEST(PaleHues, ColoursPalerThanTheSkinDoNotTurnPastGrey) {
   for (int x : {1, 2}) EXPECT_NEAR(luma(image.at<cv::Vec4f>(0, x)), luma(plain.at<cv::Vec4f>(0, x)), 1e-5) << x;
   EXPECT_EQ(half[3], 0.8f);
   for (int k = 0; k < 4; ++k) EXPECT_NEAR(image.at<cv::Vec4f>(0, 0)[k], plain.at<cv::Vec4f>(0, 0)[k], 1e-5);
+  // Given the spans a render reads, only those pixels are mapped, alike.
+  cv::Mat two_rows(2, 3, CV_32FC4, cv::Scalar(0.60, 0.50, 0.47, 0.8));
+  const cv::Mat before = two_rows.clone();
+  map_colours_keeping_dark_hues(two_rows, map, skin, cv::Mat(), {{1, 1, 2}});
+  for (int x = 0; x < 3; ++x)
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_EQ(two_rows.at<cv::Vec4f>(0, x)[k], before.at<cv::Vec4f>(0, x)[k]) << "row 0 is not in the spans";
+      if (x > 0) {
+        EXPECT_EQ(two_rows.at<cv::Vec4f>(1, x)[k], half[k]) << x;
+      }
+    }
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(two_rows.at<cv::Vec4f>(1, 0)[k], before.at<cv::Vec4f>(1, 0)[k]);
+  EXPECT_THROW(map_colours_keeping_dark_hues(two_rows, map, skin, cv::Mat(), {{2, 0, 1}}), std::invalid_argument);
 }
 
 // What lies under a pasted face that reaches past the head (a green backdrop)
@@ -557,8 +570,9 @@ TEST(ColourMatching, ColoursUnderTheFaceUnlikeItsSkinAreLeftOut) {
     else
       under.row(i) << 0.85 - 0.02 * i, 0.72 - 0.02 * i, 0.65 - 0.02 * i;  // skin, some in shadow
   }
+  const Eigen::Vector3d face_skin(0.75, 0.5, 0.45);
   ColourPairs kept_face = face, kept_under = under;
-  const Eigen::Index kept = keep_skin_pairs(kept_face, kept_under);
+  const Eigen::Index kept = keep_skin_pairs(kept_face, kept_under, face_skin);
   ASSERT_EQ(kept, 7);
   for (Eigen::Index i = 0; i < kept; ++i) {
     EXPECT_GT(kept_under(i, 0), kept_under(i, 1)) << "row " << i << " is skin";
@@ -570,12 +584,17 @@ TEST(ColourMatching, ColoursUnderTheFaceUnlikeItsSkinAreLeftOut) {
   ColourPairs mostly = under;
   for (int i = 0; i < 6; ++i) mostly.row(i) << 0.30, 0.42, 0.28;
   ColourPairs face_copy = face;
-  EXPECT_EQ(keep_skin_pairs(face_copy, mostly), 10);
+  EXPECT_EQ(keep_skin_pairs(face_copy, mostly, face_skin), 10);
+  // A median under the face of a hue the face's skin is far from (a green
+  // backdrop behind most of a loose fit) is no skin to keep pairs by.
+  face_copy = face;
+  ColourPairs green_skin = under;
+  EXPECT_EQ(keep_skin_pairs(face_copy, green_skin, Eigen::Vector3d(0.3, 0.42, 0.28)), 10);
   // A greyscale photo says nothing about skin.
   ColourPairs greys = ColourPairs::Constant(10, 3, 0.5);
   greys.row(3) << 0.3, 0.42, 0.28;
   face_copy = face;
-  EXPECT_EQ(keep_skin_pairs(face_copy, greys), 10);
+  EXPECT_EQ(keep_skin_pairs(face_copy, greys, face_skin), 10);
 }
 
 // Beside a target's jaw: skin mixed with its backdrop (pale and greyish) and

@@ -343,3 +343,48 @@ TEST(Conceal, OnI420HidesTheAreaKeepsItsToneAndWritesNothingElse) {
     EXPECT_NEAR(*f.cr(face.x / 2 + 12, face.y / 2 + 14), 150, 3);
   }
 }
+
+// The colour under a face's sample box, as colour matching pairs it: on
+// I420 of an odd size with padded rows it is the mean of the colours the
+// grid's pixels have (rgb_at), a box reaching past the frame takes only its
+// part inside, on the same grid, and one wholly outside says so.
+TEST(MeanRgbOnGrid, IsTheMeanOfTheGridsColoursInsideTheFrame) {
+  I420Frame f(41, 31, 7, 0);
+  for (int r = 0; r < f.height; ++r)
+    for (int x = 0; x < f.width; ++x) *f.y(x, r) = static_cast<uint8_t>(30 + 5 * x + r);
+  for (int r = 0; r < f.chroma_height; ++r)
+    for (int x = 0; x < f.chroma_width; ++x)
+      *f.cb(x, r) = static_cast<uint8_t>(90 + 3 * x), *f.cr(x, r) = static_cast<uint8_t>(170 - 2 * r);
+  const ImageView v = f.view();
+  const auto expected = [&](int x0, int y0, int x1, int y1, int step) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int y = y0; y < y1; y += step)
+      for (int x = x0; x < x1; x += step, ++n) {
+        if (x < 0 || y < 0 || x >= f.width || y >= f.height) continue;
+        float rgb[3];
+        rgb_at(v, x, y, rgb);
+        sum += Eigen::Vector3d(rgb[0], rgb[1], rgb[2]);
+      }
+    return sum;
+  };
+  float rgb[3];
+  ASSERT_TRUE(mean_rgb_on_grid(v, cv::Rect(10, 5, 9, 9), 2, rgb));
+  const Eigen::Vector3d inside = expected(10, 5, 19, 14, 2) / 25.0;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(rgb[k], inside[k], 1e-3) << k;
+  // Past the top left corner: the grid's points at x, y = 1, 3, 5, 7.
+  ASSERT_TRUE(mean_rgb_on_grid(v, cv::Rect(-3, -5, 11, 13), 2, rgb));
+  const Eigen::Vector3d corner = expected(1, 1, 8, 8, 2) / 16.0;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(rgb[k], corner[k], 1e-3) << k;
+  // The same frame packed as RGB gives the same colours.
+  cv::Mat packed;
+  read_rgb(v, v.bounds(), packed);
+  const ImageView as_rgb = ImageView::packed(packed.data, packed.cols, packed.rows, packed.step[0], PixelLayout{3, 0, 1, 2});
+  float from_rgb[3];
+  ASSERT_TRUE(mean_rgb_on_grid(as_rgb, cv::Rect(10, 5, 9, 9), 2, from_rgb));
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(from_rgb[k], inside[k], 0.5) << k;
+  rgb[0] = -1;
+  EXPECT_FALSE(mean_rgb_on_grid(v, cv::Rect(41, 0, 5, 5), 1, rgb));
+  EXPECT_FALSE(mean_rgb_on_grid(v, cv::Rect(-10, -10, 5, 5), 2, rgb));
+  EXPECT_EQ(rgb[0], -1) << "untouched where nothing is inside";
+}

@@ -43,6 +43,10 @@ cv::Mat feathered_mask(const TextureFrame& texture_frame, const LandmarkScheme& 
 
 namespace {
 
+// The half-width of the box over which colours are paired, as a share of the
+// texture frame's width (Compositor::set_options).
+constexpr double kPairingBox = 0.03;
+
 // The mouth in the texture frame (CV_8U, 255 inside), from its outer lip
 // contour grown by a tenth of its width: its dark interior is what dlib reads
 // the opening by, and it keeps the colour map as it is
@@ -85,6 +89,35 @@ void Compositor::set_options(const CompositorOptions& options) {
   const int want = std::max(3, options_.colour_samples);
   const double step = std::max(1.0, static_cast<double>(inside.size()) / want);
   for (double at = 0; at < inside.size(); at += step) colour_pixels_.push_back(inside[static_cast<size_t>(at)]);
+  // What the render reads of the frame image: the texture's pixels and the
+  // border around them, and only those are colour-mapped.
+  std::vector<int> row_x0(static_cast<size_t>(tf.height()), INT32_MAX), row_x1(static_cast<size_t>(tf.height()), -1);
+  const auto take = [&](int x, int y) {
+    row_x0[static_cast<size_t>(y)] = std::min(row_x0[static_cast<size_t>(y)], x);
+    row_x1[static_cast<size_t>(y)] = std::max(row_x1[static_cast<size_t>(y)], x);
+  };
+  for (const auto& p : tf.pixels()) take(p.x, p.y);
+  for (const auto& f : tf.border_fill()) take(f.x, f.y);
+  sampled_rows_.clear();
+  for (int y = 0; y < tf.height(); ++y)
+    if (row_x1[static_cast<size_t>(y)] >= 0) sampled_rows_.push_back({y, row_x0[static_cast<size_t>(y)], row_x1[static_cast<size_t>(y)]});
+  // Colours are paired at a coarse scale, a box of about 1/17 of the face's
+  // width on each side, on the same grid (estimate_colour): two different
+  // faces agree on where skin, brows and lips are, not on their fine detail.
+  // In the texture frame the box's grid is the same every frame: the offsets
+  // into the frame image of its pixels that are the texture's, kept.
+  const cv::Mat region = tf.region_mask();
+  const int box = std::max(1, static_cast<int>(std::lround(kPairingBox * tf.width())));
+  const int box_step = std::max(1, box / 2);
+  synth_taps_.clear();
+  synth_tap_start_.assign(1, 0);
+  for (int k : colour_pixels_) {
+    const auto& p = tf.pixels()[static_cast<size_t>(k)];
+    for (int y = std::max(0, p.y - box); y <= std::min(tf.height() - 1, p.y + box); y += box_step)
+      for (int x = std::max(0, p.x - box); x <= std::min(tf.width() - 1, p.x + box); x += box_step)
+        if (region.at<uint8_t>(y, x)) synth_taps_.push_back(4 * (y * tf.width() + x));
+    synth_tap_start_.push_back(static_cast<int>(synth_taps_.size()));
+  }
   synth_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
   under_rgb_.resize(static_cast<Eigen::Index>(colour_pixels_.size()), 3);
   // The band where a texture's edge may hold what was behind the face: a
@@ -123,6 +156,20 @@ namespace {
 
 // The grey axis (1, 1, 1)/√3 and a colour's part across it (its chroma).
 Eigen::Vector3d chroma(const Eigen::Vector3d& rgb) { return rgb - Eigen::Vector3d::Constant(rgb.mean()); }
+
+// A colour's colourfulness: its chroma over its brightness. A shadow on skin
+// keeps it; a mix of skin and a grey or blue backdrop loses it.
+double colourfulness(const Eigen::Vector3d& rgb) { return chroma(rgb).norm() / rgb.mean(); }
+
+// The cosine of 45°: a chroma within 45° of the skin's has the hue of some
+// skin of the face (cheeks are redder or yellower than the forehead).
+constexpr double kSkinHueCosine = 0.70710678;
+
+// The cosine of the angle between two chromas (1 where either is grey).
+double hue_cosine(const Eigen::Vector3d& c, const Eigen::Vector3d& skin_chroma) {
+  const double norms = c.norm() * skin_chroma.norm();
+  return norms > 1e-18 ? c.dot(skin_chroma) / norms : 1.0;
+}
 
 // A saturation gain `gain` about the colour `about`: the part of every colour
 // across the grey axis scaled, the part along it kept.
@@ -254,40 +301,33 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
   return then(saturation_about(saturation, similarity.apply(face_mean)), ColourMap(similarity));
 }
 
-Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under) {
+Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under, const Eigen::Vector3d& face_skin) {
   const Eigen::Index n = under.rows();
   if (n == 0 || face.rows() != n) return n;
-  // The median colour, channel by channel: under the face, its skin, whatever
+  // The median colour under the face, channel by channel: its skin, whatever
   // lies under its edges. (Of about a hundred of the pairs, evenly spread:
   // it runs on every swapped frame.)
   const Eigen::Index step = std::max<Eigen::Index>(1, n / 100), taken = (n + step - 1) / step;
   thread_local std::vector<double> channel;
   channel.resize(static_cast<size_t>(taken));
-  const auto median = [&](const ColourPairs& colours) {
-    Eigen::Vector3d m;
-    for (int k = 0; k < 3; ++k) {
-      for (Eigen::Index i = 0; i < taken; ++i) channel[static_cast<size_t>(i)] = colours(i * step, k);
-      std::nth_element(channel.begin(), channel.begin() + taken / 2, channel.end());
-      m[k] = channel[static_cast<size_t>(taken / 2)];
-    }
-    return m;
-  };
-  const Eigen::Vector3d skin = median(under), face_skin_chroma = chroma(median(face));
+  Eigen::Vector3d skin;
+  for (int k = 0; k < 3; ++k) {
+    for (Eigen::Index i = 0; i < taken; ++i) channel[static_cast<size_t>(i)] = under(i * step, k);
+    std::nth_element(channel.begin(), channel.begin() + taken / 2, channel.end());
+    skin[k] = channel[static_cast<size_t>(taken / 2)];
+  }
   const Eigen::Vector3d skin_chroma = chroma(skin);
   if (!(skin_chroma.norm() > 0.02) || !(skin.mean() > 0.05)) return n;
-  // Skin-like: within 45° of the skin's hue and at least 0.3 of its
-  // colourfulness (chroma over brightness, which a shadow keeps).
-  constexpr double kHueKept = 0.70710678, kPaleKept = 0.3;
   // A median of a hue no skin of the face's has is the backdrop.
-  if (skin_chroma.dot(face_skin_chroma) < kHueKept * skin_chroma.norm() * face_skin_chroma.norm()) return n;
-  const double skin_saturation = skin_chroma.norm() / skin.mean();
+  if (hue_cosine(chroma(face_skin), skin_chroma) < kSkinHueCosine) return n;
+  // Skin-like: of the skin's hue and at least 0.3 of its colourfulness.
+  constexpr double kPaleKept = 0.3;
+  const double skin_colourfulness = colourfulness(skin);
   Eigen::Index kept = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3d rgb = under.row(i).transpose();
-    const Eigen::Vector3d c = chroma(rgb);
-    const double norm = c.norm();
-    if (!(rgb.mean() > 1e-6) || norm / rgb.mean() < kPaleKept * skin_saturation) continue;
-    if (c.dot(skin_chroma) < kHueKept * norm * skin_chroma.norm()) continue;
+    if (!(rgb.mean() > 1e-6) || colourfulness(rgb) < kPaleKept * skin_colourfulness) continue;
+    if (hue_cosine(chroma(rgb), skin_chroma) < kSkinHueCosine) continue;
     if (kept != i) {
       face.row(kept).swap(face.row(i));
       under.row(kept).swap(under.row(i));
@@ -305,21 +345,19 @@ void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band
   const double skin_norm = skin_chroma.norm();
   // Too grey a skin says nothing about which tints are foreign to it.
   if (!(skin_norm > 0.02)) return;
-  // A pixel is kept while its hue is within 45° of the skin's (cheeks are
-  // redder or yellower than the forehead) or while it is nearly grey (the
-  // white of an eye, a shadow, grey hair: up to 0.15 of the skin's chroma),
-  // and fades out as it turns to 90° or grows to 0.35 of the skin's chroma.
-  // A mix of skin and blue backdrop is purple, at about 90°.
-  constexpr double kHueKept = 0.70710678, kGreyKept = 0.15, kGreyGone = 0.35;
+  // A pixel is kept while its hue is the skin's, or while it is nearly grey
+  // (the white of an eye, a shadow, grey hair: up to 0.15 of the skin's
+  // chroma), and fades out as it turns to 90° or grows to 0.35 of the skin's
+  // chroma. A mix of skin and blue backdrop is purple, at about 90°.
+  constexpr double kGreyKept = 0.15, kGreyGone = 0.35;
   for (const cv::Point& p : band) {
     float* px = frame_image.ptr<float>(p.y) + 4 * p.x;
     const Eigen::Vector3d c = chroma(Eigen::Vector3d(px[0], px[1], px[2]));
-    const double norm = c.norm();
-    const double relative = norm / skin_norm;
+    const double relative = c.norm() / skin_norm;
     if (relative <= kGreyKept) continue;
-    const double cosine = c.dot(skin_chroma) / (norm * skin_norm);
-    if (cosine >= kHueKept) continue;
-    const double by_hue = std::clamp(cosine / kHueKept, 0.0, 1.0);
+    const double cosine = hue_cosine(c, skin_chroma);
+    if (cosine >= kSkinHueCosine) continue;
+    const double by_hue = std::clamp(cosine / kSkinHueCosine, 0.0, 1.0);
     const double by_greyness = std::clamp((kGreyGone - relative) / (kGreyGone - kGreyKept), 0.0, 1.0);
     px[3] *= static_cast<float>(std::max(by_hue, by_greyness));
   }
@@ -328,17 +366,14 @@ void fade_foreign_tints(cv::Mat& frame_image, const std::vector<cv::Point>& band
 void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& band, const Eigen::Vector3d& skin) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
   const Eigen::Vector3d skin_chroma = chroma(skin);
-  const double skin_grey = skin.mean();
-  if (!(skin_chroma.norm() > 0.02) || !(skin_grey > 0.05)) return;
-  // Colourfulness as chroma over brightness: a shadow on skin keeps it, a mix
-  // of skin and a grey or blue backdrop loses it.
-  const double skin_saturation = skin_chroma.norm() / skin_grey;
+  const double skin_grey = skin.mean(), skin_norm = skin_chroma.norm();
+  if (!(skin_norm > 0.02) || !(skin_grey > 0.05)) return;
+  const double skin_colourfulness = colourfulness(skin);
   // Fully recoloured at 0.3 of the skin's colourfulness or less, or at a hue
-  // 90° from the skin's; untouched from 0.6 of it, or within 45°. Only
+  // 90° from the skin's; untouched from 0.6 of it, or of the skin's hue. Only
   // colours at least 0.8 of the skin's brightness are recoloured fully, none
   // under 0.6 of it: darker ones are stubble and shadow, features of the face.
-  constexpr double kPaleFull = 0.3, kPaleNone = 0.6, kHueKept = 0.70710678;
-  const double skin_norm = skin_chroma.norm();
+  constexpr double kPaleFull = 0.3, kPaleNone = 0.6;
   for (const cv::Point& p : band) {
     float* px = frame_image.ptr<float>(p.y) + 4 * p.x;
     const Eigen::Vector3d rgb(px[0], px[1], px[2]);
@@ -346,16 +381,16 @@ void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& b
     const double by_brightness = std::clamp((grey / skin_grey - 0.6) / 0.2, 0.0, 1.0);
     if (by_brightness <= 0) continue;
     const Eigen::Vector3d c = chroma(rgb);
-    // Skin itself, most of the band, without roots: colourful enough and
-    // within 45° of the skin's hue.
+    // Skin itself, most of the band, without roots: colourful enough and of
+    // the skin's hue (a cosine of at least kSkinHueCosine, squared).
     const double squared = c.squaredNorm(), along = c.dot(skin_chroma);
-    const double colourful = kPaleNone * grey * skin_saturation;
-    if (squared >= colourful * colourful && along >= 0 && along * along >= 0.5 * squared * skin_norm * skin_norm)
+    const double colourful = kPaleNone * grey * skin_colourfulness;
+    if (squared >= colourful * colourful && along >= 0 &&
+        along * along >= kSkinHueCosine * kSkinHueCosine * squared * skin_norm * skin_norm)
       continue;
-    const double norm = std::sqrt(squared);
-    const double paleness = std::clamp((kPaleNone - norm / grey / skin_saturation) / (kPaleNone - kPaleFull), 0.0, 1.0);
-    const double cosine = norm > 1e-9 ? along / (norm * skin_norm) : 1.0;
-    const double off_hue = std::clamp(1.0 - cosine / kHueKept, 0.0, 1.0);
+    const double paleness =
+        std::clamp((kPaleNone - std::sqrt(squared) / grey / skin_colourfulness) / (kPaleNone - kPaleFull), 0.0, 1.0);
+    const double off_hue = std::clamp(1.0 - hue_cosine(c, skin_chroma) / kSkinHueCosine, 0.0, 1.0);
     const double share = by_brightness * std::max(paleness, off_hue);
     if (share <= 0) continue;
     // The skin's chroma at this pixel's brightness; the brightness is kept.
@@ -366,7 +401,7 @@ void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& b
 }
 
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
-                                   const cv::Mat& keep) {
+                                   const cv::Mat& keep, const std::vector<RowSpan>& rows) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
   if (!keep.empty() && (keep.type() != CV_8U || keep.size() != frame_image.size()))
     throw std::invalid_argument("the kept region must be a CV_8U image of the frame image's size");
@@ -400,15 +435,19 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
                                      ? Eigen::Quaterniond::FromTwoVectors(skin_chroma, skin_to_chroma).toRotationMatrix()
                                      : Eigen::Matrix3d::Identity();
     pale_chroma = (gain_across * turn * across_grey).cast<float>();
-    skin_saturation = static_cast<float>(skin_chroma.norm() / skin_grey);
+    skin_saturation = static_cast<float>(colourfulness(skin));
   }
   const Eigen::Matrix3f linear = colour.linear.cast<float>();
   const Eigen::Vector3f shift = colour.translation.cast<float>();
   const Eigen::Vector3f luma(0.299f, 0.587f, 0.114f);  // BT.601, r g b
-  for (int y = 0; y < frame_image.rows; ++y) {
-    float* px = frame_image.ptr<float>(y);
-    const uint8_t* kept = keep.empty() ? nullptr : keep.ptr<uint8_t>(y);
-    for (int x = 0; x < frame_image.cols; ++x, px += 4) {
+  const bool whole = rows.empty();
+  for (size_t row = 0; row < (whole ? static_cast<size_t>(frame_image.rows) : rows.size()); ++row) {
+    const RowSpan pixels = whole ? RowSpan{static_cast<int>(row), 0, frame_image.cols - 1} : rows[row];
+    if (pixels.y < 0 || pixels.y >= frame_image.rows || pixels.x0 < 0 || pixels.x1 >= frame_image.cols)
+      throw std::invalid_argument("a row span lies outside the frame image");
+    float* px = frame_image.ptr<float>(pixels.y) + 4 * pixels.x0;
+    const uint8_t* kept = keep.empty() ? nullptr : keep.ptr<uint8_t>(pixels.y);
+    for (int x = pixels.x0; x <= pixels.x1; ++x, px += 4) {
       const Eigen::Vector3f c(px[0], px[1], px[2]);
       Eigen::Vector3f v = linear * c + shift;
       if (by_darkness && !(kept && kept[x])) {
@@ -489,35 +528,29 @@ void Compositor::reset() { own_state_.reset(); }
 
 ColourMap Compositor::estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how) {
   const TextureFrame& tf = *target_->texture_frame;
-  // Colours are paired at a coarse scale (about 1/25 of the face): two
-  // different faces agree on where skin, brows and lips are, not on their
-  // fine detail.
-  cv::GaussianBlur(frame_image_, blurred_, cv::Size(0, 0), std::max(0.8, 0.03 * tf.width()));
-  const int r = std::max(0, static_cast<int>(std::lround(0.03 * tf.width() * placement.scale / tf.scale())));
+  // The box's half-width in the frame (set_options).
+  const int r = std::max(0, static_cast<int>(std::lround(kPairingBox * tf.width() * placement.scale / tf.scale())));
+  const int step = std::max(1, r / 2);
+  const float* const image = frame_image_.ptr<float>(0);
   for (size_t s = 0; s < colour_pixels_.size(); ++s) {
     const auto& p = tf.pixels()[colour_pixels_[s]];
+    const Eigen::Index row = static_cast<Eigen::Index>(s);
+    double synth[3] = {0, 0, 0};
+    const int first = synth_tap_start_[s], taps = synth_tap_start_[s + 1] - first;
+    for (int t = first; t < first + taps; ++t) {
+      const float* px = image + synth_taps_[static_cast<size_t>(t)];
+      synth[0] += px[0], synth[1] += px[1], synth[2] += px[2];
+    }
+    for (int k = 0; k < 3; ++k) synth_rgb_(row, k) = taps ? synth[k] / taps : frame_image_.ptr<float>(p.y)[4 * p.x + k];
     const Eigen::Vector2d at = tf.position_at(p, placed_);
     const int xc = static_cast<int>(std::lround(at.x())), yc = static_cast<int>(std::lround(at.y()));
-    double sum[3] = {0, 0, 0};
-    int n = 0;
-    // A 5 × 5 grid over the box stands for the box's mean.
-    const int step = std::max(1, r / 2);
-    for (int yy = std::max(0, yc - r); yy <= std::min(frame.height - 1, yc + r); yy += step) {
-      for (int xx = std::max(0, xc - r); xx <= std::min(frame.width - 1, xc + r); xx += step) {
-        float rgb[3];
-        rgb_at(frame, xx, yy, rgb);
-        sum[0] += rgb[0], sum[1] += rgb[1], sum[2] += rgb[2];
-        ++n;
-      }
-    }
-    const Eigen::Index row = static_cast<Eigen::Index>(s);
-    const float* synth = blurred_.ptr<float>(p.y) + 4 * p.x;
-    for (int k = 0; k < 3; ++k) {
-      synth_rgb_(row, k) = synth[k];
-      under_rgb_(row, k) = n ? sum[k] / (255.0 * n) : synth[k];
-    }
+    float rgb[3];
+    const cv::Rect around(cv::Point(xc - r, yc - r), cv::Point(xc + r + 1, yc + r + 1));
+    const bool seen = mean_rgb_on_grid(frame, around, step, rgb);
+    for (int k = 0; k < 3; ++k) under_rgb_(row, k) = seen ? rgb[k] / 255.0 : synth_rgb_(row, k);
   }
-  const Eigen::Index kept = keep_skin_pairs(synth_rgb_, under_rgb_);
+  // (skin_, the face's median colour, was taken from this frame image.)
+  const Eigen::Index kept = keep_skin_pairs(synth_rgb_, under_rgb_, skin_);
   if (kept == synth_rgb_.rows()) return matched_colour(synth_rgb_, under_rgb_, options_.colour_bounds, how, mapped_rgb_);
   kept_synth_rgb_ = synth_rgb_.topRows(kept);
   kept_under_rgb_ = under_rgb_.topRows(kept);
@@ -618,7 +651,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
       // its face, so it takes only the brightness and colourfulness there.
       state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
     }
-    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_);
+    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_, sampled_rows_);
   }
   state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();

@@ -79,9 +79,11 @@ ColourMap matched_colour(const ColourPairs& face, const ColourPairs& under, cons
 // reaches past the head under it (a turned head's far cheek, a loose fit), and
 // the backdrop there would tint the whole face: a green one turns its paler
 // parts grey-green. Where fewer than half the pairs are like skin, or the
-// median is grey or more than 45° from the hue of the face's own median
+// median is grey or more than 45° from the hue of the face's own skin
 // (then it is the backdrop), all are kept (returns the count of rows).
-Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under);
+// `face_skin` is the face's own skin colour (Compositor: the median of its
+// texture's colour samples).
+Eigen::Index keep_skin_pairs(ColourPairs& face, ColourPairs& under, const Eigen::Vector3d& face_skin);
 
 // Fades out (alpha towards 0) the pixels `band` of a frame image (from
 // texture_to_frame_image) whose colour is of a hue foreign to the face's skin
@@ -159,9 +161,13 @@ struct CompositeState {
 //   where the map takes it, so that grey stays grey: from the skin's
 //   colourfulness, fully at half of it.
 // Pixels where `keep` (CV_8U, the frame image's size; may be empty) is set
-// take the map as it is.
+// take the map as it is. Only the pixels of `rows` are mapped, all where it
+// is empty.
+struct RowSpan {
+  int y, x0, x1;  // pixels x0..x1 of row y
+};
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
-                                   const cv::Mat& keep);
+                                   const cv::Mat& keep, const std::vector<RowSpan>& rows = {});
 
 class Compositor {
  public:
@@ -222,8 +228,11 @@ class Compositor {
   CompositorOptions options_;
   cv::Mat mask_;         // feathered alpha in the texture frame
   cv::Mat frame_image_;  // RGBA float texture in the frame, reused
-  cv::Mat blurred_;      // its low-pass copy, for pairing colours
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
+  std::vector<RowSpan> sampled_rows_;  // each row's span of texture and border pixels: what a render reads
+  // The frame image's float offsets of each colour pixel's box grid, pixel
+  // s's from synth_taps_[synth_tap_start_[s]] to before synth_tap_start_[s + 1].
+  std::vector<int> synth_taps_, synth_tap_start_;
   std::vector<cv::Point> edge_band_;  // texture-frame pixels near the outline (fade_foreign_tints)
   std::vector<cv::Point> cheek_band_;  // its part below the eyes (recolour_backdrop_mix)
   std::vector<int> visible_triangles_;  // triangles the mask shows (not those at its very edge)

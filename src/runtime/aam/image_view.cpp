@@ -100,6 +100,35 @@ void rgb_at(const ImageView& v, int x, int y, float rgb[3]) {
   v.coefficients.rgb_of(*v.y.at_pixel(x, y), *v.cb.at_pixel(x, y), *v.cr.at_pixel(x, y), rgb);
 }
 
+bool mean_rgb_on_grid(const ImageView& v, const cv::Rect& box, int step, float rgb[3]) {
+  if (step < 1) throw std::invalid_argument("a grid's step must be at least 1");
+  // The grid's first point inside the frame, on the grid.
+  const auto first_on_grid = [step](int from, int lo) { return lo <= from ? from : from + (lo - from + step - 1) / step * step; };
+  const int x0 = first_on_grid(box.x, 0), y0 = first_on_grid(box.y, 0);
+  const int x1 = std::min(box.br().x, v.width), y1 = std::min(box.br().y, v.height);
+  if (x0 >= x1 || y0 >= y1) return false;
+  // Sums of bytes, exact.
+  int64_t sum[3] = {0, 0, 0}, n = 0;
+  for (int y = y0; y < y1; y += step) {
+    for (int x = x0; x < x1; x += step, ++n) {
+      if (!v.is_yuv()) {
+        const uint8_t* px = v.data + y * v.stride + static_cast<ptrdiff_t>(x) * v.layout.channels;
+        sum[0] += px[v.layout.r], sum[1] += px[v.layout.g], sum[2] += px[v.layout.b];
+      } else {
+        sum[0] += *v.y.at_pixel(x, y), sum[1] += *v.cb.at_pixel(x, y), sum[2] += *v.cr.at_pixel(x, y);
+      }
+    }
+  }
+  const float mean[3] = {static_cast<float>(static_cast<double>(sum[0]) / n),
+                         static_cast<float>(static_cast<double>(sum[1]) / n),
+                         static_cast<float>(static_cast<double>(sum[2]) / n)};
+  if (v.is_yuv())
+    v.coefficients.rgb_of(mean[0], mean[1], mean[2], rgb);
+  else
+    std::copy(mean, mean + 3, rgb);
+  return true;
+}
+
 namespace {
 
 // shrink_to_bgr by OpenCV's vectorised resize and transform, for luma one

@@ -106,6 +106,12 @@ struct ImageView {
 // chroma sample covering it.
 void rgb_at(const ImageView& view, int x, int y, float rgb[3]);
 
+// The mean colour (r, g, b on [0, 255]) of the pixels of `box` on a grid of
+// `step` from its top left corner, the part of it inside the frame; false
+// (and `rgb` untouched) where none is. On Y'CbCr the components are averaged
+// and converted once: the conversion is affine.
+bool mean_rgb_on_grid(const ImageView& view, const cv::Rect& box, int step, float rgb[3]);
+
 // `roi` of the frame as BGR, averaged over factor × factor blocks (on
 // Y'CbCr the luma is averaged and the chroma taken at each block's centre),
 // into `out` (reallocated only when its size changes).
