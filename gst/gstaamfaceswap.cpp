@@ -114,6 +114,7 @@
 #include "aam/face_swap.h"
 #include "aam/model_io.h"
 #include "aam/swap_setup.h"
+#include "aam/timing.h"
 
 GST_DEBUG_CATEGORY_STATIC (gst_aam_face_swap_debug);
 #define GST_CAT_DEFAULT gst_aam_face_swap_debug
@@ -1371,6 +1372,9 @@ yuv_matrix_of (const GstVideoInfo * info)
   return m;
 }
 
+static void
+prepare_streaming_thread (GstAamFaceSwap * self, GstVideoInfo * info);
+
 /* Picks how frames are read per caps, never per frame: the component
  * offsets, strides and subsampling come from the video info. */
 static gboolean
@@ -1415,7 +1419,41 @@ gst_aam_face_swap_set_info (GstVideoFilter * filter, GstCaps *,
         gst_video_format_to_string (GST_VIDEO_INFO_FORMAT (in_info)),
         st->width, st->height, st->layout.r, st->layout.g, st->layout.b,
         st->layout.channels);
+  prepare_streaming_thread (self, in_info);
   return TRUE;
+}
+
+/* Caps are set on the streaming thread. The first frame's work that OpenCV
+ * sets up per thread (the copy handed to the detector: 2 to 4 ms the first
+ * time, 0.1 ms after) is done here on a blank frame of the caps, so that no
+ * frame waits for it. */
+static void
+prepare_streaming_thread (GstAamFaceSwap * self, GstVideoInfo * info)
+{
+  AamFaceSwapState *st = self->state;
+  if (!st->swapper)
+    return;
+  const gsize size = GST_VIDEO_INFO_SIZE (info);
+  GstBuffer *blank = gst_buffer_new_allocate (NULL, size, NULL);
+  if (!blank)
+    return;
+  gst_buffer_memset (blank, 0, 0, size);
+  GstVideoFrame frame;
+  if (gst_video_frame_map (&frame, info, blank, GST_MAP_READ)) {
+    const auto t0 = std::chrono::steady_clock::now ();
+    try {
+      st->swapper->prepare_thread (st->frame_view (&frame, *st));
+      GST_DEBUG_OBJECT (self, "streaming thread prepared for %dx%d in %.2f ms",
+          GST_VIDEO_INFO_WIDTH (info), GST_VIDEO_INFO_HEIGHT (info),
+          aam::ms_since (t0));
+    } catch (const std::exception & e) {
+      /* Nothing lost: the first frame does it instead. */
+      GST_DEBUG_OBJECT (self, "could not prepare the streaming thread: %s",
+          e.what ());
+    }
+    gst_video_frame_unmap (&frame);
+  }
+  gst_buffer_unref (blank);
 }
 
 static gboolean

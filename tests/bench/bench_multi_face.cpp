@@ -61,6 +61,9 @@ int main() {
     SwapOptions o;
     o.background_detection = true;
     FaceSwapper swapper(generic, {franck, cap12}, o);
+    // As the element does when caps are set (FaceSwapper::prepare_thread).
+    const cv::Mat first = tiled(data, 0, tiles);
+    swapper.prepare_thread(ImageView::packed(first, PixelLayout::bgr()));
     std::vector<double> total, detect, track, composite;
     int frames_with_all = 0;
     for (int i = 0; i < 300; ++i) {
@@ -95,6 +98,7 @@ int main() {
       o.background_detection = true;
       if (pass == 1) o.conceal = ConcealMode::Blur;
       FaceSwapper swapper(generic, {franck, cap12}, o);
+      if (c.frames > 0) swapper.prepare_thread(ImageView::packed(c.frame(0).image, PixelLayout::bgr()));
       auto next = std::chrono::steady_clock::now();
       const CompositionScore s = score_composition(c, swapper, [&](int, const ComposedFrame&, const std::vector<FaceReport>&, bool) {
         wait = std::max(wait, swapper.timings().detect_ms);

@@ -460,3 +460,35 @@ TEST(DetectionFeed, WaitUntilIdleWaitsForTheDetectionInProgress) {
   ASSERT_TRUE(here.take(found));
   EXPECT_EQ(found.frame_index, 3);
 }
+
+// Readying a thread for frames of a format (the element, when caps are set)
+// reads the frame and leaves it as it is, detects nothing and leaves no
+// detection to take; frames submitted after are detected as before.
+TEST(DetectionFeed, PreparingAThreadDetectsNothing) {
+  for (bool background : {true, false}) {
+    auto known = std::make_unique<KnownFaceDetector>();
+    KnownFaceDetector& det = *known;
+    det.boxes = {{40, 30, 50, 50}};
+    DetectionFeed feed(std::move(known), background);
+    std::vector<uint8_t> i420(641 * 479 + 2 * 321 * 240, 77);
+    const ComponentView y{i420.data(), 1, 641, 0, 0}, cb{i420.data() + 641 * 479, 1, 321, 1, 1},
+        cr{i420.data() + 641 * 479 + 321 * 240, 1, 321, 1, 1};
+    const ImageView yuv = ImageView::ycbcr(641, 479, y, cb, cr, YuvCoefficients(YuvMatrix::bt601()));
+    const std::vector<uint8_t> before = i420;
+    feed.prepare_thread(yuv);
+    cv::Mat packed(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+    const cv::Mat packed_before = packed.clone();
+    feed.prepare_thread(ImageView::packed(packed, PixelLayout::bgr()));
+    EXPECT_EQ(i420, before);
+    EXPECT_EQ(cv::norm(packed, packed_before, cv::NORM_INF), 0.0);
+    feed.wait_until_idle();
+    Detections found;
+    EXPECT_FALSE(feed.take(found)) << "background " << background;
+    EXPECT_EQ(det.calls, 0);
+    feed.submit(packed, PixelLayout::bgr(), 5);
+    feed.wait_until_idle();
+    ASSERT_TRUE(feed.take(found));
+    EXPECT_EQ(found.frame_index, 5);
+    EXPECT_EQ(det.calls, 1);
+  }
+}

@@ -105,16 +105,41 @@ void DetectionFeed::wait_until_idle() const {
   done_.wait(lock, [this] { return !busy_; });
 }
 
+namespace {
+
+// A frame shrunk by `factor` for the detector, into `out` (packed frames via `scratch`).
+void shrink_for_detection(const ImageView& frame, int factor, cv::Mat& out, cv::Mat& scratch) {
+  if (frame.is_yuv())
+    shrink_to_bgr(frame, frame.bounds(), factor, out);
+  else
+    shrink_to_bgr(frame.packed_mat(), frame.layout, factor, out, scratch);
+}
+
+int detection_factor(const ImageView& frame) { return std::max(1, frame.width / kDetectionInputWidth); }
+
+}  // namespace
+
+void DetectionFeed::prepare_thread(const ImageView& frame) {
+  // Into the buffers a submit fills, which the first one then finds
+  // allocated, unless a detection is reading them.
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (busy_) {
+      cv::Mat shrunk, scratch;
+      shrink_for_detection(frame, detection_factor(frame), shrunk, scratch);
+      return;
+    }
+  }
+  shrink_for_detection(frame, detection_factor(frame), input_, scratch_);
+}
+
 void DetectionFeed::submit(const ImageView& frame, int64_t index) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (busy_) return;
   }
-  input_factor_ = std::max(1, frame.width / kDetectionInputWidth);
-  if (frame.is_yuv())
-    shrink_to_bgr(frame, frame.bounds(), input_factor_, input_);
-  else
-    shrink_to_bgr(frame.packed_mat(), frame.layout, input_factor_, input_, scratch_);
+  input_factor_ = detection_factor(frame);
+  shrink_for_detection(frame, input_factor_, input_, scratch_);
   input_index_ = index;
   if (!background_) {
     detect_now(false);

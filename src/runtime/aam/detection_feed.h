@@ -49,6 +49,13 @@ class DetectionFeed {
   void submit(const cv::Mat& frame, const PixelLayout& layout, int64_t index) {
     submit(ImageView::packed(frame, layout), index);
   }
+  // Shrinks `frame` as submit() would, and detects nothing: OpenCV sets up
+  // its parallel loops for each thread and each function at its first use,
+  // and the copy's buffers are new, so the first shrink on a thread takes 1.5
+  // to 4 ms (a 720x576 frame, 2 cores) against 0.1 after. Called on the
+  // thread that will submit frames, before the first one (the element: when
+  // caps are set, on the streaming thread), no frame waits for it.
+  void prepare_thread(const ImageView& frame);
   // Takes the newest finished detection, if one finished since the last
   // call: true and `out` filled. Never waits.
   bool take(Detections& out);

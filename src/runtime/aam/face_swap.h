@@ -160,6 +160,12 @@ class FaceSwapper {
 
   // Forget every face (seek, flush, new frame size).
   void reset();
+  // Does once, on the calling thread, the work on a frame of this format and
+  // size whose first run on a thread is slow (OpenCV's setup, 2 to 4 ms),
+  // and leaves `frame` as it is: called where the format becomes known on
+  // the thread that will process the frames (the element's set_info), so
+  // that the first frame does not wait for it. Optional.
+  void prepare_thread(const ImageView& frame) { tracker_.prepare_thread(frame); }
 
   // Processes one frame in place, of any format (ImageView: packed RGB, or
   // Y'CbCr planar, semi-planar or packed, subsampled or not): the tracker

@@ -93,6 +93,8 @@ class MultiFaceTracker {
 
   // Forgets every face (after a seek, a flush or a change of frame size).
   void reset();
+  // Readies the calling thread for frames like `frame` (DetectionFeed::prepare_thread).
+  void prepare_thread(const ImageView& frame) { feed_.prepare_thread(frame); }
   void set_compute_appearance(bool on) { compute_appearance_ = on; }
   void set_options(const MultiFaceTrackerOptions& options);
   const MultiFaceTrackerOptions& options() const { return options_; }
