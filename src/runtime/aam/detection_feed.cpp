@@ -167,13 +167,19 @@ void DetectionFeed::detect_now(bool background) {
   found.ms = ms_since(t0);
   for (cv::Rect& b : found.boxes)
     b = cv::Rect(b.x * input_factor_, b.y * input_factor_, b.width * input_factor_, b.height * input_factor_);
-  std::lock_guard<std::mutex> lock(mutex_);
-  busy_ = false;
+  {
+    // Held as briefly as can be: the streaming thread takes this lock for
+    // every frame, and this thread, ten steps nicer, may be descheduled
+    // while it holds it (so the waiters are woken after it is let go).
+    std::lock_guard<std::mutex> lock(mutex_);
+    busy_ = false;
+    if (!background || input_generation_ == generation_) {  // else discarded meanwhile
+      result_ = std::move(found);
+      ready_ = true;
+      if (!error.empty()) error_ = error;
+    }
+  }
   done_.notify_all();
-  if (background && input_generation_ != generation_) return;  // discarded meanwhile
-  result_ = std::move(found);
-  ready_ = true;
-  if (!error.empty()) error_ = error;
 }
 
 void DetectionFeed::run() {
