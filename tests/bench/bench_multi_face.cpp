@@ -15,6 +15,10 @@
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
+#ifdef __linux__
+#include <sys/resource.h>
+#endif
+
 #include "aam/face_swap.h"
 #include "aam/statistics.h"
 #include "compositions.h"
@@ -45,6 +49,21 @@ cv::Mat tiled(const std::string& data, int i, int tiles) {
   return out;
 }
 
+// How often the calling thread was switched off its core so far:
+// voluntarily (it blocked, e.g. on a lock) and involuntarily (preempted).
+struct ContextSwitches {
+  long voluntary = 0, involuntary = 0;
+};
+
+ContextSwitches context_switches() {
+  ContextSwitches c;
+#ifdef __linux__
+  rusage u{};
+  if (getrusage(RUSAGE_THREAD, &u) == 0) c = {u.ru_nvcsw, u.ru_nivcsw};
+#endif
+  return c;
+}
+
 }  // namespace
 
 int main() {
@@ -66,11 +85,24 @@ int main() {
     swapper.prepare_thread(ImageView::packed(first, PixelLayout::bgr()));
     std::vector<double> total, detect, track, composite;
     int frames_with_all = 0;
+    // Frames that blocked (waited on a lock) or were preempted, and of the
+    // frames whose detection hand-over took over 1 ms, those that did either.
+    int blocked = 0, preempted = 0, long_waits = 0, long_blocked = 0, long_preempted = 0;
     for (int i = 0; i < 300; ++i) {
       cv::Mat frame = tiled(data, i, tiles);
+      const ContextSwitches before = context_switches();
       swapper.process(frame, PixelLayout::bgr());
+      const ContextSwitches after = context_switches();
       const SwapTimings& t = swapper.timings();
       detect.push_back(t.detect_ms);
+      const bool did_block = after.voluntary > before.voluntary, was_preempted = after.involuntary > before.involuntary;
+      blocked += did_block;
+      preempted += was_preempted;
+      if (t.detect_ms > 1.0) {
+        ++long_waits;
+        long_blocked += did_block;
+        long_preempted += was_preempted;
+      }
       // Paced a little, so that the detector thread (on the other core)
       // keeps up as it would with a camera.
       std::this_thread::sleep_for(std::chrono::milliseconds(8));
@@ -86,6 +118,8 @@ int main() {
                 "transfer+compositing %.3f; per further face %.3f ms; detection wait max %.3f ms (p99 %.3f)\n",
                 tiles, frames_with_all, median, percentile(total, 95), percentile(track, 50), percentile(composite, 50),
                 tiles > 1 ? (median - one_face) / (tiles - 1) : 0.0, percentile(detect, 100), percentile(detect, 99));
+    std::printf("            frames that blocked %d, were preempted %d; hand-overs over 1 ms %d (blocked %d, preempted %d)\n",
+                blocked, preempted, long_waits, long_blocked, long_preempted);
   }
 
   std::printf("\nCompositions played at 25 fps, detection in the background (as from a camera)\n");

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #ifdef __linux__
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -420,6 +421,47 @@ TEST(DetectionFeed, TheBackgroundDetectorYieldsToTheStreamingThread) {
     else
       EXPECT_EQ(seen.niceness, ours);
   }
+}
+
+// A background detection runs on another core than the thread that handed
+// the frame over, where there is one: woken by it, Linux may queue the
+// detector on that very core and give it a whole tick of it (4 ms) while
+// another core idles. Only for the detection: handed over from the other
+// core next, the detector runs on the first one again.
+TEST(DetectionFeed, TheBackgroundDetectorKeepsOffTheSubmittersCore) {
+  struct CoreDetector : KnownFaceDetector {
+    std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override {
+      core = sched_getcpu();
+      return KnownFaceDetector::detect(frame, layout);
+    }
+    std::atomic<int> core{-1};
+  };
+  cpu_set_t allowed;
+  ASSERT_EQ(sched_getaffinity(0, sizeof allowed, &allowed), 0);
+  std::vector<int> cores;
+  for (int c = 0; c < CPU_SETSIZE && cores.size() < 2; ++c)
+    if (CPU_ISSET(c, &allowed)) cores.push_back(c);
+  if (cores.size() < 2) GTEST_SKIP() << "this test needs two cores to run on";
+
+  auto detector = std::make_unique<CoreDetector>();
+  CoreDetector& seen = *detector;
+  DetectionFeed feed(std::move(detector), true);  // its thread may use every core
+  const cv::Mat frame(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+  for (int round = 0; round < 2; ++round) {
+    for (int core : cores) {
+      cpu_set_t only;
+      CPU_ZERO(&only);
+      CPU_SET(core, &only);
+      ASSERT_EQ(sched_setaffinity(0, sizeof only, &only), 0);
+      ASSERT_EQ(sched_getcpu(), core);
+      seen.core = -1;
+      feed.submit(frame, PixelLayout::bgr(), 1);
+      feed.wait_until_idle();
+      EXPECT_NE(seen.core, -1);
+      EXPECT_NE(seen.core, core) << "the detector ran on the core of the thread that handed the frame over";
+    }
+  }
+  ASSERT_EQ(sched_setaffinity(0, sizeof allowed, &allowed), 0);
 }
 #endif
 

@@ -8,6 +8,7 @@
 #include "aam/timing.h"
 
 #ifdef __linux__
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -42,6 +43,58 @@ void lower_this_threads_priority(int steps) {
   (void)steps;
 #endif
 }
+
+// The core the calling thread runs on, -1 if unknown.
+int current_core() {
+#ifdef __linux__
+  return sched_getcpu();
+#else
+  return -1;
+#endif
+}
+
+// Keeps the calling thread off one core while it lives, if it may run on
+// another: its affinity without that core, then back to what it was.
+//
+// Why: Linux places a woken thread on the core of the thread that woke it
+// when it cannot tell which cores share a cache (virtual machines show none),
+// even with another core idle. Woken by the streaming thread's hand-over, the
+// detector's thread then queued behind it and, under EEVDF, took that core
+// for a whole scheduler tick (4 ms at 250 Hz) as soon as the streaming
+// thread's slice ran out, however much nicer it was (nice 10 and SCHED_IDLE
+// alike; traced with `perf sched`, bench_multi_face): every tenth frame or so
+// took 4 ms longer while the other core idled. Off that core, the detection
+// moves to another at its first instruction (about 0.04 ms of the streaming
+// thread's core, the kernel's migration thread included), and the scheduler
+// cannot move it back while it runs.
+class AwayFromCore {
+ public:
+  explicit AwayFromCore(int core) {
+#ifdef __linux__
+    if (core < 0 || core >= CPU_SETSIZE) return;
+    if (sched_getaffinity(0, sizeof allowed_, &allowed_) != 0 || !CPU_ISSET(core, &allowed_) || CPU_COUNT(&allowed_) < 2)
+      return;
+    cpu_set_t others = allowed_;
+    CPU_CLR(core, &others);
+    restricted_ = sched_setaffinity(0, sizeof others, &others) == 0;
+#else
+    (void)core;
+#endif
+  }
+  ~AwayFromCore() {
+#ifdef __linux__
+    if (restricted_) sched_setaffinity(0, sizeof allowed_, &allowed_);
+#endif
+  }
+  AwayFromCore(const AwayFromCore&) = delete;
+  AwayFromCore& operator=(const AwayFromCore&) = delete;
+
+ private:
+#ifdef __linux__
+  cpu_set_t allowed_{};
+#endif
+  bool restricted_ = false;
+};
 
 }  // namespace
 
@@ -149,6 +202,7 @@ void DetectionFeed::submit(const ImageView& frame, int64_t index) {
     std::lock_guard<std::mutex> lock(mutex_);
     busy_ = true;
     input_generation_ = generation_;
+    submitter_core_ = current_core();
   }
   wake_.notify_all();
 }
@@ -188,8 +242,12 @@ void DetectionFeed::run() {
   for (;;) {
     wake_.wait(lock, [this] { return stopping_ || busy_; });
     if (stopping_) return;
+    const int submitter_core = submitter_core_;
     lock.unlock();
-    detect_now(true);
+    {
+      const AwayFromCore away(submitter_core);
+      detect_now(true);
+    }
     lock.lock();
   }
 }
