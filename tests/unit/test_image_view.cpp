@@ -12,6 +12,7 @@
 #include "aam/image_view.h"
 #include "aam/transfer.h"
 #include "aam/warp.h"
+#include "aam/working_image.h"
 #include "test_support.h"
 
 using namespace aam;
@@ -95,6 +96,39 @@ TEST(ImageView, GreyIsTheLumaPlane) {
   shrink_to_grey(grey, layout, cv::Rect(0, 0, 8, 4), 1, shrunk);
   for (int r = 0; r < 4; ++r)
     for (int x = 0; x < 8; ++x) ASSERT_EQ(shrunk.at<uint8_t>(r, x), yuy2[16 * r + 2 * x]);
+}
+
+// The tracker's grey image of packed RGB pixels is each block's mean of
+// grey_level, whatever the byte order: the element's packed layouts (each
+// compiled on its own) and one no format has (the general loop), over a
+// region at odd offsets, at the shrink factors tracking uses.
+TEST(ShrinkToGrey, IsTheBlockMeanOfTheGreyLevelInEveryByteOrder) {
+  const PixelLayout layouts[] = {{3, 2, 1, 0}, {3, 0, 1, 2}, {4, 2, 1, 0}, {4, 0, 1, 2},
+                                 {4, 1, 2, 3}, {4, 3, 2, 1}, {4, 2, 0, 3}};
+  cv::RNG rng(7);
+  for (const PixelLayout& layout : layouts) {
+    cv::Mat image(37, 53, CV_8UC(layout.channels));
+    rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+    const cv::Rect roi(3, 5, 47, 29);
+    for (int factor : {1, 2, 3}) {
+      cv::Mat grey;
+      shrink_to_grey(image, layout, roi, factor, grey);
+      ASSERT_EQ(grey.size(), cv::Size(roi.width / factor, roi.height / factor));
+      for (int y = 0; y < grey.rows; ++y)
+        for (int x = 0; x < grey.cols; ++x) {
+          int sum = 0;
+          for (int dy = 0; dy < factor; ++dy)
+            for (int dx = 0; dx < factor; ++dx) {
+              const uint8_t* px = image.ptr<uint8_t>(roi.y + y * factor + dy) + (roi.x + x * factor + dx) * layout.channels;
+              sum += grey_level(px[layout.r], px[layout.g], px[layout.b]);
+            }
+          const int area = factor * factor;
+          ASSERT_EQ(grey.at<uint8_t>(y, x), (sum + area / 2) / area)
+              << "layout " << layout.channels << "/" << layout.r << layout.g << layout.b << ", factor " << factor
+              << ", at (" << x << ", " << y << ")";
+        }
+    }
+  }
 }
 
 // A chroma sample is blended with the patch averaged over the four pixels it

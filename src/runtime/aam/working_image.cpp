@@ -24,6 +24,14 @@ void shrink(cv::Rect roi, int factor, cv::Mat& out, const GreyOfRow& grey_row) {
     return;
   }
   out.create(h, w, CV_8UC1);
+  if (factor == 1) {  // no blocks to sum: the grey levels themselves
+    for (int y = 0; y < h; ++y) {
+      const auto grey = grey_row(roi.y + y);
+      uint8_t* dst = out.ptr<uint8_t>(y);
+      for (int x = 0; x < w; ++x) dst[x] = static_cast<uint8_t>(grey(roi.x + x));
+    }
+    return;
+  }
   const int area = factor * factor, span = w * factor;
   // Each block row's pixels summed down its rows first, column by column
   // (a loop the compiler vectorises), then across each block: the same
@@ -44,6 +52,52 @@ void shrink(cv::Rect roi, int factor, cv::Mat& out, const GreyOfRow& grey_row) {
       dst[x] = static_cast<uint8_t>((block + area / 2) / area);
     }
   }
+}
+
+// shrink() of packed pixels of C bytes with red, green and blue at R, G and
+// B: known at compile time, the grey level of a row vectorises.
+template <int C, int R, int G, int B>
+inline void grey_levels(const uint8_t* px, int n, uint8_t* out) {
+  for (int i = 0; i < n; ++i, px += C) out[i] = static_cast<uint8_t>(grey_level(px[R], px[G], px[B]));
+}
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define AAM_WITH_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
+#else
+#define AAM_WITH_AVX2_CLONE
+#endif
+AAM_WITH_AVX2_CLONE void grey_levels_bgr(const uint8_t* px, int n, uint8_t* out) { grey_levels<3, 2, 1, 0>(px, n, out); }
+AAM_WITH_AVX2_CLONE void grey_levels_rgb(const uint8_t* px, int n, uint8_t* out) { grey_levels<3, 0, 1, 2>(px, n, out); }
+AAM_WITH_AVX2_CLONE void grey_levels_bgrx(const uint8_t* px, int n, uint8_t* out) { grey_levels<4, 2, 1, 0>(px, n, out); }
+AAM_WITH_AVX2_CLONE void grey_levels_rgbx(const uint8_t* px, int n, uint8_t* out) { grey_levels<4, 0, 1, 2>(px, n, out); }
+AAM_WITH_AVX2_CLONE void grey_levels_xrgb(const uint8_t* px, int n, uint8_t* out) { grey_levels<4, 1, 2, 3>(px, n, out); }
+AAM_WITH_AVX2_CLONE void grey_levels_xbgr(const uint8_t* px, int n, uint8_t* out) { grey_levels<4, 3, 2, 1>(px, n, out); }
+
+using GreyLevels = void (*)(const uint8_t*, int, uint8_t*);
+
+void shrink_packed(const cv::Mat& colour, int c, GreyLevels levels_of, cv::Rect roi, int factor, cv::Mat& out) {
+  // Each row's grey levels into a buffer first, in a loop of their own.
+  thread_local std::vector<uint8_t> levels;
+  levels.resize(static_cast<size_t>(roi.width));
+  uint8_t* const row_grey = levels.data();
+  shrink(roi, factor, out, [&](int y) {
+    levels_of(colour.ptr<uint8_t>(y) + static_cast<size_t>(roi.x) * c, roi.width, row_grey);
+    return [row_grey, x0 = roi.x](int x) { return static_cast<int>(row_grey[x - x0]); };
+  });
+}
+
+// The packed layouts of the element's RGB formats, each in one instantiation
+// of shrink_packed; false for any other.
+bool shrink_known_packed(const cv::Mat& colour, const PixelLayout& l, cv::Rect roi, int factor, cv::Mat& out) {
+  const auto is = [&](int c, int r, int g, int b) { return l.channels == c && l.r == r && l.g == g && l.b == b; };
+  if (is(3, 2, 1, 0)) shrink_packed(colour, 3, grey_levels_bgr, roi, factor, out);
+  else if (is(3, 0, 1, 2)) shrink_packed(colour, 3, grey_levels_rgb, roi, factor, out);
+  else if (is(4, 2, 1, 0)) shrink_packed(colour, 4, grey_levels_bgrx, roi, factor, out);
+  else if (is(4, 0, 1, 2)) shrink_packed(colour, 4, grey_levels_rgbx, roi, factor, out);
+  else if (is(4, 1, 2, 3)) shrink_packed(colour, 4, grey_levels_xrgb, roi, factor, out);
+  else if (is(4, 3, 2, 1)) shrink_packed(colour, 4, grey_levels_xbgr, roi, factor, out);
+  else return false;
+  return true;
 }
 
 }  // namespace
@@ -68,6 +122,7 @@ void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect r
     });
     return;
   }
+  if (shrink_known_packed(colour, layout, roi, std::max(1, factor), out)) return;
   shrink(roi, std::max(1, factor), out, [&](int y) {
     const uint8_t* row = colour.ptr<uint8_t>(y);
     return [row, c, &layout](int x) {
