@@ -3,15 +3,11 @@
 #include <cmath>
 #include <stdexcept>
 
-// The two products are also compiled for AVX2, chosen at load time where the
-// processor has it (GCC's function multi-versioning): eight 16-bit values
-// widened and converted a step instead of four, which makes them faster than
-// the float products even when the matrix is in the cache.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define AAM_WITH_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
-#else
-#define AAM_WITH_AVX2_CLONE
-#endif
+#include "aam/simd_clones.h"
+
+// The two products are also compiled for AVX2 (AAM_WITH_AVX2_CLONE): eight
+// 16-bit values widened and converted a step instead of four, which makes
+// them faster than the float products even when the matrix is in the cache.
 
 namespace aam {
 

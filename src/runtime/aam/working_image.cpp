@@ -1,5 +1,7 @@
 #include "aam/working_image.h"
 
+#include "aam/simd_clones.h"
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -61,11 +63,8 @@ inline void grey_levels(const uint8_t* px, int n, uint8_t* out) {
   for (int i = 0; i < n; ++i, px += C) out[i] = static_cast<uint8_t>(grey_level(px[R], px[G], px[B]));
 }
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define AAM_WITH_AVX2_CLONE __attribute__((target_clones("avx2", "default")))
-#else
-#define AAM_WITH_AVX2_CLONE
-#endif
+// Compiled also for AVX2, whose byte shuffles take three-byte pixels apart
+// (0.2 -> 0.06 ms for a 320x380 region of BGR at factor 3).
 AAM_WITH_AVX2_CLONE void grey_levels_bgr(const uint8_t* px, int n, uint8_t* out) { grey_levels<3, 2, 1, 0>(px, n, out); }
 AAM_WITH_AVX2_CLONE void grey_levels_rgb(const uint8_t* px, int n, uint8_t* out) { grey_levels<3, 0, 1, 2>(px, n, out); }
 AAM_WITH_AVX2_CLONE void grey_levels_bgrx(const uint8_t* px, int n, uint8_t* out) { grey_levels<4, 2, 1, 0>(px, n, out); }
