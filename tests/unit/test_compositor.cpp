@@ -556,6 +556,11 @@ TEST(PaleHues, ColoursPalerThanTheSkinDoNotTurnPastGrey) {
     }
   for (int k = 0; k < 4; ++k) EXPECT_EQ(two_rows.at<cv::Vec4f>(1, 0)[k], before.at<cv::Vec4f>(1, 0)[k]);
   EXPECT_THROW(map_colours_keeping_dark_hues(two_rows, map, skin, cv::Mat(), {{2, 0, 1}}), std::invalid_argument);
+  // A bad span after a good one: refused before anything is mapped.
+  const cv::Mat mapped_once = two_rows.clone();
+  EXPECT_THROW(map_colours_keeping_dark_hues(two_rows, map, skin, cv::Mat(), {{0, 0, 2}, {1, 0, 3}}),
+               std::invalid_argument);
+  EXPECT_EQ(cv::norm(two_rows, mapped_once, cv::NORM_INF), 0.0) << "pixels were mapped before the bad span was found";
 }
 
 // What lies under a pasted face that reaches past the head (a green backdrop)

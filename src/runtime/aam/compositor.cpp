@@ -409,6 +409,10 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
   if (!keep.empty() && (keep.type() != CV_8U || keep.size() != frame_image.size()))
     throw std::invalid_argument("the kept region must be a CV_8U image of the frame image's size");
+  // All checked before any is mapped, so that a bad span leaves the image as it was.
+  for (const RowSpan& r : rows)
+    if (r.y < 0 || r.y >= frame_image.rows || r.x0 < 0 || r.x1 >= frame_image.cols)
+      throw std::invalid_argument("a row span lies outside the frame image");
   // Where the skin goes, channel by channel: the gains that take a dark
   // feature with it, keeping its own hue. (The map's shift, the same for
   // every colour, takes a dark grey below black in one channel before the
@@ -447,8 +451,6 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
   const bool whole = rows.empty();
   for (size_t row = 0; row < (whole ? static_cast<size_t>(frame_image.rows) : rows.size()); ++row) {
     const RowSpan pixels = whole ? RowSpan{static_cast<int>(row), 0, frame_image.cols - 1} : rows[row];
-    if (pixels.y < 0 || pixels.y >= frame_image.rows || pixels.x0 < 0 || pixels.x1 >= frame_image.cols)
-      throw std::invalid_argument("a row span lies outside the frame image");
     float* px = frame_image.ptr<float>(pixels.y) + 4 * pixels.x0;
     const uint8_t* kept = keep.empty() ? nullptr : keep.ptr<uint8_t>(pixels.y);
     for (int x = pixels.x0; x <= pixels.x1; ++x, px += 4) {

@@ -107,17 +107,21 @@ bool mean_rgb_on_grid(const ImageView& v, const cv::Rect& box, int step, float r
   const int x0 = first_on_grid(box.x, 0), y0 = first_on_grid(box.y, 0);
   const int x1 = std::min(box.br().x, v.width), y1 = std::min(box.br().y, v.height);
   if (x0 >= x1 || y0 >= y1) return false;
-  // Sums of bytes, exact.
+  // Sums of bytes, exact; one loop for each kind of frame, chosen once.
   int64_t sum[3] = {0, 0, 0}, n = 0;
-  for (int y = y0; y < y1; y += step) {
-    for (int x = x0; x < x1; x += step, ++n) {
-      if (!v.is_yuv()) {
-        const uint8_t* px = v.data + y * v.stride + static_cast<ptrdiff_t>(x) * v.layout.channels;
-        sum[0] += px[v.layout.r], sum[1] += px[v.layout.g], sum[2] += px[v.layout.b];
-      } else {
-        sum[0] += *v.y.at_pixel(x, y), sum[1] += *v.cb.at_pixel(x, y), sum[2] += *v.cr.at_pixel(x, y);
+  if (!v.is_yuv()) {
+    const int c = v.layout.channels, r = v.layout.r, g = v.layout.g, b = v.layout.b;
+    for (int y = y0; y < y1; y += step) {
+      const uint8_t* row = v.data + y * v.stride;
+      for (int x = x0; x < x1; x += step, ++n) {
+        const uint8_t* px = row + static_cast<ptrdiff_t>(x) * c;
+        sum[0] += px[r], sum[1] += px[g], sum[2] += px[b];
       }
     }
+  } else {
+    for (int y = y0; y < y1; y += step)
+      for (int x = x0; x < x1; x += step, ++n)
+        sum[0] += *v.y.at_pixel(x, y), sum[1] += *v.cb.at_pixel(x, y), sum[2] += *v.cr.at_pixel(x, y);
   }
   const float mean[3] = {static_cast<float>(static_cast<double>(sum[0]) / n),
                          static_cast<float>(static_cast<double>(sum[1]) / n),
