@@ -100,11 +100,12 @@ TEST(ImageView, GreyIsTheLumaPlane) {
 
 // The tracker's grey image of packed RGB pixels is each block's mean of
 // grey_level, whatever the byte order: the element's packed layouts (each
-// compiled on its own) and one no format has (the general loop), over a
-// region at odd offsets, at the shrink factors tracking uses.
+// compiled on its own), one no format has (the general loop) and grey bytes
+// (luma; halved by a loop of its own), over a region at odd offsets, at the
+// shrink factors tracking uses.
 TEST(ShrinkToGrey, IsTheBlockMeanOfTheGreyLevelInEveryByteOrder) {
   const PixelLayout layouts[] = {{3, 2, 1, 0}, {3, 0, 1, 2}, {4, 2, 1, 0}, {4, 0, 1, 2},
-                                 {4, 1, 2, 3}, {4, 3, 2, 1}, {4, 2, 0, 3}};
+                                 {4, 1, 2, 3}, {4, 3, 2, 1}, {4, 2, 0, 3}, PixelLayout::grey()};
   cv::RNG rng(7);
   for (const PixelLayout& layout : layouts) {
     cv::Mat image(37, 53, CV_8UC(layout.channels));

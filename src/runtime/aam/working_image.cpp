@@ -85,6 +85,25 @@ void shrink_packed(const cv::Mat& colour, int c, GreyLevels levels_of, cv::Rect 
   });
 }
 
+// shrink() of one grey byte a pixel by 2, the tracker's usual factor on
+// luma: each 2 x 2 block's rounded mean, the same bytes, in a loop the
+// compiler vectorises (also for AVX2).
+AAM_WITH_AVX2_CLONE void halve_grey(const cv::Mat& grey, cv::Rect roi, cv::Mat& out) {
+  const int w = roi.width / 2, h = roi.height / 2;
+  if (w < 1 || h < 1) {
+    out.release();
+    return;
+  }
+  out.create(h, w, CV_8UC1);
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* r0 = grey.ptr<uint8_t>(roi.y + 2 * y) + roi.x;
+    const uint8_t* r1 = grey.ptr<uint8_t>(roi.y + 2 * y + 1) + roi.x;
+    uint8_t* dst = out.ptr<uint8_t>(y);
+    for (int x = 0; x < w; ++x)
+      dst[x] = static_cast<uint8_t>((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
+  }
+}
+
 // The packed layouts of the element's RGB formats, each in one instantiation
 // of shrink_packed; false for any other.
 bool shrink_known_packed(const cv::Mat& colour, const PixelLayout& l, cv::Rect roi, int factor, cv::Mat& out) {
@@ -106,6 +125,10 @@ void shrink_to_grey(const cv::Mat& colour, const PixelLayout& layout, cv::Rect r
     throw std::invalid_argument("shrink_to_grey: image does not match its pixel layout");
   roi &= cv::Rect(0, 0, colour.cols, colour.rows);
   const int c = layout.channels;
+  if (c == 1 && factor == 2) {
+    halve_grey(colour, roi, out);
+    return;
+  }
   if (c == 1) {  // already grey: grey_level(v, v, v) == v
     shrink(roi, std::max(1, factor), out, [&](int y) {
       const uint8_t* row = colour.ptr<uint8_t>(y);
