@@ -111,7 +111,7 @@ TEST(ShrinkToGrey, IsTheBlockMeanOfTheGreyLevelInEveryByteOrder) {
     cv::Mat image(37, 53, CV_8UC(layout.channels));
     rng.fill(image, cv::RNG::UNIFORM, 0, 256);
     const cv::Rect roi(3, 5, 47, 29);
-    for (int factor : {1, 2, 3}) {
+    for (int factor : {1, 2, 3, 4, 5}) {
       cv::Mat grey;
       shrink_to_grey(image, layout, roi, factor, grey);
       ASSERT_EQ(grey.size(), cv::Size(roi.width / factor, roi.height / factor));
