@@ -79,48 +79,15 @@ void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv:
 
 namespace {
 
-// A component's value at (x, y) in its own sample grid, bilinearly.
-inline float bilinear_sample(const ComponentView& c, float x, float y, int w, int h) {
-  const BilinearTap b = bilinear_tap(x, y, w, h);
-  const float v00 = *c.sample(b.x0, b.y0), v01 = *c.sample(b.x1, b.y0);
-  const float v10 = *c.sample(b.x0, b.y1), v11 = *c.sample(b.x1, b.y1);
-  return (1 - b.fy) * ((1 - b.fx) * v00 + b.fx * v01) + b.fy * ((1 - b.fx) * v10 + b.fx * v11);
-}
-
-}  // namespace
-
-void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture) {
-  if (!view.is_yuv()) {
-    sample_rgb(texture_frame, shape, view.packed_mat(), view.layout, texture);
-    return;
-  }
-  const int xs = view.cb.x_shift, ys = view.cb.y_shift;
-  const int cw = (view.width + (1 << xs) - 1) >> xs, ch = (view.height + (1 << ys) - 1) >> ys;
-  const float sx = 1.0f / static_cast<float>(1 << xs), sy = 1.0f / static_cast<float>(1 << ys);
-  const float inv = 1.0f / 255.0f;
-  for (const auto& p : texture_frame.pixels()) {
-    const Eigen::Vector2d at = texture_frame.position_at(p, shape);
-    const float x = static_cast<float>(at.x()), y = static_cast<float>(at.y());
-    // A chroma sample's centre is at the centre of the pixels it covers.
-    const float luma = bilinear_sample(view.y, x, y, view.width, view.height);
-    const float cx = (x + 0.5f) * sx - 0.5f, cy = (y + 0.5f) * sy - 0.5f;
-    float rgb[3];
-    view.coefficients.rgb_of(luma, bilinear_sample(view.cb, cx, cy, cw, ch), bilinear_sample(view.cr, cx, cy, cw, ch),
-                             rgb);
-    for (float c : rgb) *texture++ = inv * std::min(255.0f, std::max(0.0f, c));
-  }
-}
-
-namespace {
-
-// A grey image's value at each of `count` positions, bilinearly, as
+// The value of a w x h grid of samples (rows `step` bytes apart, samples
+// `pixel_stride` Samples apart) at each of `count` positions, bilinearly, as
 // bilinear_tap and the blend below compute it one position at a time.
 template <typename Sample>
-void sample_bilinear(const float* xs, const float* ys, int count, const cv::Mat& grey, float* out) {
-  const int w = grey.cols, h = grey.rows;
-  const uint8_t* const data = grey.data;
-  const size_t step = grey.step[0];
-  const auto at = [&](int x, int y) { return static_cast<float>(reinterpret_cast<const Sample*>(data + y * step)[x]); };
+void sample_bilinear(const float* xs, const float* ys, int count, const uint8_t* data, size_t step, int pixel_stride,
+                     int w, int h, float* out) {
+  const auto at = [&](int x, int y) {
+    return static_cast<float>(reinterpret_cast<const Sample*>(data + y * step)[static_cast<ptrdiff_t>(x) * pixel_stride]);
+  };
   int k = 0;
 #if defined(__SSE2__)
   // Four at a time: the taps and the blend in the lanes, the reads one by one.
@@ -165,9 +132,45 @@ void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv
       xs[k] = static_cast<float>(at.x()), ys[k] = static_cast<float>(at.y());
     }
     if (grey.depth() == CV_32F)
-      sample_bilinear<float>(xs, ys, count, grey, texture + first);
+      sample_bilinear<float>(xs, ys, count, grey.data, grey.step[0], 1, grey.cols, grey.rows, texture + first);
     else
-      sample_bilinear<uint8_t>(xs, ys, count, grey, texture + first);
+      sample_bilinear<uint8_t>(xs, ys, count, grey.data, grey.step[0], 1, grey.cols, grey.rows, texture + first);
+  }
+}
+
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture) {
+  if (!view.is_yuv()) {
+    sample_rgb(texture_frame, shape, view.packed_mat(), view.layout, texture);
+    return;
+  }
+  const int xs = view.cb.x_shift, ys = view.cb.y_shift;
+  const int cw = (view.width + (1 << xs) - 1) >> xs, ch = (view.height + (1 << ys) - 1) >> ys;
+  const float sx = 1.0f / static_cast<float>(1 << xs), sy = 1.0f / static_cast<float>(1 << ys);
+  const float inv = 1.0f / 255.0f;
+  // In batches, as sample_grey: the positions, then each component's values
+  // there, four at a time, then their colours.
+  constexpr int kBatch = 256;
+  float x[kBatch], y[kBatch], cx[kBatch], cy[kBatch], luma[kBatch], cb[kBatch], cr[kBatch];
+  const auto& pixels = texture_frame.pixels();
+  for (size_t first = 0; first < pixels.size(); first += kBatch) {
+    const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
+    for (int k = 0; k < count; ++k) {
+      const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
+      x[k] = static_cast<float>(at.x()), y[k] = static_cast<float>(at.y());
+      // A chroma sample's centre is at the centre of the pixels it covers.
+      cx[k] = (x[k] + 0.5f) * sx - 0.5f, cy[k] = (y[k] + 0.5f) * sy - 0.5f;
+    }
+    const auto component = [&](const ComponentView& c, const float* px, const float* py, int w, int h, float* out) {
+      sample_bilinear<uint8_t>(px, py, count, c.data, static_cast<size_t>(c.row_stride), c.pixel_stride, w, h, out);
+    };
+    component(view.y, x, y, view.width, view.height, luma);
+    component(view.cb, cx, cy, cw, ch, cb);
+    component(view.cr, cx, cy, cw, ch, cr);
+    for (int k = 0; k < count; ++k) {
+      float rgb[3];
+      view.coefficients.rgb_of(luma[k], cb[k], cr[k], rgb);
+      for (float c : rgb) *texture++ = inv * std::min(255.0f, std::max(0.0f, c));
+    }
   }
 }
 
