@@ -84,6 +84,31 @@ TEST(TextureFrame, PixelsHaveValidBarycentricWeights) {
   }
 }
 
+// Each row's sampled span runs from its first to its last pixel that is the
+// texture's or the border's, and rows with neither have none.
+TEST(TextureFrame, SampledRowsSpanTheTextureAndItsBorder) {
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
+  std::vector<int> lo(static_cast<size_t>(tf.height()), INT32_MAX), hi(static_cast<size_t>(tf.height()), -1);
+  const auto take = [&](int x, int y) {
+    lo[static_cast<size_t>(y)] = std::min(lo[static_cast<size_t>(y)], x);
+    hi[static_cast<size_t>(y)] = std::max(hi[static_cast<size_t>(y)], x);
+  };
+  for (const auto& p : tf.pixels()) take(p.x, p.y);
+  ASSERT_FALSE(tf.border_fill().empty());
+  for (const auto& b : tf.border_fill()) take(b.x, b.y);
+  size_t next = 0;
+  for (int y = 0; y < tf.height(); ++y) {
+    if (hi[static_cast<size_t>(y)] < 0) continue;
+    ASSERT_LT(next, tf.sampled_rows().size());
+    const RowSpan& r = tf.sampled_rows()[next++];
+    EXPECT_EQ(r.y, y);
+    EXPECT_EQ(r.x0, lo[static_cast<size_t>(y)]) << "row " << y;
+    EXPECT_EQ(r.x1, hi[static_cast<size_t>(y)]) << "row " << y;
+  }
+  EXPECT_EQ(next, tf.sampled_rows().size()) << "a span for a row with nothing to sample";
+}
+
 // A crafted reference shape, far taller than wide, once made the frame's
 // integer height overflow and the constructor allocate without bound.
 TEST(TextureFrame, AStretchedShapeIsRefusedBeforeTheFrameIsAllocated) {

@@ -95,18 +95,6 @@ void Compositor::set_options(const CompositorOptions& options) {
   const int want = std::max(3, options_.colour_samples);
   const double step = std::max(1.0, static_cast<double>(inside.size()) / want);
   for (double at = 0; at < inside.size(); at += step) colour_pixels_.push_back(inside[static_cast<size_t>(at)]);
-  // What the render reads of the frame image: the texture's pixels and the
-  // border around them, and only those are colour-mapped.
-  std::vector<int> row_x0(static_cast<size_t>(tf.height()), INT32_MAX), row_x1(static_cast<size_t>(tf.height()), -1);
-  const auto take = [&](int x, int y) {
-    row_x0[static_cast<size_t>(y)] = std::min(row_x0[static_cast<size_t>(y)], x);
-    row_x1[static_cast<size_t>(y)] = std::max(row_x1[static_cast<size_t>(y)], x);
-  };
-  for (const auto& p : tf.pixels()) take(p.x, p.y);
-  for (const auto& f : tf.border_fill()) take(f.x, f.y);
-  sampled_rows_.clear();
-  for (int y = 0; y < tf.height(); ++y)
-    if (row_x1[static_cast<size_t>(y)] >= 0) sampled_rows_.push_back({y, row_x0[static_cast<size_t>(y)], row_x1[static_cast<size_t>(y)]});
   // The colour pairs' boxes on the face's side (kFacePairingBox): in the
   // texture frame the grid of each is the same every frame, so the offsets
   // into the frame image of its pixels that are the texture's are kept.
@@ -657,7 +645,7 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
       // its face, so it takes only the brightness and colourfulness there.
       state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
     }
-    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_, sampled_rows_);
+    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_, tf.sampled_rows());
   }
   state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();

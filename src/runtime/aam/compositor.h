@@ -163,9 +163,6 @@ struct CompositeState {
 // Pixels where `keep` (CV_8U, the frame image's size; may be empty) is set
 // take the map as it is. Only the pixels of `rows` are mapped, all where it
 // is empty.
-struct RowSpan {
-  int y, x0, x1;  // pixels x0..x1 of row y
-};
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
                                    const cv::Mat& keep, const std::vector<RowSpan>& rows = {});
 
@@ -229,7 +226,6 @@ class Compositor {
   cv::Mat mask_;         // feathered alpha in the texture frame
   cv::Mat frame_image_;  // RGBA float texture in the frame, reused
   std::vector<int> colour_pixels_;  // texture-frame pixels used for colour matching
-  std::vector<RowSpan> sampled_rows_;  // each row's span of texture and border pixels: what a render reads
   // The frame image's float offsets of each colour pixel's box grid, pixel
   // s's from synth_taps_[synth_tap_start_[s]] to before synth_tap_start_[s + 1].
   std::vector<int> synth_taps_, synth_tap_start_;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -140,6 +141,15 @@ TextureFrame::TextureFrame(const Shape& reference, std::vector<Triangle> triangl
       }
     source.swap(next);
   }
+  std::vector<int> row_x0(static_cast<size_t>(height_), INT32_MAX), row_x1(static_cast<size_t>(height_), -1);
+  const auto take = [&](int x, int y) {
+    row_x0[static_cast<size_t>(y)] = std::min(row_x0[static_cast<size_t>(y)], x);
+    row_x1[static_cast<size_t>(y)] = std::max(row_x1[static_cast<size_t>(y)], x);
+  };
+  for (const auto& p : pixels_) take(p.x, p.y);
+  for (const auto& f : border_fill_) take(f.x, f.y);
+  for (int y = 0; y < height_; ++y)
+    if (row_x1[static_cast<size_t>(y)] >= 0) sampled_rows_.push_back({y, row_x0[static_cast<size_t>(y)], row_x1[static_cast<size_t>(y)]});
 }
 
 cv::Mat TextureFrame::region_mask() const {

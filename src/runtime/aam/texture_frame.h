@@ -14,6 +14,11 @@ namespace aam {
 
 using Triangle = std::array<int, 3>;
 
+// Pixels x0..x1 of row y of an image.
+struct RowSpan {
+  int y, x0, x1;
+};
+
 // The largest frame (width x height, margins included) a TextureFrame is built
 // for: a square face at the widest texture width (2048), some 250 MB while it
 // is being built. A reference shape so stretched that its frame would be
@@ -66,6 +71,10 @@ class TextureFrame {
     int x, y, source_pixel;
   };
   const std::vector<BorderFill>& border_fill() const { return border_fill_; }
+  // Each row's span from its first to its last pixel that is the texture's or
+  // the border's: what a bilinear read of a frame image can reach, and so
+  // all of it that needs filling or colour-mapping. Rows with none are left out.
+  const std::vector<RowSpan>& sampled_rows() const { return sampled_rows_; }
 
   // Frame-sized image (CV_8UC1, 255 inside) of the triangulated region.
   cv::Mat region_mask() const;
@@ -79,6 +88,7 @@ class TextureFrame {
   std::vector<Pixel> pixels_;
   std::vector<int> index_map_;
   std::vector<BorderFill> border_fill_;
+  std::vector<RowSpan> sampled_rows_;
 };
 
 }  // namespace aam
