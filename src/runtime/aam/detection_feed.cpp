@@ -56,17 +56,18 @@ int current_core() {
 // Keeps the calling thread off one core while it lives, if it may run on
 // another: its affinity without that core, then back to what it was.
 //
-// Why: Linux places a woken thread on the core of the thread that woke it
-// when it cannot tell which cores share a cache (virtual machines show none),
-// even with another core idle. Woken by the streaming thread's hand-over, the
-// detector's thread then queued behind it and, under EEVDF, took that core
-// for a whole scheduler tick (4 ms at 250 Hz) as soon as the streaming
-// thread's slice ran out, however much nicer it was (nice 10 and SCHED_IDLE
-// alike; traced with `perf sched`, bench_multi_face): every tenth frame or so
-// took 4 ms longer while the other core idled. Off that core, the detection
-// moves to another at its first instruction (about 0.04 ms of the streaming
-// thread's core, the kernel's migration thread included), and the scheduler
-// cannot move it back while it runs.
+// Why: Linux may place a woken thread on the core of the thread that woke it
+// even with another core idle (seen on a 2-core virtual machine that shows
+// no shared cache, where the scheduler has no idle sibling to look for).
+// Woken by the streaming thread's hand-over, the detector's thread then
+// queued behind it and, under EEVDF, took that core for a whole scheduler
+// tick (4 ms at 250 Hz) as soon as the streaming thread's slice ran out,
+// however much nicer it was (nice 10 and SCHED_IDLE alike; traced with `perf
+// sched`, bench_multi_face): every tenth frame or so took 4 ms longer while
+// the other core idled. Off that core, the detection moves to another at its
+// first instruction (about 0.04 ms of the streaming thread's core, the
+// kernel's migration thread included), and the scheduler cannot move it back
+// while it runs.
 class AwayFromCore {
  public:
   explicit AwayFromCore(int core) {
