@@ -423,18 +423,21 @@ TEST(DetectionFeed, TheBackgroundDetectorYieldsToTheStreamingThread) {
   }
 }
 
-// A background detection runs on another core than the thread that handed
-// the frame over, where there is one: woken by it, Linux may queue the
-// detector on that very core and give it a whole tick of it (4 ms) while
-// another core idles. Only for the detection: handed over from the other
-// core next, the detector runs on the first one again.
-TEST(DetectionFeed, TheBackgroundDetectorKeepsOffTheSubmittersCore) {
+// A background detection starts on another core than the thread that
+// handed the frame over, where there is one: woken by it, Linux may queue
+// the detector on that very core and give it a whole tick of it (4 ms) while
+// another core idles. The detector's thread may use every core again after
+// (so that it is not starved where the other cores are busy): handed over
+// from the other core next, the detector runs on the first one.
+TEST(DetectionFeed, TheBackgroundDetectorStartsOffTheSubmittersCore) {
   struct CoreDetector : KnownFaceDetector {
     std::vector<cv::Rect> detect(const cv::Mat& frame, const PixelLayout& layout) override {
       core = sched_getcpu();
+      thread = static_cast<pid_t>(syscall(SYS_gettid));
       return KnownFaceDetector::detect(frame, layout);
     }
     std::atomic<int> core{-1};
+    std::atomic<pid_t> thread{0};
   };
   cpu_set_t allowed;
   ASSERT_EQ(sched_getaffinity(0, sizeof allowed, &allowed), 0);
@@ -459,6 +462,9 @@ TEST(DetectionFeed, TheBackgroundDetectorKeepsOffTheSubmittersCore) {
       feed.wait_until_idle();
       EXPECT_NE(seen.core, -1);
       EXPECT_NE(seen.core, core) << "the detector ran on the core of the thread that handed the frame over";
+      cpu_set_t after;
+      ASSERT_EQ(sched_getaffinity(seen.thread, sizeof after, &after), 0);
+      EXPECT_TRUE(CPU_EQUAL(&after, &allowed)) << "the detector's thread is still kept off a core";
     }
   }
   ASSERT_EQ(sched_setaffinity(0, sizeof allowed, &allowed), 0);

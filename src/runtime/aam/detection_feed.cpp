@@ -53,8 +53,10 @@ int current_core() {
 #endif
 }
 
-// Keeps the calling thread off one core while it lives, if it may run on
-// another: its affinity without that core, then back to what it was.
+// Moves the calling thread off `core` onto another it may run on, if there
+// is one: its affinity without that core for a moment (the kernel migrates
+// it before the call returns), then as it was, so that the scheduler may
+// still bring it back when the other cores are busier.
 //
 // Why: Linux may place a woken thread on the core of the thread that woke it
 // even with another core idle (seen on a 2-core virtual machine that shows
@@ -64,38 +66,25 @@ int current_core() {
 // tick (4 ms at 250 Hz) as soon as the streaming thread's slice ran out,
 // however much nicer it was (nice 10 and SCHED_IDLE alike; traced with `perf
 // sched`, bench_multi_face): every tenth frame or so took 4 ms longer while
-// the other core idled. Off that core, the detection moves to another at its
-// first instruction (about 0.04 ms of the streaming thread's core, the
-// kernel's migration thread included), and the scheduler cannot move it back
-// while it runs.
-class AwayFromCore {
- public:
-  explicit AwayFromCore(int core) {
+// the other core idled. Stepped off, the detection runs on the idle core
+// (about 0.04 ms of the streaming thread's core, the kernel's migration
+// thread included). Kept off that core for the whole detection instead, it
+// starved where the other cores were busy (another build on the machine: an
+// unpaced 600-frame run found no face at all in two runs of three), since a
+// thread ten steps nicer gets little of a busy core and none of the free one.
+void step_off_core(int core) {
 #ifdef __linux__
-    if (core < 0 || core >= CPU_SETSIZE) return;
-    if (sched_getaffinity(0, sizeof allowed_, &allowed_) != 0 || !CPU_ISSET(core, &allowed_) || CPU_COUNT(&allowed_) < 2)
-      return;
-    cpu_set_t others = allowed_;
-    CPU_CLR(core, &others);
-    restricted_ = sched_setaffinity(0, sizeof others, &others) == 0;
+  cpu_set_t allowed;
+  if (core < 0 || core >= CPU_SETSIZE || sched_getaffinity(0, sizeof allowed, &allowed) != 0 ||
+      !CPU_ISSET(core, &allowed) || CPU_COUNT(&allowed) < 2 || sched_getcpu() != core)
+    return;
+  cpu_set_t others = allowed;
+  CPU_CLR(core, &others);
+  if (sched_setaffinity(0, sizeof others, &others) == 0) sched_setaffinity(0, sizeof allowed, &allowed);
 #else
-    (void)core;
+  (void)core;
 #endif
-  }
-  ~AwayFromCore() {
-#ifdef __linux__
-    if (restricted_) sched_setaffinity(0, sizeof allowed_, &allowed_);
-#endif
-  }
-  AwayFromCore(const AwayFromCore&) = delete;
-  AwayFromCore& operator=(const AwayFromCore&) = delete;
-
- private:
-#ifdef __linux__
-  cpu_set_t allowed_{};
-#endif
-  bool restricted_ = false;
-};
+}
 
 }  // namespace
 
@@ -245,10 +234,8 @@ void DetectionFeed::run() {
     if (stopping_) return;
     const int submitter_core = submitter_core_;
     lock.unlock();
-    {
-      const AwayFromCore away(submitter_core);
-      detect_now(true);
-    }
+    step_off_core(submitter_core);
+    detect_now(true);
     lock.lock();
   }
 }

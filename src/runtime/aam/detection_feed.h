@@ -82,7 +82,7 @@ class DetectionFeed {
   mutable std::condition_variable done_;  // a detection finished (busy_ went false)
   bool busy_ = false, stopping_ = false;
   uint64_t generation_ = 0, input_generation_ = 0;
-  int submitter_core_ = -1;  // the core submit() ran on; a background detection keeps off it
+  int submitter_core_ = -1;  // the core submit() ran on; a background detection starts off it
   bool ready_ = false;
   Detections result_;
   std::string error_;
