@@ -8,6 +8,7 @@
 #include <vector>
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#include <immintrin.h>
 #endif
 
 namespace aam {
@@ -271,6 +272,31 @@ inline void sample4(const float* base, const Taps4& t, float* out) {
                             _mm_mul_ps(_mm_loadu_ps(base + t.o11[i]), _mm_shuffle_ps(t.w11, t.w11, lane))));
   _mm_storeu_ps(out, sum);
 }
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+// sample4 of all four pixels, two at a time in AVX2's eight lanes: the same
+// products and sums lane by lane, so the same bits. Chosen at run time
+// where the processor has AVX2 (no lambdas here: they would not inherit the
+// target).
+#define AAM_AVX2_SAMPLING 1
+__attribute__((target("avx2"))) void sample4x4_avx2(const float* base, const Taps4& t, float* out) {
+  const __m256i first = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1), second = _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3);
+  const __m256 w00 = _mm256_castps128_ps256(t.w00), w01 = _mm256_castps128_ps256(t.w01);
+  const __m256 w10 = _mm256_castps128_ps256(t.w10), w11 = _mm256_castps128_ps256(t.w11);
+  for (int pair = 0; pair < 2; ++pair, out += 8) {
+    const int i = 2 * pair;
+    const __m256i lanes = pair == 0 ? first : second;
+    const __m256 q00 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + t.o00[i])), _mm_loadu_ps(base + t.o00[i + 1]), 1);
+    const __m256 q01 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + t.o01[i])), _mm_loadu_ps(base + t.o01[i + 1]), 1);
+    const __m256 q10 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + t.o10[i])), _mm_loadu_ps(base + t.o10[i + 1]), 1);
+    const __m256 q11 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(base + t.o11[i])), _mm_loadu_ps(base + t.o11[i + 1]), 1);
+    const __m256 sum = _mm256_add_ps(
+        _mm256_add_ps(_mm256_mul_ps(q00, _mm256_permutevar8x32_ps(w00, lanes)), _mm256_mul_ps(q01, _mm256_permutevar8x32_ps(w01, lanes))),
+        _mm256_add_ps(_mm256_mul_ps(q10, _mm256_permutevar8x32_ps(w10, lanes)), _mm256_mul_ps(q11, _mm256_permutevar8x32_ps(w11, lanes))));
+    _mm256_storeu_ps(out, sum);
+  }
+}
+#endif
 #endif
 
 template <typename PutRow>
@@ -285,6 +311,9 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
   thread_local std::vector<float> span;  // grows to the widest clip, then reused
   span.resize(4 * static_cast<size_t>(std::max(0, clip.width)));
   float* const span_data = span.data();
+#if defined(AAM_AVX2_SAMPLING)
+  static const bool with_avx2 = __builtin_cpu_supports("avx2");
+#endif
   int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
   const Shape& uv = texture_frame.vertices();
   for (const Triangle& tri : texture_frame.triangles()) {
@@ -357,10 +386,17 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
         for (int i = 0; i < 4; ++i, u += du, v += dv) us[i] = u, vs[i] = v;
         const Taps4 t = taps4(_mm_loadu_ps(us), _mm_loadu_ps(vs), fw, fh, image_step / sizeof(float));
         const float* const base = reinterpret_cast<const float*>(image_data);
-        sample4<0>(base, t, s);
-        sample4<1>(base, t, s + 4);
-        sample4<2>(base, t, s + 8);
-        sample4<3>(base, t, s + 12);
+#if defined(AAM_AVX2_SAMPLING)
+        if (with_avx2) {
+          sample4x4_avx2(base, t, s);
+        } else
+#endif
+        {
+          sample4<0>(base, t, s);
+          sample4<1>(base, t, s + 4);
+          sample4<2>(base, t, s + 8);
+          sample4<3>(base, t, s + 12);
+        }
         any |= _mm_movemask_ps(_mm_cmpgt_ps(_mm_setr_ps(s[3], s[7], s[11], s[15]), _mm_setzero_ps())) != 0;
       }
 #endif
