@@ -117,21 +117,31 @@ void sample_bilinear(const float* xs, const float* ys, int count, const uint8_t*
   }
 }
 
+// Texture pixels are sampled in batches of this many: their positions,
+// then each grid's values there four at a time.
+constexpr int kBatch = 256;
+
+// Where texture pixels first.. (up to kBatch of them) land when the reference
+// shape is placed at `shape`, into xs and ys; returns how many.
+int batch_positions(const TextureFrame& texture_frame, const Shape& shape, size_t first, float* xs, float* ys) {
+  const auto& pixels = texture_frame.pixels();
+  const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
+  for (int k = 0; k < count; ++k) {
+    const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
+    xs[k] = static_cast<float>(at.x()), ys[k] = static_cast<float>(at.y());
+  }
+  return count;
+}
+
 }  // namespace
 
 void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& grey, float* texture) {
   if (grey.channels() != 1 || (grey.depth() != CV_8U && grey.depth() != CV_32F) || grey.empty())
     throw std::invalid_argument("grey image must be CV_8UC1 or CV_32FC1");
   // The pixels' positions first, in batches, then their values.
-  constexpr int kBatch = 256;
   float xs[kBatch], ys[kBatch];
-  const auto& pixels = texture_frame.pixels();
-  for (size_t first = 0; first < pixels.size(); first += kBatch) {
-    const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
-    for (int k = 0; k < count; ++k) {
-      const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
-      xs[k] = static_cast<float>(at.x()), ys[k] = static_cast<float>(at.y());
-    }
+  for (size_t first = 0; first < texture_frame.pixels().size(); first += kBatch) {
+    const int count = batch_positions(texture_frame, shape, first, xs, ys);
     if (grey.depth() == CV_32F)
       sample_bilinear<float>(xs, ys, count, grey.data, grey.step[0], 1, grey.cols, grey.rows, texture + first);
     else
@@ -150,17 +160,11 @@ void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const Ima
   const float inv = 1.0f / 255.0f;
   // In batches, as sample_grey: the positions, then each component's values
   // there, four at a time, then their colours.
-  constexpr int kBatch = 256;
   float x[kBatch], y[kBatch], cx[kBatch], cy[kBatch], luma[kBatch], cb[kBatch], cr[kBatch];
-  const auto& pixels = texture_frame.pixels();
-  for (size_t first = 0; first < pixels.size(); first += kBatch) {
-    const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
-    for (int k = 0; k < count; ++k) {
-      const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
-      x[k] = static_cast<float>(at.x()), y[k] = static_cast<float>(at.y());
-      // A chroma sample's centre is at the centre of the pixels it covers.
-      cx[k] = (x[k] + 0.5f) * sx - 0.5f, cy[k] = (y[k] + 0.5f) * sy - 0.5f;
-    }
+  for (size_t first = 0; first < texture_frame.pixels().size(); first += kBatch) {
+    const int count = batch_positions(texture_frame, shape, first, x, y);
+    // A chroma sample's centre is at the centre of the pixels it covers.
+    for (int k = 0; k < count; ++k) cx[k] = (x[k] + 0.5f) * sx - 0.5f, cy[k] = (y[k] + 0.5f) * sy - 0.5f;
     const auto component = [&](const ComponentView& c, const float* px, const float* py, int w, int h, float* out) {
       sample_bilinear<uint8_t>(px, py, count, c.data, static_cast<size_t>(c.row_stride), c.pixel_stride, w, h, out);
     };
