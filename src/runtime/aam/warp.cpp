@@ -348,7 +348,10 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
     // triangle is the x-span where all three hold; a pixel centre exactly on
     // an edge belongs to one of the two triangles sharing it, never both.
     const Eigen::Vector2d e_from[3] = {p1, p2, p0}, e_to[3] = {p2, p0, p1};
-    double ea[3], eb[3], ec[3];
+    // Where an edge that is not horizontal crosses row y: at = slope·y +
+    // offset, with no division per row (to within round-off of −(eb·y +
+    // ec)/ea, far inside the 1e-9 below).
+    double ea[3], eb[3], ec[3], slope[3], offset[3];
     bool include_on_edge[3];
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector2d d = e_to[k] - e_from[k];
@@ -356,20 +359,22 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
       eb[k] = d.x();
       ec[k] = d.y() * e_from[k].x() - d.x() * e_from[k].y();
       include_on_edge[k] = d.y() > 0 || (d.y() == 0 && d.x() > 0);
+      slope[k] = ea[k] != 0 ? -eb[k] / ea[k] : 0.0;
+      offset[k] = ea[k] != 0 ? -ec[k] / ea[k] : 0.0;
     }
     const float du = static_cast<float>(A(0, 0)), dv = static_cast<float>(A(1, 0));
     for (int y = y0; y <= y1; ++y) {
       int lo = x0, hi = x1;
       for (int k = 0; k < 3 && lo <= hi; ++k) {
-        const double rest = eb[k] * y + ec[k];
         if (ea[k] == 0) {
+          const double rest = eb[k] * y + ec[k];
           if (!(rest > 0 || (rest == 0 && include_on_edge[k]))) lo = hi + 1;
           continue;
         }
         // Where the edge crosses this row; within 1e-9 of a pixel centre
         // counts as on it, so that round-off does not open gaps.
         // (Clamped to the box: a nearly horizontal edge crosses far away.)
-        const double at = std::clamp(-rest / ea[k], x0 - 2.0, x1 + 2.0), eps = 1e-9;
+        const double at = std::clamp(slope[k] * y + offset[k], x0 - 2.0, x1 + 2.0), eps = 1e-9;
         if (ea[k] > 0)
           lo = std::max(lo, static_cast<int>(include_on_edge[k] ? std::ceil(at - eps) : std::floor(at + eps) + 1));
         else
