@@ -160,6 +160,49 @@ TEST(BlendPatch, ChromaAtTheEdgeIsTheMeanOverItsPixels) {
   EXPECT_EQ(*f.cr(4, 3), static_cast<int>(std::lround(red_yuv[2])));
 }
 
+// A face's rows blended as they are drawn, four pixels at a time and the
+// chroma samples four at a time at the end, give the same bytes as every
+// pixel put on its own and every chroma column finished on its own (the
+// one-at-a-time paths), on spans of every length and alphas of every kind.
+TEST(YuvFaceBlend, FourAtATimeBlendsAsOneAtATime) {
+  // Large enough that a sum taken in another order would show in some
+  // rounded byte (a last-bit difference moves a byte once in some 10^5).
+  const int w = 1283, h = 723;
+  I420Frame whole(w, h, 3, 0), single(w, h, 3, 0);
+  cv::RNG rng(11);
+  for (uint8_t& b : whole.bytes) b = static_cast<uint8_t>(rng.uniform(0, 256));
+  single.bytes = whole.bytes;
+  const std::vector<uint8_t> before = whole.bytes;
+  const cv::Rect box(1, 0, w - 2, h);
+  std::vector<RowSpan> spans;
+  for (int y = 0; y < box.height; ++y) spans.push_back({y, 1 + y % 5, box.br().x - 1 - y % 7});
+  cv::Mat rgba(box.height, box.width, CV_32FC4);
+  for (int y = 0; y < rgba.rows; ++y)
+    for (int x = 0; x < rgba.cols; ++x)
+      rgba.at<cv::Vec4f>(y, x) = cv::Vec4f(rng.uniform(0.0f, 1.0f), rng.uniform(0.0f, 1.0f), rng.uniform(0.0f, 1.0f),
+                                           x % 7 == 3 ? 0.0f : rng.uniform(0.0f, 1.0f));
+  {
+    ImageView v = whole.view();
+    YuvFaceBlend blend(v, box);
+    for (const RowSpan& r : spans) blend.put_row(r.y, r.x0, r.x1, rgba.ptr<float>(r.y));
+    blend.finish(box);
+  }
+  {
+    ImageView v = single.view();
+    YuvFaceBlend blend(v, box);
+    for (const RowSpan& r : spans)
+      for (int x = r.x0; x <= r.x1; ++x) blend.put_row(r.y, x, x, rgba.ptr<float>(r.y) + 4 * (x - r.x0));
+    for (int x = box.x; x < box.br().x; x += 2) blend.finish(cv::Rect(x, box.y, 1, box.height));
+  }
+  size_t changed = 0, differing = 0;
+  for (size_t i = 0; i < before.size(); ++i) {
+    differing += whole.bytes[i] != single.bytes[i];
+    changed += whole.bytes[i] != before[i];
+  }
+  EXPECT_EQ(differing, 0u);
+  EXPECT_GT(changed, before.size() / 2) << "the face was blended";
+}
+
 // The synthesised face composited into an I420 frame matches the face
 // composited into the same frame in RGB, within rounding: luma per pixel,
 // chroma against the RGB result averaged over each sample's pixels.

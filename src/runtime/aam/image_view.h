@@ -15,6 +15,7 @@
 // a chroma sample at the mask's edge is blended by the mask's mean over it.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -177,17 +178,23 @@ class YuvFaceBlend {
       }
       sum = _mm_add_ps(sum, premultiplied);
     };
-    // Four pixels at a time, lane by lane with the one-pixel arithmetic
-    // below (the same products and sums in the same order: the same bytes).
+    // Four pixels at a time, lane by lane with the one-pixel arithmetic of
+    // the scalar build (the same products and sums in the same order: the
+    // same bytes); the last group, of fewer, from a copy padded with
+    // pixels that are not drawn, and its luma read and written only where
+    // it lies in the row.
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) {
-      __m128 r = _mm_loadu_ps(rgba), g = _mm_loadu_ps(rgba + 4), b = _mm_loadu_ps(rgba + 8), a = _mm_loadu_ps(rgba + 12);
+    const auto put_group = [&](const float* group, int n) {
+      __m128 r = _mm_loadu_ps(group), g = _mm_loadu_ps(group + 4), b = _mm_loadu_ps(group + 8),
+             a = _mm_loadu_ps(group + 12);
       _MM_TRANSPOSE4_PS(r, g, b, a);
       const int drawn = _mm_movemask_ps(_mm_cmpgt_ps(a, zero));
-      if (drawn == 0) continue;
+      if (drawn == 0) return;
       const __m128 gain = _mm_mul_ps(a, _mm_set1_ps(255.0f));
       r = _mm_mul_ps(gain, r), g = _mm_mul_ps(gain, g), b = _mm_mul_ps(gain, b);
-      const __m128 under = _mm_setr_ps(luma[0], luma[luma_step], luma[2 * luma_step], luma[3 * luma_step]);
+      const __m128 under =
+          n == 4 ? _mm_setr_ps(luma[0], luma[luma_step], luma[2 * luma_step], luma[3 * luma_step])
+                 : _mm_setr_ps(luma[0], n > 1 ? luma[luma_step] : 0, n > 2 ? luma[2 * luma_step] : 0, 0);
       __m128 over = _mm_add_ps(_mm_mul_ps(a, _mm_set1_ps(blend_luma.offset)), _mm_mul_ps(_mm_set1_ps(blend_luma.k0), r));
       over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k1), g));
       over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k2), b));
@@ -198,19 +205,18 @@ class YuvFaceBlend {
       _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_cvttps_epi32(over));
       _MM_TRANSPOSE4_PS(r, g, b, a);  // back to one (r, g, b, a) per pixel
       const __m128 pixels[4] = {r, g, b, a};
-      for (int i = 0; i < 4; ++i) {
+      for (int i = 0; i < n; ++i) {
         if (!(drawn & (1 << i))) continue;
         luma[i * luma_step] = static_cast<uint8_t>(bytes[i]);
         add_to_sample(x + i, pixels[i]);
       }
-    }
-    for (; x <= hi; ++x, luma += luma_step, rgba += 4) {
-      const float a = rgba[3];
-      if (!(a > 0.0f)) continue;
-      const float gain = a * 255.0f;
-      const float r = gain * rgba[0], g = gain * rgba[1], b = gain * rgba[2];
-      *luma = blend_luma(a, r, g, b, *luma);
-      add_to_sample(x, _mm_setr_ps(r, g, b, a));
+    };
+    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) put_group(rgba, 4);
+    if (x <= hi) {
+      const int n = hi - x + 1;
+      alignas(16) float last[16] = {};
+      std::copy(rgba, rgba + 4 * n, last);
+      put_group(last, n);
     }
     _mm_storeu_ps(held_at, sum);
 #else
