@@ -2,7 +2,6 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -336,7 +335,7 @@ void YuvFaceBlend::finish(const cv::Rect& drawn) {
     // Four samples at a time, lane by lane the arithmetic of the loop below
     // (the same products, sums and divisions in the same order: the same
     // bytes), for the divisions' sake: one for four samples.
-    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f), half = _mm_set1_ps(0.5f), top = _mm_set1_ps(255.0f);
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
     const int cb_step = cb.pixel_stride, cr_step = cr.pixel_stride;
     for (; sx + 3 <= sx1; sx += 4, sum += 16, pcb += 4 * cb_step, pcr += 4 * cr_step) {
       __m128 r = _mm_loadu_ps(sum), g = _mm_loadu_ps(sum + 4), b = _mm_loadu_ps(sum + 8), a_sum = _mm_loadu_ps(sum + 12);
@@ -347,23 +346,18 @@ void YuvFaceBlend::finish(const cv::Rect& drawn) {
           rows * footprint(sx, x_shift, width), rows * footprint(sx + 1, x_shift, width),
           rows * footprint(sx + 2, x_shift, width), rows * footprint(sx + 3, x_shift, width)));
       const __m128 keep = _mm_sub_ps(one, _mm_div_ps(a_sum, n));
-      const auto blended = [&](float off, float k0, float k1, float k2, const uint8_t* under, int step) {
+      const auto blend = [&](float off, float k0, float k1, float k2, uint8_t* under, int step) {
         __m128 over = _mm_add_ps(_mm_mul_ps(a_sum, _mm_set1_ps(off)), _mm_mul_ps(_mm_set1_ps(k0), r));
         over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(k1), g));
         over = _mm_div_ps(_mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(k2), b)), n);
         const __m128 was = _mm_setr_ps(under[0], under[step], under[2 * step], under[3 * step]);
-        const __m128 v = _mm_add_ps(_mm_add_ps(over, _mm_mul_ps(keep, was)), half);
-        alignas(16) int bytes[4];
-        _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(v, zero), top)));
-        return std::array<int, 4>{bytes[0], bytes[1], bytes[2], bytes[3]};
+        int bytes[4];
+        to_bytes4(_mm_add_ps(over, _mm_mul_ps(keep, was)), bytes);
+        for (int i = 0; i < 4; ++i)
+          if (put & (1 << i)) under[i * step] = static_cast<uint8_t>(bytes[i]);
       };
-      const std::array<int, 4> new_cb = blended(cb_off, cb0, cb1, cb2, pcb, cb_step);
-      const std::array<int, 4> new_cr = blended(cr_off, cr0, cr1, cr2, pcr, cr_step);
-      for (int i = 0; i < 4; ++i) {
-        if (!(put & (1 << i))) continue;
-        pcb[i * cb_step] = static_cast<uint8_t>(new_cb[i]);
-        pcr[i * cr_step] = static_cast<uint8_t>(new_cr[i]);
-      }
+      blend(cb_off, cb0, cb1, cb2, pcb, cb_step);
+      blend(cr_off, cr0, cr1, cr2, pcr, cr_step);
     }
 #endif
     for (; sx <= sx1; ++sx, sum += 4, pcb += cb.pixel_stride, pcr += cr.pixel_stride) {

@@ -132,6 +132,14 @@ inline uint8_t to_byte(float v) {
   const float r = v + 0.5f;
   return static_cast<uint8_t>(r <= 0.0f ? 0.0f : (r >= 255.0f ? 255.0f : r));
 }
+#if defined(__SSE2__)
+// to_byte of four values at once, into `bytes`: rounded by adding a half and
+// truncating, saturated to 0..255.
+inline void to_bytes4(__m128 v, int bytes[4]) {
+  const __m128 r = _mm_min_ps(_mm_max_ps(_mm_add_ps(v, _mm_set1_ps(0.5f)), _mm_setzero_ps()), _mm_set1_ps(255.0f));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(bytes), _mm_cvttps_epi32(r));
+}
+#endif
 
 // One luma pixel blended with a face's colour: the face's luma a·offset +
 // k·(r, g, b) (r, g, b premultiplied, on [0, 255]) over (1 − a)·under.
@@ -199,10 +207,8 @@ class YuvFaceBlend {
       over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k1), g));
       over = _mm_add_ps(over, _mm_mul_ps(_mm_set1_ps(blend_luma.k2), b));
       over = _mm_add_ps(over, _mm_mul_ps(_mm_sub_ps(one, a), under));
-      // to_byte: rounded by adding a half and truncating, saturated to 0..255.
-      over = _mm_min_ps(_mm_max_ps(_mm_add_ps(over, _mm_set1_ps(0.5f)), zero), _mm_set1_ps(255.0f));
-      alignas(16) int bytes[4];
-      _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_cvttps_epi32(over));
+      int bytes[4];
+      to_bytes4(over, bytes);
       _MM_TRANSPOSE4_PS(r, g, b, a);  // back to one (r, g, b, a) per pixel
       const __m128 pixels[4] = {r, g, b, a};
       for (int i = 0; i < n; ++i) {
