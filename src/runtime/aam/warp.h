@@ -62,9 +62,9 @@ void map_colours(cv::Mat& frame_image, const ColourMap& colour);
 cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             cv::Mat& image, const PixelLayout& layout, cv::Rect clip = cv::Rect());
 
-// The same into a frame of any format. On Y'CbCr the face is drawn into a
-// patch first and blended with blend_patch (image_view.h): each chroma
-// sample by the mask averaged over the pixels it covers.
+// The same into a frame of any format. On Y'CbCr each luma pixel is blended
+// as the face is drawn and each chroma sample once it is drawn, by the mask
+// averaged over the pixels it covers (YuvFaceBlend, image_view.h).
 cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape,
                             ImageView& view, cv::Rect clip = cv::Rect());
 
