@@ -589,16 +589,8 @@ void Compositor::mean_outline_on(const Shape& head, const Eigen::VectorXd& weigh
   }
 }
 
-cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
-                          const Eigen::VectorXd& weights, ImageView& frame, CompositeState& state,
-                          bool match_colour) {
-  const auto t0 = std::chrono::steady_clock::now();
-  timings_ = CompositeTimings();
-  last_ = &state;
+bool Compositor::place(const Shape& shape, const Shape& head, const Eigen::VectorXd& weights, CompositeState& state) {
   const TextureFrame& tf = *target_->texture_frame;
-  if (texture.size() != 3 * tf.pixel_count() || shape.rows() != target_->point_count() ||
-      head.rows() != target_->point_count())
-    throw std::invalid_argument("compositing: shape or texture does not belong to the target model");
   // A transferred expression the target's mesh cannot take without folding
   // (a mouth opened or brows drawn together past it) is drawn as far as it
   // can go, towards the target's mean shape.
@@ -612,41 +604,59 @@ cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, co
   try {
     fresh = place_face(*drawn_shape, head, weights);
   } catch (const DegenerateAlignment&) {
-    return {};
+    return false;
   }
-  const bool smooth = state.have_previous;
-  if (smooth && options_.placement_smoothing > 0) {
+  if (state.have_previous && options_.placement_smoothing > 0) {
     const double s = options_.placement_smoothing;
     state.placement = similarity_from_params(s * similarity_params(state.placement) + (1 - s) * similarity_params(fresh));
   } else {
     state.placement = fresh;
   }
   state.placement.apply(*drawn_shape, placed_);
-  if (!placed_.allFinite()) return {};
-  const auto t1 = std::chrono::steady_clock::now();
+  return placed_.allFinite();
+}
+
+void Compositor::colour_frame_image(const Eigen::VectorXf& texture, const ImageView& frame, CompositeState& state,
+                                    bool match_colour) {
+  const TextureFrame& tf = *target_->texture_frame;
   // The colour map is applied to the texture (a few thousand pixels), not to
   // the pixels it covers in the frame.
   texture_to_frame_image(tf, texture.data(), mask_, frame_image_);
   fade_foreign_tints(frame_image_, edge_band_, skin_colour(tf));
   recolour_backdrop_mix(frame_image_, cheek_band_, skin_);
   extend_frame_image_border(tf, frame_image_);
-  if (options_.colour_transfer) {
-    if (match_colour) {
-      const ColourMap measured = estimate_colour(frame, state.placement, ColourMatch::Full);
-      if (!smooth || options_.colour_smoothing <= 0) {
-        state.colour = measured;
-      } else {
-        const double s = options_.colour_smoothing;
-        state.colour.linear = s * state.colour.linear + (1 - s) * measured.linear;
-        state.colour.translation = s * state.colour.translation + (1 - s) * measured.translation;
-      }
-    } else if (!smooth) {
-      // A face in doubt from its first frame: what lies under it may not be
-      // its face, so it takes only the brightness and colourfulness there.
-      state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
+  if (!options_.colour_transfer) return;
+  const bool smooth = state.have_previous;
+  if (match_colour) {
+    const ColourMap measured = estimate_colour(frame, state.placement, ColourMatch::Full);
+    if (!smooth || options_.colour_smoothing <= 0) {
+      state.colour = measured;
+    } else {
+      const double s = options_.colour_smoothing;
+      state.colour.linear = s * state.colour.linear + (1 - s) * measured.linear;
+      state.colour.translation = s * state.colour.translation + (1 - s) * measured.translation;
     }
-    map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_, tf.sampled_rows());
+  } else if (!smooth) {
+    // A face in doubt from its first frame: what lies under it may not be
+    // its face, so it takes only the brightness and colourfulness there.
+    state.colour = estimate_colour(frame, state.placement, ColourMatch::Cautious);
   }
+  map_colours_keeping_dark_hues(frame_image_, state.colour, skin_, mouth_, tf.sampled_rows());
+}
+
+cv::Rect Compositor::draw(const Shape& shape, const Eigen::VectorXf& texture, const Shape& head,
+                          const Eigen::VectorXd& weights, ImageView& frame, CompositeState& state,
+                          bool match_colour) {
+  const auto t0 = std::chrono::steady_clock::now();
+  timings_ = CompositeTimings();
+  last_ = &state;
+  const TextureFrame& tf = *target_->texture_frame;
+  if (texture.size() != 3 * tf.pixel_count() || shape.rows() != target_->point_count() ||
+      head.rows() != target_->point_count())
+    throw std::invalid_argument("compositing: shape or texture does not belong to the target model");
+  if (!place(shape, head, weights, state)) return {};
+  const auto t1 = std::chrono::steady_clock::now();
+  colour_frame_image(texture, frame, state, match_colour);
   state.have_previous = true;
   const auto t2 = std::chrono::steady_clock::now();
   const cv::Rect touched = render_frame_image(tf, frame_image_, placed_, frame);

@@ -217,6 +217,13 @@ class Compositor {
   void mean_outline_on(const Shape& head, const Eigen::VectorXd& weights, std::vector<cv::Point2f>& outline) const;
 
  private:
+  // draw()'s three steps, each timed: the synthesised shape placed on the
+  // head (into placed_; false where it cannot be), smoothed by `state`;
+  // the texture laid out as frame_image_ and colour-matched to what lies
+  // under the placed face; the frame image drawn.
+  bool place(const Shape& shape, const Shape& head, const Eigen::VectorXd& weights, CompositeState& state);
+  void colour_frame_image(const Eigen::VectorXf& texture, const ImageView& frame, CompositeState& state,
+                          bool match_colour);
   ColourMap estimate_colour(const ImageView& frame, const Similarity2& placement, ColourMatch how);
   // The synthesised face's skin colour (in frame_image_, before matching).
   Eigen::Vector3d skin_colour(const TextureFrame& texture_frame);
