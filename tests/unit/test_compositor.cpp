@@ -1,4 +1,5 @@
 // Placement weights, the feathered mask, colour matching and compositing.
+#include <cstring>
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
@@ -632,4 +633,47 @@ TEST(ColourMatching, SkinMixedWithTheBackdropBesideTheJawTakesTheSkinsHue) {
   cv::Mat grey_skin = image.clone();
   recolour_backdrop_mix(grey_skin, band, Eigen::Vector3d(0.5, 0.5, 0.5));
   EXPECT_EQ(cv::norm(grey_skin, image, cv::NORM_INF), 0.0);
+}
+
+// Mapped in rows (four pixels at a time where the build has SSE2) or one
+// span of a pixel each (the one-pixel loop), every pixel comes out with the
+// same bits: skin-like, pale, dark and grey colours, some in the kept region,
+// under the pale woman's map above and under a map of browner skin.
+TEST(DarkHues, FourAtATimeMapsAsOneAtATime) {
+  const Eigen::Vector3d skin(0.749, 0.492, 0.436);
+  ColourMap pale;
+  pale.linear << 1.17454, 0.302442, 0.134696, 0.187154, 1.1576, 0.337769, 0.356052, 0.135812, 1.15928;
+  pale.translation = Eigen::Vector3d(-0.351982, -0.21771, -0.245651);
+  ColourMap browner;
+  browner.linear << 0.9, 0.05, 0.02, 0.03, 0.85, 0.04, 0.01, 0.06, 0.8;
+  browner.translation = Eigen::Vector3d(-0.2, -0.15, -0.18);
+  cv::RNG rng(7);
+  cv::Mat image(16, 37, CV_32FC4);
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x) {
+      // Colours about the skin's, scaled from black to past it, some grey.
+      const float scale = rng.uniform(0.0f, 1.3f), grey_share = rng.uniform(0.0f, 1.0f) < 0.2f ? 1.0f : 0.0f;
+      cv::Vec4f& px = image.at<cv::Vec4f>(y, x);
+      for (int k = 0; k < 3; ++k) {
+        const float tint = static_cast<float>(skin[k]) + rng.uniform(-0.15f, 0.15f);
+        px[k] = scale * (grey_share * 0.55f + (1 - grey_share) * tint);
+      }
+      px[3] = rng.uniform(0.0f, 1.0f);
+    }
+  cv::Mat keep(image.size(), CV_8U, cv::Scalar(0));
+  keep(cv::Rect(5, 3, 9, 6)).setTo(255);
+  std::vector<RowSpan> wide, single;
+  for (int y = 0; y < image.rows; ++y) {
+    wide.push_back({y, y % 3, image.cols - 1 - y % 2});
+    for (int x = wide.back().x0; x <= wide.back().x1; ++x) single.push_back({y, x, x});
+  }
+  for (const ColourMap* map : {&pale, &browner})
+    for (const bool with_keep : {false, true}) {
+      cv::Mat by_rows = image.clone(), by_pixels = image.clone();
+      map_colours_keeping_dark_hues(by_rows, *map, skin, with_keep ? keep : cv::Mat(), wide);
+      map_colours_keeping_dark_hues(by_pixels, *map, skin, with_keep ? keep : cv::Mat(), single);
+      ASSERT_NE(cv::norm(by_rows, image, cv::NORM_INF), 0.0);
+      EXPECT_EQ(std::memcmp(by_rows.data, by_pixels.data, by_rows.total() * by_rows.elemSize()), 0)
+          << "map " << (map == &pale ? "pale" : "browner") << ", kept region " << with_keep;
+    }
 }

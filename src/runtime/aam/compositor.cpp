@@ -8,6 +8,9 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <Eigen/Geometry>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace aam {
 
@@ -392,6 +395,109 @@ void recolour_backdrop_mix(cv::Mat& frame_image, const std::vector<cv::Point>& b
   }
 }
 
+#if defined(__SSE2__)
+namespace {
+
+// map_colours_keeping_dark_hues's pixel loop four pixels at a time, each lane
+// with the one-pixel loop's operations in its order (Eigen sums a
+// three-vector's terms as a0 + (a1 + a2)), so that both give the same bits;
+// both branches are worked out for all four and chosen lane by lane, since
+// about half the pixels of a face take each, in no order a branch predictor
+// learns.
+class DarkHueMap4 {
+ public:
+  DarkHueMap4(const Eigen::Matrix3f& linear, const Eigen::Vector3f& shift, const Eigen::Vector3f& luma,
+              const Eigen::Vector3f& gain, const Eigen::Matrix3f& pale_chroma, float from, float span,
+              float skin_saturation, bool by_darkness, bool by_paleness)
+      : from_(_mm_set1_ps(from)), span_(_mm_set1_ps(span)), saturation_(_mm_set1_ps(skin_saturation)),
+        by_darkness_(by_darkness), by_paleness_(by_paleness) {
+    for (int r = 0; r < 3; ++r) {
+      for (int k = 0; k < 3; ++k) {
+        linear_[r][k] = _mm_set1_ps(linear(r, k));
+        pale_[r][k] = _mm_set1_ps(pale_chroma(r, k));
+      }
+      shift_[r] = _mm_set1_ps(shift[r]);
+      luma_[r] = _mm_set1_ps(luma[r]);
+      gain_[r] = _mm_set1_ps(gain[r]);
+    }
+  }
+
+  // The four pixels at px (r, g, b, a each); kept, where not null, their
+  // bytes of the kept region.
+  void map(float* px, const uint8_t* kept) const {
+    __m128 c0 = _mm_loadu_ps(px), c1 = _mm_loadu_ps(px + 4), c2 = _mm_loadu_ps(px + 8), alpha = _mm_loadu_ps(px + 12);
+    _MM_TRANSPOSE4_PS(c0, c1, c2, alpha);
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    __m128 v[3];
+    for (int r = 0; r < 3; ++r) v[r] = _mm_add_ps(sum3(linear_[r], c0, c1, c2), shift_[r]);
+    // The lanes that take the map as it is (the kept region).
+    __m128 open = _mm_castsi128_ps(_mm_set1_epi32(-1));
+    if (kept) {
+      const __m128i bytes = _mm_setr_epi32(kept[0], kept[1], kept[2], kept[3]);
+      open = _mm_castsi128_ps(_mm_cmpeq_epi32(bytes, _mm_setzero_si128()));
+    }
+    const __m128 mean = _mm_div_ps(_mm_add_ps(c0, _mm_add_ps(c1, c2)), _mm_set1_ps(3.0f));
+    if (by_darkness_) {
+      const __m128 w = clamp01(_mm_div_ps(_mm_sub_ps(from_, mean), span_));
+      const __m128 dark = _mm_and_ps(open, _mm_cmpgt_ps(w, zero));
+      if (_mm_movemask_ps(dark) != 0) {
+        const __m128 hue[3] = {_mm_mul_ps(gain_[0], c0), _mm_mul_ps(gain_[1], c1), _mm_mul_ps(gain_[2], c2)};
+        const __m128 bright = _mm_max_ps(sum3(luma_, v[0], v[1], v[2]), zero);
+        const __m128 had = sum3(luma_, hue[0], hue[1], hue[2]);
+        const __m128 scaled = _mm_cmpgt_ps(had, _mm_set1_ps(1e-4f)), by = _mm_div_ps(bright, had);
+        for (int r = 0; r < 3; ++r) {
+          const __m128 h = select(scaled, _mm_mul_ps(hue[r], by), bright);
+          v[r] = select(dark, _mm_add_ps(v[r], _mm_mul_ps(w, _mm_sub_ps(h, v[r]))), v[r]);
+        }
+      }
+    }
+    if (by_paleness_) {
+      const __m128 skin_like = _mm_mul_ps(mean, saturation_);
+      const __m128 d0 = _mm_sub_ps(c0, mean), d1 = _mm_sub_ps(c1, mean), d2 = _mm_sub_ps(c2, mean);
+      const __m128 chroma_squared =
+          _mm_add_ps(_mm_mul_ps(d0, d0), _mm_add_ps(_mm_mul_ps(d1, d1), _mm_mul_ps(d2, d2)));
+      const __m128 less = _mm_and_ps(_mm_cmpgt_ps(mean, _mm_set1_ps(1e-4f)),
+                                     _mm_cmplt_ps(chroma_squared, _mm_mul_ps(skin_like, skin_like)));
+      const __m128 w = _mm_and_ps(
+          less, clamp01(_mm_mul_ps(_mm_set1_ps(2.0f),
+                                   _mm_sub_ps(one, _mm_div_ps(_mm_sqrt_ps(chroma_squared), skin_like)))));
+      const __m128 pale = _mm_and_ps(open, _mm_cmpgt_ps(w, zero));
+      if (_mm_movemask_ps(pale) != 0) {
+        const __m128 across[3] = {sum3(pale_[0], c0, c1, c2), sum3(pale_[1], c0, c1, c2), sum3(pale_[2], c0, c1, c2)};
+        const __m128 bright = _mm_max_ps(sum3(luma_, v[0], v[1], v[2]), zero);
+        const __m128 lift = _mm_sub_ps(bright, sum3(luma_, across[0], across[1], across[2]));
+        for (int r = 0; r < 3; ++r) {
+          const __m128 p = _mm_add_ps(across[r], lift);
+          v[r] = select(pale, _mm_add_ps(v[r], _mm_mul_ps(w, _mm_sub_ps(p, v[r]))), v[r]);
+        }
+      }
+    }
+    _MM_TRANSPOSE4_PS(v[0], v[1], v[2], alpha);
+    _mm_storeu_ps(px, v[0]);
+    _mm_storeu_ps(px + 4, v[1]);
+    _mm_storeu_ps(px + 8, v[2]);
+    _mm_storeu_ps(px + 12, alpha);
+  }
+
+ private:
+  // k0·a + (k1·b + k2·c), Eigen's order for a row times a three-vector.
+  static __m128 sum3(const __m128 (&k)[3], __m128 a, __m128 b, __m128 c) {
+    return _mm_add_ps(_mm_mul_ps(k[0], a), _mm_add_ps(_mm_mul_ps(k[1], b), _mm_mul_ps(k[2], c)));
+  }
+  // std::clamp(x, 0, 1) for x that is not NaN.
+  static __m128 clamp01(__m128 x) { return _mm_min_ps(_mm_max_ps(x, _mm_setzero_ps()), _mm_set1_ps(1.0f)); }
+  static __m128 select(__m128 mask, __m128 yes, __m128 no) {
+    return _mm_or_ps(_mm_and_ps(mask, yes), _mm_andnot_ps(mask, no));
+  }
+
+  __m128 linear_[3][3], pale_[3][3], shift_[3], luma_[3], gain_[3];
+  __m128 from_, span_, saturation_;
+  bool by_darkness_, by_paleness_;
+};
+
+}  // namespace
+#endif
+
 void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour, const Eigen::Vector3d& skin,
                                    const cv::Mat& keep, const std::vector<RowSpan>& rows) {
   if (frame_image.type() != CV_32FC4) throw std::invalid_argument("frame image must be CV_32FC4");
@@ -436,12 +542,19 @@ void map_colours_keeping_dark_hues(cv::Mat& frame_image, const ColourMap& colour
   const Eigen::Matrix3f linear = colour.linear.cast<float>();
   const Eigen::Vector3f shift = colour.translation.cast<float>();
   const Eigen::Vector3f luma(0.299f, 0.587f, 0.114f);  // BT.601, r g b
+#if defined(__SSE2__)
+  const DarkHueMap4 four(linear, shift, luma, gain, pale_chroma, from, span, skin_saturation, by_darkness, by_paleness);
+#endif
   const bool whole = rows.empty();
   for (size_t row = 0; row < (whole ? static_cast<size_t>(frame_image.rows) : rows.size()); ++row) {
     const RowSpan pixels = whole ? RowSpan{static_cast<int>(row), 0, frame_image.cols - 1} : rows[row];
     float* px = frame_image.ptr<float>(pixels.y) + 4 * pixels.x0;
     const uint8_t* kept = keep.empty() ? nullptr : keep.ptr<uint8_t>(pixels.y);
-    for (int x = pixels.x0; x <= pixels.x1; ++x, px += 4) {
+    int x = pixels.x0;
+#if defined(__SSE2__)
+    for (; x + 3 <= pixels.x1; x += 4, px += 16) four.map(px, kept ? kept + x : nullptr);
+#endif
+    for (; x <= pixels.x1; ++x, px += 4) {
       const Eigen::Vector3f c(px[0], px[1], px[2]);
       Eigen::Vector3f v = linear * c + shift;
       if (by_darkness && !(kept && kept[x])) {
