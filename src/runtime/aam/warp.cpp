@@ -455,18 +455,18 @@ cv::Rect render_frame_image(const TextureFrame& texture_frame, const cv::Mat& fr
     for (int x = lo; x <= hi; ++x, px += c, rgba += 4) {
       const float a = rgba[3];
       if (!(a > 0.0f)) continue;
-#if defined(__SSE2__)
-      // Blend and round the three channels at once; the packs saturate to 0..255.
-      const __m128 under = _mm_set_ps(0.0f, px[b], px[g], px[r]);
-      const __m128 over = _mm_mul_ps(_mm_loadu_ps(rgba), _mm_set1_ps(255.0f));
-      const __m128 mixed = _mm_add_ps(under, _mm_mul_ps(_mm_set1_ps(a), _mm_sub_ps(over, under)));
-      const __m128i ints = _mm_cvtps_epi32(mixed);
-      const int packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ints, ints), _mm_setzero_si128()));
-      px[r] = static_cast<uint8_t>(packed);
-      px[g] = static_cast<uint8_t>(packed >> 8);
-      px[b] = static_cast<uint8_t>(packed >> 16);
-#else
       const float keep = 1 - a, gain = a * 255.0f;
+#if defined(__SSE2__)
+      // The three channels at once, lane by lane the arithmetic and the
+      // rounding (to_byte) of the one-channel lines below.
+      const __m128 under = _mm_setr_ps(px[r], px[g], px[b], 0.0f);
+      int bytes[4];
+      to_bytes4(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(gain), _mm_loadu_ps(rgba)), _mm_mul_ps(_mm_set1_ps(keep), under)),
+                bytes);
+      px[r] = static_cast<uint8_t>(bytes[0]);
+      px[g] = static_cast<uint8_t>(bytes[1]);
+      px[b] = static_cast<uint8_t>(bytes[2]);
+#else
       px[r] = to_byte(gain * rgba[0] + keep * px[r]);
       px[g] = to_byte(gain * rgba[1] + keep * px[g]);
       px[b] = to_byte(gain * rgba[2] + keep * px[b]);
