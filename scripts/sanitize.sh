@@ -16,8 +16,13 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 dir=${AAM_SANITIZE_BUILD:-build-sanitize}
+# Debug information as line tables only (-g1): reports still name file and
+# line of every frame, and the build takes 2.4 GB of disk instead of the 5.1
+# GB of full debug information (each test links the static core; the larger
+# build once filled CI's disk).
 if [ ! -f "$dir/build.ninja" ]; then
-  meson setup "$dir" -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debugoptimized || exit 1
+  meson setup "$dir" -Db_sanitize=address,undefined -Db_lundef=false \
+    -Doptimization=2 -Ddebug=false -Dc_args=-g1 -Dcpp_args=-g1 || exit 1
 fi
 # Full stacks for leaks (fast unwinding stops at GLib, which has no frame
 # pointers), so that the suppressions can match and every report shows where
