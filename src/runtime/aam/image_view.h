@@ -170,34 +170,22 @@ class YuvFaceBlend {
     float* sums = sums_.ptr<float>((y >> y_shift_) - chroma_origin_.y);
     int x = lo;
 #if defined(__SSE2__)
-    // The sums of the chroma sample under the pixels are held in a register
-    // while the pixels go on covering it (two in a row for 4:2:x), and
-    // written back when they leave it: the same additions in the same order,
-    // without reading back each sum just written.
-    int held = lo >> x_shift;
-    float* held_at = sums + 4 * (held - first_sample);
-    __m128 sum = _mm_loadu_ps(held_at);
-    const auto add_to_sample = [&](int at, __m128 premultiplied) {
-      if ((at >> x_shift) != held) {
-        _mm_storeu_ps(held_at, sum);
-        held = at >> x_shift;
-        held_at = sums + 4 * (held - first_sample);
-        sum = _mm_loadu_ps(held_at);
-      }
-      sum = _mm_add_ps(sum, premultiplied);
-    };
     // Four pixels at a time, lane by lane with the one-pixel arithmetic of
     // the scalar build (the same products and sums in the same order: the
     // same bytes); the last group, of fewer, from a copy padded with
     // pixels that are not drawn, and its luma read and written only where
-    // it lies in the row.
+    // it lies in the row. A pixel not drawn adds zero to its chroma sample,
+    // which leaves the sum's bits as skipping it would (sums are never -0:
+    // they start at +0), so whole groups are added without a branch a pixel.
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    __m128 pixels[4];
     const auto put_group = [&](const float* group, int n) {
       __m128 r = _mm_loadu_ps(group), g = _mm_loadu_ps(group + 4), b = _mm_loadu_ps(group + 8),
              a = _mm_loadu_ps(group + 12);
       _MM_TRANSPOSE4_PS(r, g, b, a);
-      const int drawn = _mm_movemask_ps(_mm_cmpgt_ps(a, zero));
-      if (drawn == 0) return;
+      const __m128 is_drawn = _mm_cmpgt_ps(a, zero);
+      const int drawn = _mm_movemask_ps(is_drawn);
+      if (drawn == 0) return 0;
       const __m128 gain = _mm_mul_ps(a, _mm_set1_ps(255.0f));
       r = _mm_mul_ps(gain, r), g = _mm_mul_ps(gain, g), b = _mm_mul_ps(gain, b);
       const __m128 under =
@@ -209,22 +197,39 @@ class YuvFaceBlend {
       over = _mm_add_ps(over, _mm_mul_ps(_mm_sub_ps(one, a), under));
       int bytes[4];
       to_bytes4(over, bytes);
+      for (int i = 0; i < n; ++i)
+        if (drawn & (1 << i)) luma[i * luma_step] = static_cast<uint8_t>(bytes[i]);
+      r = _mm_and_ps(is_drawn, r), g = _mm_and_ps(is_drawn, g), b = _mm_and_ps(is_drawn, b);
+      a = _mm_and_ps(is_drawn, a);
       _MM_TRANSPOSE4_PS(r, g, b, a);  // back to one (r, g, b, a) per pixel
-      const __m128 pixels[4] = {r, g, b, a};
-      for (int i = 0; i < n; ++i) {
-        if (!(drawn & (1 << i))) continue;
-        luma[i * luma_step] = static_cast<uint8_t>(bytes[i]);
-        add_to_sample(x + i, pixels[i]);
-      }
+      pixels[0] = r, pixels[1] = g, pixels[2] = b, pixels[3] = a;
+      return drawn;
     };
-    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) put_group(rgba, 4);
+    const auto add = [](float* sum, __m128 premultiplied) { _mm_storeu_ps(sum, _mm_add_ps(_mm_loadu_ps(sum), premultiplied)); };
+    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) {
+      if (put_group(rgba, 4) == 0) continue;
+      float* const first = sums + 4 * ((x >> x_shift) - first_sample);
+      if (x_shift == 0) {
+        add(first, pixels[0]), add(first + 4, pixels[1]), add(first + 8, pixels[2]), add(first + 12, pixels[3]);
+      } else if ((x & 1) == 0) {  // two samples, two pixels each
+        _mm_storeu_ps(first, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first), pixels[0]), pixels[1]));
+        _mm_storeu_ps(first + 4, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first + 4), pixels[2]), pixels[3]));
+      } else if (x_shift == 1) {  // the first and last pixels share samples with the neighbouring groups
+        add(first, pixels[0]);
+        _mm_storeu_ps(first + 4, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first + 4), pixels[1]), pixels[2]));
+        add(first + 8, pixels[3]);
+      } else {
+        for (int i = 0; i < 4; ++i) add(sums + 4 * (((x + i) >> x_shift) - first_sample), pixels[i]);
+      }
+    }
     if (x <= hi) {
       const int n = hi - x + 1;
       alignas(16) float last[16] = {};
       std::copy(rgba, rgba + 4 * n, last);
-      put_group(last, n);
+      const int drawn = put_group(last, n);
+      for (int i = 0; i < n; ++i)
+        if (drawn & (1 << i)) add(sums + 4 * (((x + i) >> x_shift) - first_sample), pixels[i]);
     }
-    _mm_storeu_ps(held_at, sum);
 #else
     for (; x <= hi; ++x, luma += luma_step, rgba += 4) {
       const float a = rgba[3];
