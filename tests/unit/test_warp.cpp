@@ -237,6 +237,41 @@ TEST(Warp, RenderingTouchesOnlyTheFaceAndBlendsEachPixelOnce) {
   EXPECT_GT(cv::countNonZero(clipped(clip).reshape(1)), 0);
 }
 
+TEST(Warp, AFoldedMeshBlendsEachPixelOnce) {
+  // A landmark dragged across its neighbours folds the mesh: some pixels
+  // lie inside two triangles. They are drawn once, as the rest.
+  TextureFrameFixture f;
+  const TextureFrame& tf = f.texture_frame;
+  std::vector<float> white(3 * tf.pixel_count(), 1.0f);
+  cv::Mat alpha(tf.height(), tf.width(), CV_32FC1, cv::Scalar(0.5));
+  cv::Mat frame_image;
+  texture_to_frame_image(tf, white.data(), alpha, frame_image);
+  Shape placed = transformed(tf.vertices(), 1.7, -0.2, 60, 70);
+  placed.row(30) += 0.8 * (placed.row(8) - placed.row(30));  // the nose tip pulled past the mouth
+  const auto inside = [](const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                         const Eigen::Vector2d& c) {
+    const auto side = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
+      return (v - u).x() * (p - u).y() - (v - u).y() * (p - u).x();
+    };
+    const double s0 = side(a, b), s1 = side(b, c), s2 = side(c, a);
+    return (s0 > 1e-6 && s1 > 1e-6 && s2 > 1e-6) || (s0 < -1e-6 && s1 < -1e-6 && s2 < -1e-6);
+  };
+  cv::Mat canvas(320, 330, CV_8UC3, cv::Scalar(0, 0, 0));
+  render_frame_image(tf, frame_image, placed, canvas, PixelLayout::bgr());
+  int covered_twice = 0;
+  for (int y = 0; y < canvas.rows; ++y)
+    for (int x = 0; x < canvas.cols; ++x) {
+      int covering = 0;
+      for (const Triangle& t : tf.triangles())
+        covering += inside(Eigen::Vector2d(x, y), placed.row(t[0]), placed.row(t[1]), placed.row(t[2]));
+      if (covering < 2) continue;
+      ++covered_twice;
+      const cv::Vec3b v = canvas.at<cv::Vec3b>(y, x);
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(v[c], 127.5, 0.5) << "at " << x << "," << y;
+    }
+  EXPECT_GT(covered_twice, 50);  // the fold is there to test
+}
+
 TEST(Warp, ShapesPartlyOutsideTheImageAreClampedNotCrashing) {
   TextureFrameFixture f;
   const TextureFrame& tf = f.texture_frame;

@@ -222,11 +222,12 @@ void map_colours(cv::Mat& frame_image, const ColourMap& colour) {
 
 namespace {
 
-// Calls put_row(y, lo, hi, s) for every row span [lo, hi] of pixels inside
-// the shape's triangles and inside `clip`, where s holds the interpolated
-// frame image (r, g, b in [0, 1], alpha) of each pixel of the span, four
-// floats a pixel; spans where no pixel has alpha > 0 are left out, and
-// put_row skips the pixels with alpha <= 0. Returns the bounding box of the
+// Calls put_row(y, lo, hi, s) once for every row y of pixels inside the
+// shape's triangles and inside `clip`, [lo, hi] the row's extent, where s
+// holds the interpolated frame image (r, g, b in [0, 1], alpha) of each
+// pixel, four floats a pixel (alpha 0 in any gap between triangles); rows
+// where no pixel has alpha > 0 are left out, and put_row skips the pixels
+// with alpha <= 0. Returns the bounding box of the
 // pixels with alpha > 0. (Sampling a span before writing it keeps the
 // writes, bytes that may alias anything, out of the sampling loop, so that
 // the compiler keeps the image's pointers and steps in registers.)
@@ -303,22 +304,46 @@ __attribute__((target("avx2"))) void sample4x4_avx2(const float* base, const Tap
 #endif
 #endif
 
-template <typename PutRow>
-cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
-                   const PutRow& put_row) {
-  if (frame_image.type() != CV_32FC4 || frame_image.rows != texture_frame.height() ||
-      frame_image.cols != texture_frame.width())
-    throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
-  const int fw = frame_image.cols, fh = frame_image.rows;
-  const uint8_t* const image_data = frame_image.data;
-  const size_t image_step = frame_image.step[0];
-  thread_local std::vector<float> span;  // grows to the widest clip, then reused
-  span.resize(4 * static_cast<size_t>(std::max(0, clip.width)));
-  float* const span_data = span.data();
-#if defined(AAM_AVX2_SAMPLING)
-  static const bool with_avx2 = __builtin_cpu_supports("avx2");
-#endif
-  int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
+// A triangle of the placed mesh as the row scan needs it: its affine map
+// from image to frame coordinates, its box, and its edges.
+struct ScanTriangle {
+  Eigen::Matrix<double, 2, 3> A;
+  int x0, x1, y0, y1;
+  // Each edge k is E_k(x, y) = ea·x + eb·y + ec > 0 inside. Where an edge
+  // that is not horizontal crosses row y: at = slope·y + offset, with no
+  // division per row (to within round-off of −(eb·y + ec)/ea, far inside the
+  // 1e-9 of span()).
+  double ea[3], eb[3], ec[3], slope[3], offset[3];
+  bool include_on_edge[3];
+  float du, dv;
+
+  // The pixels [lo, hi] of row y inside the triangle (lo > hi: none). A
+  // pixel centre exactly on an edge belongs to one of the two triangles
+  // sharing it, never both.
+  void span(int y, int& lo, int& hi) const {
+    lo = x0, hi = x1;
+    for (int k = 0; k < 3 && lo <= hi; ++k) {
+      if (ea[k] == 0) {
+        const double rest = eb[k] * y + ec[k];
+        if (!(rest > 0 || (rest == 0 && include_on_edge[k]))) lo = hi + 1;
+        continue;
+      }
+      // Where the edge crosses this row; within 1e-9 of a pixel centre
+      // counts as on it, so that round-off does not open gaps.
+      // (Clamped to the box: a nearly horizontal edge crosses far away.)
+      const double at = std::clamp(slope[k] * y + offset[k], x0 - 2.0, x1 + 2.0), eps = 1e-9;
+      if (ea[k] > 0)
+        lo = std::max(lo, static_cast<int>(include_on_edge[k] ? std::ceil(at - eps) : std::floor(at + eps) + 1));
+      else
+        hi = std::min(hi, static_cast<int>(include_on_edge[k] ? std::floor(at + eps) : std::ceil(at - eps) - 1));
+    }
+  }
+};
+
+// The triangles of `shape` that can be drawn, those of their pixels inside `clip`.
+void scan_triangles(const TextureFrame& texture_frame, const Shape& shape, cv::Rect clip,
+                    std::vector<ScanTriangle>& out) {
+  out.clear();
   const Shape& uv = texture_frame.vertices();
   for (const Triangle& tri : texture_frame.triangles()) {
     int i0 = tri[0], i1 = tri[1], i2 = tri[2];
@@ -330,84 +355,140 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
       std::swap(i1, i2);
       area2 = -area2;
     }
-    // Affine map from image to frame coordinates for this triangle.
+    ScanTriangle t;
     Eigen::Matrix3d P;
     P << p0.x(), p1.x(), p2.x(), p0.y(), p1.y(), p2.y(), 1, 1, 1;
     Eigen::Matrix<double, 2, 3> U;
     U << uv(i0, 0), uv(i1, 0), uv(i2, 0), uv(i0, 1), uv(i1, 1), uv(i2, 1);
-    const Eigen::Matrix<double, 2, 3> A = U * P.inverse();
-    if (!A.allFinite()) continue;
-
-    const int x0 = std::max(clip.x, static_cast<int>(std::ceil(std::min({p0.x(), p1.x(), p2.x()}))));
-    const int x1 = std::min(clip.x + clip.width - 1, static_cast<int>(std::floor(std::max({p0.x(), p1.x(), p2.x()}))));
-    const int y0 = std::max(clip.y, static_cast<int>(std::ceil(std::min({p0.y(), p1.y(), p2.y()}))));
-    const int y1 = std::min(clip.y + clip.height - 1, static_cast<int>(std::floor(std::max({p0.y(), p1.y(), p2.y()}))));
-    if (x0 > x1 || y0 > y1) continue;
-
-    // Each edge k is E_k(x, y) = ea·x + eb·y + ec > 0 inside. On a row the
-    // triangle is the x-span where all three hold; a pixel centre exactly on
-    // an edge belongs to one of the two triangles sharing it, never both.
+    t.A = U * P.inverse();
+    if (!t.A.allFinite()) continue;
+    t.x0 = std::max(clip.x, static_cast<int>(std::ceil(std::min({p0.x(), p1.x(), p2.x()}))));
+    t.x1 = std::min(clip.x + clip.width - 1, static_cast<int>(std::floor(std::max({p0.x(), p1.x(), p2.x()}))));
+    t.y0 = std::max(clip.y, static_cast<int>(std::ceil(std::min({p0.y(), p1.y(), p2.y()}))));
+    t.y1 = std::min(clip.y + clip.height - 1, static_cast<int>(std::floor(std::max({p0.y(), p1.y(), p2.y()}))));
+    if (t.x0 > t.x1 || t.y0 > t.y1) continue;
     const Eigen::Vector2d e_from[3] = {p1, p2, p0}, e_to[3] = {p2, p0, p1};
-    // Where an edge that is not horizontal crosses row y: at = slope·y +
-    // offset, with no division per row (to within round-off of −(eb·y +
-    // ec)/ea, far inside the 1e-9 below).
-    double ea[3], eb[3], ec[3], slope[3], offset[3];
-    bool include_on_edge[3];
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector2d d = e_to[k] - e_from[k];
-      ea[k] = -d.y();
-      eb[k] = d.x();
-      ec[k] = d.y() * e_from[k].x() - d.x() * e_from[k].y();
-      include_on_edge[k] = d.y() > 0 || (d.y() == 0 && d.x() > 0);
-      slope[k] = ea[k] != 0 ? -eb[k] / ea[k] : 0.0;
-      offset[k] = ea[k] != 0 ? -ec[k] / ea[k] : 0.0;
+      t.ea[k] = -d.y();
+      t.eb[k] = d.x();
+      t.ec[k] = d.y() * e_from[k].x() - d.x() * e_from[k].y();
+      t.include_on_edge[k] = d.y() > 0 || (d.y() == 0 && d.x() > 0);
+      t.slope[k] = t.ea[k] != 0 ? -t.eb[k] / t.ea[k] : 0.0;
+      t.offset[k] = t.ea[k] != 0 ? -t.ec[k] / t.ea[k] : 0.0;
     }
-    const float du = static_cast<float>(A(0, 0)), dv = static_cast<float>(A(1, 0));
-    for (int y = y0; y <= y1; ++y) {
-      int lo = x0, hi = x1;
-      for (int k = 0; k < 3 && lo <= hi; ++k) {
-        if (ea[k] == 0) {
-          const double rest = eb[k] * y + ec[k];
-          if (!(rest > 0 || (rest == 0 && include_on_edge[k]))) lo = hi + 1;
-          continue;
-        }
-        // Where the edge crosses this row; within 1e-9 of a pixel centre
-        // counts as on it, so that round-off does not open gaps.
-        // (Clamped to the box: a nearly horizontal edge crosses far away.)
-        const double at = std::clamp(slope[k] * y + offset[k], x0 - 2.0, x1 + 2.0), eps = 1e-9;
-        if (ea[k] > 0)
-          lo = std::max(lo, static_cast<int>(include_on_edge[k] ? std::ceil(at - eps) : std::floor(at + eps) + 1));
-        else
-          hi = std::min(hi, static_cast<int>(include_on_edge[k] ? std::floor(at + eps) : std::ceil(at - eps) - 1));
+    t.du = static_cast<float>(t.A(0, 0)), t.dv = static_cast<float>(t.A(1, 0));
+    out.push_back(t);
+  }
+}
+
+struct RowSpan {
+  int lo, hi;
+  const ScanTriangle* triangle;
+};
+
+// Row by row, every triangle's span of the row sampled into one run of
+// pixels, handed to put_row once a row: a face's few thousand spans (about
+// fifteen pixels each) cost a call, a partial group of four and a scalar
+// tail each when handed over one by one.
+template <typename PutRow>
+cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image, const Shape& shape, cv::Rect clip,
+                   const PutRow& put_row) {
+  if (frame_image.type() != CV_32FC4 || frame_image.rows != texture_frame.height() ||
+      frame_image.cols != texture_frame.width())
+    throw std::invalid_argument("frame image must be a frame-sized CV_32FC4 image");
+  const int fw = frame_image.cols, fh = frame_image.rows;
+  const uint8_t* const image_data = frame_image.data;
+  const size_t image_step = frame_image.step[0];
+  thread_local std::vector<ScanTriangle> triangles;
+  thread_local std::vector<const ScanTriangle*> by_top, active;
+  thread_local std::vector<RowSpan> row_spans;
+  thread_local std::vector<float> span;  // grows to the widest clip, then reused
+  scan_triangles(texture_frame, shape, clip, triangles);
+  if (triangles.empty()) return {};
+  // Room for a group of four that runs past the clip's last pixel.
+  span.resize(4 * (static_cast<size_t>(std::max(0, clip.width)) + 4));
+  float* const span_data = span.data();
+#if defined(AAM_AVX2_SAMPLING)
+  static const bool with_avx2 = __builtin_cpu_supports("avx2");
+#endif
+  by_top.clear();
+  for (const ScanTriangle& t : triangles) by_top.push_back(&t);
+  std::sort(by_top.begin(), by_top.end(), [](const ScanTriangle* a, const ScanTriangle* b) { return a->y0 < b->y0; });
+  int last_row = by_top.front()->y1;
+  for (const ScanTriangle* t : by_top) last_row = std::max(last_row, t->y1);
+  active.clear();
+  size_t next_to_enter = 0;
+  int touched_x0 = INT32_MAX, touched_y0 = INT32_MAX, touched_x1 = -1, touched_y1 = -1;
+  for (int y = by_top.front()->y0; y <= last_row; ++y) {
+    while (next_to_enter < by_top.size() && by_top[next_to_enter]->y0 == y) active.push_back(by_top[next_to_enter++]);
+    row_spans.clear();
+    for (size_t i = 0; i < active.size();) {
+      const ScanTriangle* t = active[i];
+      if (t->y1 < y) {  // left behind: out of the list, in any order
+        active[i] = active.back();
+        active.pop_back();
+        continue;
       }
+      ++i;
+      int lo, hi;
+      t->span(y, lo, hi);
       if (lo > hi) continue;
-      float u = static_cast<float>(A(0, 0) * lo + A(0, 1) * y + A(0, 2));
-      float v = static_cast<float>(A(1, 0) * lo + A(1, 1) * y + A(1, 2));
-      bool any = false;
-      float* s = span_data;
+      // In x order (a row crosses a handful of triangles).
+      RowSpan s{lo, hi, t};
+      size_t at = row_spans.size();
+      row_spans.push_back(s);
+      while (at > 0 && row_spans[at - 1].lo > lo) row_spans[at] = row_spans[at - 1], --at;
+      row_spans[at] = s;
+    }
+    if (row_spans.empty()) continue;
+    const int row_lo = row_spans.front().lo;
+    int row_hi = row_lo - 1;
+    bool any = false;
+    for (size_t k = 0; k < row_spans.size(); ++k) {
+      const RowSpan& rs = row_spans[k];
+      const ScanTriangle& t = *rs.triangle;
+      const int lo = rs.lo, hi = rs.hi;
+      // A gap between triangles (a clipped or concave outline) is not drawn.
+      for (int x = row_hi + 1; x < lo; ++x) std::fill_n(span_data + 4 * (x - row_lo), 4, 0.0f);
+      float u = static_cast<float>(t.A(0, 0) * lo + t.A(0, 1) * y + t.A(0, 2));
+      float v = static_cast<float>(t.A(1, 0) * lo + t.A(1, 1) * y + t.A(1, 2));
+      const float du = t.du, dv = t.dv;
+      float* s = span_data + 4 * (lo - row_lo);
       int x = lo;
 #if defined(__SSE2__)
       // Four pixels at a time: their taps' corners and weights computed
       // together, with the arithmetic of the one-pixel loop below, so that
-      // both give the same bits (u and v still step pixel by pixel).
-      for (; x + 3 <= hi; x += 4, s += 16) {
+      // both give the same bits (u and v still step pixel by pixel). The
+      // last group may run past the span where the next span begins right
+      // after it (and so overwrites what it ran over), or past the row.
+      // (Not where an earlier span reaches further: only in a folded mesh.)
+      const bool may_run_past = hi >= row_hi && (k + 1 < row_spans.size() ? row_spans[k + 1].lo == hi + 1 : true);
+      const int last_start = may_run_past ? hi : hi - 3;
+      __m128 alphas = _mm_setzero_ps();
+      for (; x <= last_start; x += 4, s += 16) {
         float us[4], vs[4];
         for (int i = 0; i < 4; ++i, u += du, v += dv) us[i] = u, vs[i] = v;
-        const Taps4 t = taps4(_mm_loadu_ps(us), _mm_loadu_ps(vs), fw, fh, image_step / sizeof(float));
+        const Taps4 taps = taps4(_mm_loadu_ps(us), _mm_loadu_ps(vs), fw, fh, image_step / sizeof(float));
         const float* const base = reinterpret_cast<const float*>(image_data);
 #if defined(AAM_AVX2_SAMPLING)
         if (with_avx2) {
-          sample4x4_avx2(base, t, s);
+          sample4x4_avx2(base, taps, s);
         } else
 #endif
         {
-          sample4<0>(base, t, s);
-          sample4<1>(base, t, s + 4);
-          sample4<2>(base, t, s + 8);
-          sample4<3>(base, t, s + 12);
+          sample4<0>(base, taps, s);
+          sample4<1>(base, taps, s + 4);
+          sample4<2>(base, taps, s + 8);
+          sample4<3>(base, taps, s + 12);
         }
-        any |= _mm_movemask_ps(_mm_cmpgt_ps(_mm_setr_ps(s[3], s[7], s[11], s[15]), _mm_setzero_ps())) != 0;
+        const int in_span = std::min(4, hi - x + 1);
+        const __m128 a = _mm_setr_ps(s[3], in_span > 1 ? s[7] : 0.0f, in_span > 2 ? s[11] : 0.0f,
+                                     in_span > 3 ? s[15] : 0.0f);
+        alphas = _mm_max_ps(a, alphas);  // a NaN alpha (not drawn) leaves the others
       }
+      any |= _mm_movemask_ps(_mm_cmpgt_ps(alphas, _mm_setzero_ps())) != 0;
+      if (x > hi) x = hi + 1;
 #endif
       for (; x <= hi; ++x, u += du, v += dv, s += 4) {
         const BilinearTap b = bilinear_tap(u, v, fw, fh);
@@ -430,11 +511,12 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
 #endif
         any |= s[3] > 0.0f;
       }
-      if (!any) continue;
-      put_row(y, lo, hi, static_cast<const float*>(span_data));
-      touched_x0 = std::min(touched_x0, lo), touched_x1 = std::max(touched_x1, hi);
-      touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
+      row_hi = std::max(row_hi, hi);
     }
+    if (!any) continue;
+    put_row(y, row_lo, row_hi, static_cast<const float*>(span_data));
+    touched_x0 = std::min(touched_x0, row_lo), touched_x1 = std::max(touched_x1, row_hi);
+    touched_y0 = std::min(touched_y0, y), touched_y1 = std::max(touched_y1, y);
   }
   if (touched_x1 < 0) return {};
   return {touched_x0, touched_y0, touched_x1 - touched_x0 + 1, touched_y1 - touched_y0 + 1};
