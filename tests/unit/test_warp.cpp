@@ -207,13 +207,20 @@ TEST(Warp, AWarpAndItsInverseAgree) {
     for (int x = 0; x < canvas.cols; ++x) ASSERT_EQ(canvas.at<cv::Vec4b>(y, x)[3], 255);
 }
 
+// White at alpha 0.5 over the whole frame: over black, a pixel blended once
+// is 127.5, twice 191.
+cv::Mat half_white_frame_image(const TextureFrame& tf) {
+  std::vector<float> white(3 * tf.pixel_count(), 1.0f);
+  cv::Mat alpha(tf.height(), tf.width(), CV_32FC1, cv::Scalar(0.5));
+  cv::Mat frame_image;
+  texture_to_frame_image(tf, white.data(), alpha, frame_image);
+  return frame_image;
+}
+
 TEST(Warp, RenderingTouchesOnlyTheFaceAndBlendsEachPixelOnce) {
   TextureFrameFixture f;
   const TextureFrame& tf = f.texture_frame;
-  std::vector<float> grey(3 * tf.pixel_count(), 1.0f);
-  cv::Mat alpha(tf.height(), tf.width(), CV_32FC1, cv::Scalar(0.5));
-  cv::Mat frame_image;
-  texture_to_frame_image(tf, grey.data(), alpha, frame_image);
+  const cv::Mat frame_image = half_white_frame_image(tf);
   const Shape placed = transformed(tf.vertices(), 1.7, -0.2, 60, 70);
   cv::Mat canvas(320, 330, CV_8UC3, cv::Scalar(0, 0, 0));
   const cv::Rect touched = render_frame_image(tf, frame_image, placed, canvas, PixelLayout::bgr());
@@ -242,10 +249,7 @@ TEST(Warp, AFoldedMeshBlendsEachPixelOnce) {
   // lie inside two triangles. They are drawn once, as the rest.
   TextureFrameFixture f;
   const TextureFrame& tf = f.texture_frame;
-  std::vector<float> white(3 * tf.pixel_count(), 1.0f);
-  cv::Mat alpha(tf.height(), tf.width(), CV_32FC1, cv::Scalar(0.5));
-  cv::Mat frame_image;
-  texture_to_frame_image(tf, white.data(), alpha, frame_image);
+  const cv::Mat frame_image = half_white_frame_image(tf);
   Shape placed = transformed(tf.vertices(), 1.7, -0.2, 60, 70);
   placed.row(30) += 0.8 * (placed.row(8) - placed.row(30));  // the nose tip pulled past the mouth
   const auto inside = [](const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,

@@ -205,30 +205,26 @@ class YuvFaceBlend {
       pixels[0] = r, pixels[1] = g, pixels[2] = b, pixels[3] = a;
       return drawn;
     };
-    const auto add = [](float* sum, __m128 premultiplied) { _mm_storeu_ps(sum, _mm_add_ps(_mm_loadu_ps(sum), premultiplied)); };
-    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16) {
-      if (put_group(rgba, 4) == 0) continue;
-      float* const first = sums + 4 * ((x >> x_shift) - first_sample);
-      if (x_shift == 0) {
-        add(first, pixels[0]), add(first + 4, pixels[1]), add(first + 8, pixels[2]), add(first + 12, pixels[3]);
-      } else if ((x & 1) == 0) {  // two samples, two pixels each
+    // The group's n pixels added to their samples in x order.
+    const auto add_to_samples = [&](int n) {
+      if (n == 4 && x_shift == 1 && (x & 1) == 0) {  // two samples, two pixels each, in registers
+        float* const first = sums + 4 * ((x >> 1) - first_sample);
         _mm_storeu_ps(first, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first), pixels[0]), pixels[1]));
         _mm_storeu_ps(first + 4, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first + 4), pixels[2]), pixels[3]));
-      } else if (x_shift == 1) {  // the first and last pixels share samples with the neighbouring groups
-        add(first, pixels[0]);
-        _mm_storeu_ps(first + 4, _mm_add_ps(_mm_add_ps(_mm_loadu_ps(first + 4), pixels[1]), pixels[2]));
-        add(first + 8, pixels[3]);
-      } else {
-        for (int i = 0; i < 4; ++i) add(sums + 4 * (((x + i) >> x_shift) - first_sample), pixels[i]);
+        return;
       }
-    }
+      for (int i = 0; i < n; ++i) {
+        float* const sum = sums + 4 * (((x + i) >> x_shift) - first_sample);
+        _mm_storeu_ps(sum, _mm_add_ps(_mm_loadu_ps(sum), pixels[i]));
+      }
+    };
+    for (; x + 3 <= hi; x += 4, luma += 4 * luma_step, rgba += 16)
+      if (put_group(rgba, 4) != 0) add_to_samples(4);
     if (x <= hi) {
       const int n = hi - x + 1;
       alignas(16) float last[16] = {};
       std::copy(rgba, rgba + 4 * n, last);
-      const int drawn = put_group(last, n);
-      for (int i = 0; i < n; ++i)
-        if (drawn & (1 << i)) add(sums + 4 * (((x + i) >> x_shift) - first_sample), pixels[i]);
+      if (put_group(last, n) != 0) add_to_samples(n);
     }
 #else
     for (; x <= hi; ++x, luma += luma_step, rgba += 4) {

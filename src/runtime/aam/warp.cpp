@@ -450,7 +450,7 @@ cv::Rect rasterise(const TextureFrame& texture_frame, const cv::Mat& frame_image
       const ScanTriangle& t = *rs.triangle;
       const int lo = rs.lo, hi = rs.hi;
       // A gap between triangles (a clipped or concave outline) is not drawn.
-      for (int x = row_hi + 1; x < lo; ++x) std::fill_n(span_data + 4 * (x - row_lo), 4, 0.0f);
+      if (lo > row_hi + 1) std::fill(span_data + 4 * (row_hi + 1 - row_lo), span_data + 4 * (lo - row_lo), 0.0f);
       float u = static_cast<float>(t.A(0, 0) * lo + t.A(0, 1) * y + t.A(0, 2));
       float v = static_cast<float>(t.A(1, 0) * lo + t.A(1, 1) * y + t.A(1, 2));
       const float du = t.du, dv = t.dv;
