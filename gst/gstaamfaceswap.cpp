@@ -111,6 +111,8 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "aam/face_swap.h"
 #include "aam/model_io.h"
 #include "aam/swap_setup.h"
@@ -715,7 +717,14 @@ start_worker_locked (GstAamFaceSwap * self)
    * that a build creates on first use is then older than this handler, so
    * it is torn down only after the handler has waited. */
   static std::once_flag wait_at_exit;
-  std::call_once (wait_at_exit, [] { atexit (wait_for_running_workers); });
+  std::call_once (wait_at_exit, [] {
+    /* OpenCV sets up its image codecs at their first use and tears them
+     * down at exit before the handlers registered earlier run: a worker
+     * still reading a target-scene then would find them gone (a crash at
+     * exit, seen on a loaded machine). Set them up before the handler. */
+    cv::haveImageReader ("scene.png");
+    atexit (wait_for_running_workers);
+  });
   gst_object_ref (self);
   {
     std::lock_guard<std::mutex> lock (running_workers_mutex);
