@@ -400,6 +400,47 @@ TEST(Tracker, KeepsAFaceInDoubtOnlyWhileTheDetectorSeesIt) {
   }
 }
 
+// A face followed from its last fit runs the first follow_stages stages of
+// the cascade, no more (0: all of them).
+TEST(FaceFitting, AFollowedFaceRunsOnlyTheFirstFollowStages) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const int stages = static_cast<int>(m.fitting->stages.size());
+  ASSERT_GE(stages, 2);
+  std::mt19937 gen(11);
+  Eigen::VectorXd texture_params;
+  const FitState truth = random_state(m, gen, texture_params);
+  const cv::Mat frame = render_frame(m, truth, {240, 220}, 900, texture_params);
+  FitState start = truth;
+  start.params.setZero();
+  start.pose.scale *= 1.05;
+  start.pose.translation += Eigen::Vector2d(3, -2);
+  // The stages run by hand, from the same start.
+  const auto by_hand = [&](int last) {
+    Fitter fitter(model);
+    WorkingImage wi;
+    FitState s = start;
+    EXPECT_TRUE(fitter.prepare(frame, PixelLayout::bgr(), s, wi));
+    fitter.run(wi, s, 0, last);
+    return s;
+  };
+  const auto followed = [&](int follow_stages) {
+    TrackerOptions o;
+    o.follow_stages = follow_stages;
+    FaceFitting fitting(model, DetectorCalibration{}, o);
+    TrackResult r;
+    r.state = start;
+    fitting.fit(frame, PixelLayout::bgr(), r, 0.0);
+    return r.state;
+  };
+  const FitState fewer = followed(stages - 1), all = followed(0);
+  EXPECT_TRUE(fewer.params.isApprox(by_hand(stages - 1).params));
+  EXPECT_TRUE(fewer.pose.translation.isApprox(by_hand(stages - 1).pose.translation));
+  EXPECT_TRUE(all.params.isApprox(by_hand(stages).params));
+  EXPECT_TRUE(followed(stages + 3).params.isApprox(all.params)) << "more than the model has: all of them";
+  EXPECT_GT((fewer.params - all.params).norm(), 1e-6) << "the last stage must change the fit for this test to tell";
+}
+
 TEST(Tracker, FollowsExpressionChanges) {
   const auto model = synthetic_model();
   const Model& m = *model;

@@ -51,6 +51,7 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       confirm_agreement_(options.confirm_agreement),
       agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
       keep_margin_(options.keep_margin),
+      follow_stages_(options.follow_stages > 0 ? options.follow_stages : -1),
       fitter_(model),
       texture_basis_(model_->texture.basis) {
   texture_.resize(3 * model_->pixel_count());
@@ -65,10 +66,10 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
 }
 
-bool FaceFitting::fit_inside(const ImageView& frame, TrackResult& r) {
+bool FaceFitting::fit_inside(const ImageView& frame, TrackResult& r, int last_stage) {
   FitState& state = r.state;
   if (!fitter_.prepare(frame, state, working_)) return false;
-  fitter_.run(working_, state);
+  fitter_.run(working_, state, 0, last_stage);
   r.quality = fitter_.quality(working_, state);
   r.landmarks = shape_in_image(*model_, state);
   // The face must lie mostly inside the frame to be believed.
@@ -77,7 +78,7 @@ bool FaceFitting::fit_inside(const ImageView& frame, TrackResult& r) {
 }
 
 bool FaceFitting::fit(const ImageView& frame, TrackResult& r, double threshold) {
-  return fit_inside(frame, r) && r.quality >= threshold;
+  return fit_inside(frame, r, follow_stages_) && r.quality >= threshold;
 }
 
 bool FaceFitting::fit_box(const ImageView& frame, const cv::Rect& box, TrackResult& r, double threshold) {

@@ -32,8 +32,26 @@ struct TrackerOptions {
   double verify_margin = 0.08;
   int verify_interval = 5;
   // A face already tracked is kept down to this much below the threshold if
-  // the detector confirms a face there (every such frame).
-  double keep_margin = 0.05;
+  // the detector confirms a face there (every such frame). The quality of a
+  // good fit falls where the face turns further than the training faces do:
+  // with the shipped generic model, where the webcam man tips his head back
+  // (frames 610-618), the fit stays within 0.027-0.033 of his landmarks
+  // while its quality falls to 0.641 against a threshold of 0.717. A margin of
+  // 0.05 lost those 9 frames; 0.10 loses none of the clip, and no fit of
+  // it is over 0.04. A fit from a box that three or more starts ended on is
+  // taken up as far under the threshold (choose_start); on the HELEN stills
+  // the paste gate still pastes no fit over 0.15 (docs/results.md, "Only
+  // good fits are pasted").
+  double keep_margin = 0.10;
+  // A face followed from its previous frame's fit runs at most this many
+  // stages of the model's cascade (0: all of them); a fit from a detector's
+  // box runs them all. The finest stages correct what is left of a distant
+  // start, and a followed face starts close: the shipped generic model's
+  // seventh stage (72-pixel feature frames), learnt for the HELEN stills,
+  // makes following the webcam clip slightly worse (error 0.0260 against
+  // 0.0246 without it; the Talking Face 0.0083 either way, no frame lost
+  // either way) and costs the element 0.08 ms a frame.
+  int follow_stages = 6;
   // A face in doubt is confirmed first by the Haar cascade, if the model is
   // calibrated for it and it is not the detector already (its search near
   // the face costs about 2 ms, the CNN's a full pass of about 7), and by the
@@ -149,9 +167,10 @@ class FaceFitting {
   // Frames of any format (ImageView): the fit reads their grey, on Y'CbCr
   // the luma plane itself; the appearance reads their colour.
   //
-  // Fits from r.state and leaves the fit in `r` (state, quality, landmarks);
-  // whether it is good enough: quality at least `threshold` and the face's
-  // centre inside the frame.
+  // Follows a face: fits from r.state (its first TrackerOptions::follow_stages
+  // stages) and leaves the fit in `r` (state, quality, landmarks); whether it
+  // is good enough: quality at least `threshold` and the face's centre inside
+  // the frame.
   bool fit(const ImageView& frame, TrackResult& r, double threshold);
   // Fits from the starts a detector box gives (TrackerOptions::box_starts)
   // and leaves the best fit in `r`, with r.starts_agree; whether it is good
@@ -188,9 +207,10 @@ class FaceFitting {
   Fitter& fitter() { return fitter_; }
 
  private:
-  // Fits from r.state as fit() does; whether the fitted face's centre lies
-  // inside the frame (false, with no landmarks, when it cannot be fitted).
-  bool fit_inside(const ImageView& frame, TrackResult& r);
+  // Fits from r.state with stages [0, last_stage) (-1: all); whether the
+  // fitted face's centre lies inside the frame (false, with no landmarks,
+  // when it cannot be fitted).
+  bool fit_inside(const ImageView& frame, TrackResult& r, int last_stage = -1);
   // Of the confirmations stored from index `first`: the best, if every one
   // is good and all lie within confirm_agreement_ of each other; else -1.
   int confirmed_start(int first) const;
@@ -202,7 +222,8 @@ class FaceFitting {
   int confirmations_ = 0;    // TrackerOptions::box_confirmations
   double confirm_agreement_ = 0.015;
   StartAgreement agreement_;
-  double keep_margin_ = 0.05;  // TrackerOptions::keep_margin
+  double keep_margin_ = 0.10;  // TrackerOptions::keep_margin
+  int follow_stages_ = -1;      // TrackerOptions::follow_stages, -1 for all
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
