@@ -45,40 +45,65 @@ work=$(mktemp -d build/model-training.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 
 # Generic: 200 of the 250 HELEN people, the 32 IMM people (6 pictures each: neutral,
-# happy, turned, side-lit, free expression; labelled with iBUG points by dlib),
-# and every 6th Talking Face frame (with its dlib-made iBUG landmarks) for the
-# expressions and mouth openings of speech; and their mirror images.
+# happy, turned, side-lit, free expression), and every 6th Talking Face frame
+# for the expressions and mouth openings of speech; and their mirror images.
+# Every training face carries the points of dlib's shape predictor, so that
+# one consistent mark-up is learnt (HELEN's own 300-W points are placed by
+# hand, one annotator's jaw and eyelids unlike another's): on HELEN 200-249,
+# against their 300-W points, 0.0442 mean error against 0.0503 with the 300-W
+# points learnt (docs/results.md, "Fitting features").
 # Links an image and its landmark file into a training folder, as NAME.
 link_annotated() {  # IMAGE LANDMARKS FOLDER [NAME]
   local image=$1 name=${4:-$(basename "${1%.*}")}
   ln -s "$(realpath "$image")" "$3/$name.${image##*.}"
   ln -s "$(realpath "$2")" "$3/$name.pts"
 }
-mkdir "$work/generic" "$work/imm"
+mkdir "$work/generic" "$work/frame" "$work/imm" "$work/helen" "$work/helen-dlib"
 "$labeller" imm58 "$data/imm_face_db" "$work/imm"
 for p in "$work"/imm/*.pts; do
   n=$(basename "$p" .pts)
   link_annotated "$data/imm_face_db/$n.jpg" "$p" "$work/generic" "imm_$n"
+  link_annotated "$data/imm_face_db/$n.jpg" "$p" "$work/frame" "imm_$n"
 done
 # HELEN photos 200-249 (in byte order of their names, as the tests list them)
 # are held back: the tests report alignment and identity removal on them as
-# faces the shipped models never saw.
+# faces the shipped models never saw. dlib labels the face that holds the
+# centre of the 300-W points; where it finds none (4 photos), the 300-W points
+# are learnt.
 mapfile -t helen < <(LC_ALL=C ls "$data"/ibug_300w_helen_testset/*.jpg | LC_ALL=C sort)
 for f in "${helen[@]:0:200}"; do
-  link_annotated "$f" "${f%.jpg}.pts" "$work/generic"
+  link_annotated "$f" "${f%.jpg}.pts" "$work/helen"
+  link_annotated "$f" "${f%.jpg}.pts" "$work/frame"
+done
+"$labeller" ibug68 "$work/helen" "$work/helen-dlib"
+for f in "${helen[@]:0:200}"; do
+  n=$(basename "$f" .jpg)
+  if [ -f "$work/helen-dlib/$n.pts" ]; then
+    link_annotated "$f" "$work/helen-dlib/$n.pts" "$work/generic"
+  else
+    link_annotated "$f" "${f%.jpg}.pts" "$work/generic"
+  fi
 done
 for i in $(seq 0 6 599); do
   n=$(printf "franck_%05d" "$i")
   link_annotated "$data/fgnet_talking_face/images/$n.jpg" "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/generic"
+  link_annotated "$data/fgnet_talking_face/images/$n.jpg" "$data/fgnet_talking_face/points_ibug68_dlib/$n.pts" "$work/frame"
 done
+# The reference frame of all three models is the shape mean of the same
+# faces with HELEN's 300-W points, as it was before the generic model learnt
+# dlib's: the models' frames, and so the person models and every figure of
+# them, stay as they were. It is built first, without fitting (seconds).
+"$aamtool" train --scheme ibug68 --images "$work/frame" --mirror \
+  --texture-size 80 --texture-modes 50 --appearance-variance 1.0 --no-fitting \
+  --output "$work/frame.aam" > /dev/null
 start=$SECONDS
 # Its fitting (--preset generic, aam::generic_model_fitting) sees orientation
-# histograms of the grey gradient (3-pixel cells, 8 bins), up to 64-pixel
-# feature frames, and also learns from the images at half size
+# histograms of the grey gradient (3-pixel cells, 8 bins), learns from the
+# images at half size too, and has a seventh stage of 72-pixel feature frames
 # (docs/results.md, "Fitting features").
-"$aamtool" train --scheme ibug68 --images "$work/generic" --mirror \
-  --texture-size 80 --texture-modes 50 --appearance-variance 1.0 "${extra[@]}" \
-  --preset generic \
+"$aamtool" train --scheme ibug68 --reference "$work/frame.aam" --images "$work/generic" --mirror \
+  --texture-modes 50 --appearance-variance 1.0 "${extra[@]}" \
+  --preset generic --stages 24,32,40,48,56,64,72 \
   --output "$here/generic-ibug68.aam"
 echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 

@@ -88,8 +88,9 @@ int cmd_train(int argc, char** argv) {
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
           {"preset", "NAME",
-           "start the fitting options from a preset; the fitting options given override it. generic: the\n"
-           "shipped generic model's, --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5"},
+           "start the fitting options from a preset; the fitting options given override it. generic:\n"
+           "--features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 (the shipped generic model\n"
+           "adds a seventh stage: --stages 24,32,40,48,56,64,72)"},
           {"stages", "W,W,...", "feature frame width of each fitting stage (default " +
                                    number_list_text(fitting_defaults.stage_widths) + ")"},
           {"samples", "N", "simulated starts per image for learning the fitting (default " +

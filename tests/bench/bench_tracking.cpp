@@ -57,8 +57,8 @@ int main() {
   const SequenceResult tf_run = track_sequence(franck_tracker, tf_test);
   cv::setNumThreads(-1);
 
-  // Generic models learn their fitting as models/build-models.sh has
-  // generic-ibug68 learn it (aamtool train --preset generic).
+  // Generic models learn their fitting with aamtool train --preset generic
+  // (six stages; the shipped generic-ibug68 has a seventh).
   const FitterTrainingOptions generic_fitting = generic_model_fitting();
   // Generic: HELEN 0-199 (and mirror images) train, 200-249 are fitted as stills.
   const auto helen = load_annotated(data + "/ibug_300w_helen_testset", "", scheme_by_name("ibug68"));

@@ -92,9 +92,9 @@ else
   fail "training with the default fitting options failed: $(cat "$T/defaults.txt")"
 fi
 # --preset generic is the fitting flags its help states (the shipped generic
-# model's): a model trained with it is the one trained with those flags; a
-# fitting option given with it overrides the preset's.
-run 0 "generic model's, --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5" -- "$AAMTOOL" train --help
+# model adds a seventh stage): a model trained with it is the one trained
+# with those flags; a fitting option given with it overrides the preset's.
+run 0 " --features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 \(the shipped generic" -- "$AAMTOOL" train --help
 run 2 "--preset is generic, not fast" -- \
   "$AAMTOOL" train --scheme ibug68 --images "$T/faces" --output "$T/x.aam" --preset fast
 small=(--quiet --scheme ibug68 --images "$T/faces" --texture-size 48 --shape-modes 4 --samples 4)

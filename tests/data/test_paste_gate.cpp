@@ -156,11 +156,24 @@ TEST(PasteGate, RestartsVouchForAFaceTheyHoldTightlyAndNotForASign) {
   unconfirmed.tracker.box_confirmations = 0;
   FaceSwapper with(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), confirmed);
   FaceSwapper without(shipped_model("generic-ibug68.aam"), shipped_model("franck-ibug68.aam"), unconfirmed);
+  if (std::getenv("AAM_LIST_RESTART_PHOTOS")) {
+    // For a new model: the photos of HELEN 0-199 that this test can use.
+    for (size_t i = 0; i < 200; ++i) {
+      const std::vector<TrainingImage> one{helen[i]};
+      if (run(without, one).pasted != 0) continue;
+      const GateRun after = run(with, one);
+      if (after.pasted == 1 && after.worst() < 0.05)
+        std::printf("[ candidate ] %s (NME %.3f)\n", file_stem(helen[i].image_path).c_str(), after.worst());
+    }
+  }
   // Faces whose starts disagreed, each held by both restarts (HELEN 0-199):
-  // a boy turned away, a greyscale girl, a turned woman.
-  for (const char* stem : {"3067126321_1", "3081187199_1", "3035796193_1"}) {
+  // a boy turned away, a frowning boy with a girl behind him (the only two
+  // of the 200 with the shipped model).
+  for (const char* stem : {"3067126321_1", "3004338997_1"}) {
     const GateRun before = run(without, photo(stem));
-    EXPECT_EQ(before.pasted, 0) << stem << " was pasted without restarts: pick another photo for this test";
+    EXPECT_EQ(before.pasted, 0) << stem
+                                << " was pasted without restarts: pick another photo for this test"
+                                   " (AAM_LIST_RESTART_PHOTOS=1 lists them)";
     const GateRun after = run(with, photo(stem));
     EXPECT_EQ(after.pasted, 1) << stem;
     EXPECT_LT(after.worst(), 0.05) << stem;

@@ -67,10 +67,12 @@ struct FitterTrainingOptions {
   std::function<void(const std::string&, int, int)> progress;
 };
 
-// The fitting settings of the shipped generic model (models/build-models.sh;
-// docs/results.md, "Fitting features"): gradient-histogram features (3-pixel
-// cells, 8 bins), stages widening to 64-pixel feature frames, and the images
-// at half size too; everything else as FitterTrainingOptions has it.
+// The fitting settings of generic models (docs/results.md, "Fitting
+// features"): gradient-histogram features (3-pixel cells, 8 bins), stages
+// widening to 64-pixel feature frames, and the images at half size too;
+// everything else as FitterTrainingOptions has it. The shipped generic model
+// (models/build-models.sh) adds a seventh stage of 72 pixels; the tests and
+// benchmarks that train generic models keep these six.
 FitterTrainingOptions generic_model_fitting();
 
 // The named fitting presets (`aamtool train --preset NAME`): "generic",
