@@ -540,3 +540,43 @@ TEST(DetectionFeed, PreparingAThreadDetectsNothing) {
     EXPECT_EQ(det.calls, 1);
   }
 }
+
+// A face started from a box whose starts disagree is followed but not
+// vouched for until a later box's starts agree on it. In the background that
+// later box is of an earlier frame than the one being tracked: a face
+// followed at a high quality must still have its box retried.
+TEST(MultiFaceTracker, AFaceStartedInDoubtIsVouchedForByALaterBackgroundDetection) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  const FitState truth = state_at(m, 62, 0.0, 120, 110, {});
+  const cv::Mat frame = render_frame(m, truth, {240, 220}, 43);
+  const cv::Rect good_box = box_for(m, truth);
+  MultiFaceTrackerOptions o;
+  o.background_detection = true;
+  // Starts agree only when they end within 0.4 % of the face's size, as
+  // they do from the face's own box: from a box off to one side and too
+  // large, they end on the face but spread out.
+  o.tracker.start_agreement = o.tracker.confident_agreement = 0.004;
+  auto d = std::make_unique<KnownFaceDetector>();
+  KnownFaceDetector& det = *d;
+  det.boxes = {cv::Rect(good_box.x + good_box.width * 15 / 100, good_box.y, good_box.width * 115 / 100,
+                        good_box.height * 115 / 100)};
+  MultiFaceTracker tracker(model, std::move(d), o);
+  tracker.track(frame, PixelLayout::bgr());
+  tracker.detection().wait_until_idle();
+  const auto& started = tracker.track(frame, PixelLayout::bgr());
+  ASSERT_EQ(started.size(), 1u);
+  ASSERT_TRUE(started[0].fit.tracked);
+  ASSERT_FALSE(started[0].vouched) << "the box's starts agreed: no doubt for this test to clear";
+  ASSERT_GT(started[0].fit.quality, m.fitting->quality.threshold + o.tracker.verify_margin)
+      << "followed at a quality above any doubt";
+  det.boxes = {good_box};
+  bool vouched = false;
+  for (int f = 0; f < 10 && !vouched; ++f) {
+    tracker.detection().wait_until_idle();
+    const auto& faces = tracker.track(frame, PixelLayout::bgr());
+    ASSERT_EQ(faces.size(), 1u);
+    vouched = faces[0].fit.tracked && faces[0].vouched;
+  }
+  EXPECT_TRUE(vouched) << "a detection of the face's own box never cleared the doubt";
+}

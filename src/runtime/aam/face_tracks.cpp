@@ -93,7 +93,11 @@ void MultiFaceTracker::follow(const ImageView& frame, TrackedFace& face) {
   face.region = face_region(r.landmarks);
   const int64_t n = frame_index_;
   if (r.quality >= threshold_ + o.verify_margin) {
-    face.check_requested = face.below_since = -1;
+    face.below_since = -1;
+    // A face started in doubt keeps its pending check: re-stamped with
+    // this frame every frame, it would wait for a detection of this frame,
+    // which a background detection (of an earlier one) never is.
+    if (!face.start_in_doubt) face.check_requested = -1;
     face.frames_since_verification = 0;
   } else if (r.quality >= threshold_) {
     // Just above the threshold: checked by the detector on the first frame
