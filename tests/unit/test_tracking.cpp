@@ -479,6 +479,48 @@ TEST(Tracker, ComputesAppearanceParametersOnRequest) {
   EXPECT_LT(r.texture_params.norm(), 0.35 * std::sqrt(m.texture.variances.sum()));
 }
 
+// The appearance is projected from part of the texture's pixels
+// (appearance_step 2) by least squares: a face drawn with known texture
+// parameters gives them back nearly as well as the projection from every
+// pixel does.
+TEST(FaceFitting, AppearanceFromPartOfThePixelsMatchesAllOfThem) {
+  const auto model = synthetic_model();
+  const Model& m = *model;
+  std::mt19937 gen(23);
+  double worst_all = 0, worst_step = 0, worst_apart = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    Eigen::VectorXd drawn;
+    const FitState truth = random_state(m, gen, drawn);
+    const cv::Mat frame = render_frame(m, truth, {240, 220}, 300 + trial, drawn);
+    const auto projected = [&](int step) {
+      TrackerOptions o;
+      o.appearance_step = step;
+      FaceFitting fitting(model, DetectorCalibration{}, o);
+      TrackResult r;
+      r.tracked = true;
+      r.state = truth;
+      r.landmarks = shape_in_image(m, truth);
+      fitting.finish(frame, PixelLayout::bgr(), true, r);
+      EXPECT_EQ(r.texture_params.size(), m.texture.modes());
+      EXPECT_EQ(r.rho.size(), m.appearance_modes());
+      return Eigen::VectorXd(r.texture_params);
+    };
+    const Eigen::VectorXd all = projected(1), step = projected(2);
+    // In units of the texture's spread, so that the modes weigh alike.
+    const double spread = std::sqrt(m.texture.variances.sum());
+    worst_all = std::max(worst_all, (all - drawn).norm() / spread);
+    worst_step = std::max(worst_step, (step - drawn).norm() / spread);
+    worst_apart = std::max(worst_apart, (step - all).norm() / spread);
+  }
+  // Drawing and sampling again blur the face (0.14 of the spread from every
+  // pixel here); a quarter of them adds a little to that, not more. (The
+  // basis's own rows of those pixels without the least squares would give
+  // a quarter of every parameter.)
+  EXPECT_LT(worst_all, 0.2);
+  EXPECT_LT(worst_step, 1.25 * worst_all);
+  EXPECT_LT(worst_apart, 0.06) << "all pixels " << worst_all << ", every second " << worst_step;
+}
+
 TEST(Tracker, RefusesAModelWithoutFittingData) {
   auto plain = std::make_shared<Model>(*synthetic_model());
   plain->fitting.reset();

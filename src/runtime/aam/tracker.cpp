@@ -2,6 +2,8 @@
 #include "aam/timing.h"
 #include "aam/warp.h"
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <chrono>
 
@@ -52,9 +54,8 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       agreement_{options.start_agreement, options.confident_quality, options.confident_agreement},
       keep_margin_(options.keep_margin),
       follow_stages_(options.follow_stages > 0 ? options.follow_stages : -1),
-      fitter_(model),
-      texture_basis_(model_->texture.basis) {
-  texture_.resize(3 * model_->pixel_count());
+      fitter_(model) {
+  set_up_appearance(std::max(1, options.appearance_step));
   texture_projection_.resize(model_->texture.modes());
   const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_ + confirmations_);
   start_landmarks_.resize(starts);
@@ -64,6 +65,73 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
   start_near_.resize(starts);
   const Shape& ref = model_->reference_frame.reference_shape;
   reference_width_ = ref.col(0).maxCoeff() - ref.col(0).minCoeff();
+}
+
+namespace {
+
+// The boxes of the texture frame that the appearance samples at every pixel:
+// around the mouth and each eye, their landmarks' box grown by a tenth of its
+// larger side (TrackerOptions::appearance_step says why).
+std::vector<cv::Rect> expression_boxes(const TextureFrame& tf, const LandmarkScheme& scheme) {
+  std::vector<cv::Rect> boxes;
+  const auto add = [&](const std::vector<int>& points) {
+    if (points.empty()) return;
+    Eigen::Vector2d low = Eigen::Vector2d::Constant(1e300), high = -low;
+    for (int i : points) {
+      low = low.cwiseMin(tf.vertices().row(i).transpose());
+      high = high.cwiseMax(tf.vertices().row(i).transpose());
+    }
+    const double grow = 0.1 * (high - low).maxCoeff();
+    boxes.emplace_back(cv::Point(static_cast<int>(std::floor(low.x() - grow)), static_cast<int>(std::floor(low.y() - grow))),
+                       cv::Point(static_cast<int>(std::ceil(high.x() + grow)) + 1,
+                                 static_cast<int>(std::ceil(high.y() + grow)) + 1));
+  };
+  add(scheme.mouth_outline);
+  for (const char* eye : {"left_eye", "right_eye"})
+    if (const LandmarkGroup* group = scheme.group(eye)) add(group->points);
+  return boxes;
+}
+
+}  // namespace
+
+void FaceFitting::set_up_appearance(int step) {
+  const auto& pixels = model_->texture_frame->pixels();
+  const Eigen::MatrixXf& basis = model_->texture.basis;
+  appearance_pixels_.clear();
+  std::vector<Eigen::Index> kept;
+  const std::vector<cv::Rect> whole = expression_boxes(*model_->texture_frame, *model_->scheme);
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const cv::Point at(pixels[k].x, pixels[k].y);
+    if ((at.x % step == 0 && at.y % step == 0) ||
+        std::any_of(whole.begin(), whole.end(), [&](const cv::Rect& r) { return r.contains(at); })) {
+      appearance_pixels_.push_back(pixels[k]);
+      kept.push_back(static_cast<Eigen::Index>(k));
+    }
+  }
+  const Eigen::Index n = static_cast<Eigen::Index>(kept.size()), modes = basis.cols();
+  if (kept.size() == pixels.size() || 3 * n < 4 * modes) {
+    // All of them (or too few equations for the modes, a tiny frame): the
+    // projection is the basis itself.
+    appearance_pixels_ = pixels;
+    appearance_mean_ = model_->texture.mean;
+    appearance_projection_ = QuantisedMatrix(basis);
+  } else {
+    Eigen::MatrixXd rows(3 * n, modes);
+    appearance_mean_.resize(3 * n);
+    for (Eigen::Index i = 0; i < n; ++i)
+      for (Eigen::Index c = 0; c < 3; ++c) {
+        const Eigen::Index from = 3 * kept[static_cast<size_t>(i)] + c;
+        rows.row(3 * i + c) = basis.row(from).cast<double>();
+        appearance_mean_(3 * i + c) = model_->texture.mean(from);
+      }
+    // The least-squares parameters of a texture t of those rows are
+    // (RᵀR)⁻¹ Rᵀ t; their transpose R (RᵀR)⁻¹ is what is kept (on all the
+    // pixels RᵀR is the identity, and it is the basis).
+    const Eigen::MatrixXd gram = rows.transpose() * rows;
+    const Eigen::MatrixXd projection_t = rows * gram.ldlt().solve(Eigen::MatrixXd::Identity(modes, modes));
+    appearance_projection_ = QuantisedMatrix(projection_t.cast<float>());
+  }
+  texture_.resize(3 * static_cast<Eigen::Index>(appearance_pixels_.size()));
 }
 
 bool FaceFitting::fit_inside(const ImageView& frame, TrackResult& r, int last_stage) {
@@ -255,9 +323,9 @@ void FaceFitting::finish(const ImageView& frame, bool with_appearance, TrackResu
     return;
   }
   if (with_appearance) {
-    sample_rgb(*model_->texture_frame, r.landmarks, frame, texture_.data());
-    centred_texture_ = texture_ - model_->texture.mean;
-    texture_basis_.transpose_multiply(centred_texture_.data(), texture_projection_.data());
+    sample_rgb(*model_->texture_frame, appearance_pixels_, r.landmarks, frame, texture_.data());
+    centred_texture_ = texture_ - appearance_mean_;
+    appearance_projection_.transpose_multiply(centred_texture_.data(), texture_projection_.data());
     r.texture_params = texture_projection_.cast<double>();
     model_->appearance_params(r.state.params, r.texture_params, weighted_params_, r.rho);
   } else {

@@ -18,6 +18,17 @@ struct TrackerOptions {
   // Also compute texture and appearance parameters of every tracked frame
   // (needed for expression transfer; costs a texture sample and projection).
   bool compute_appearance = false;
+  // The appearance is projected from the texture pixels on every this many
+  // rows and columns of the model's texture frame, and from every pixel
+  // around the mouth and the eyes (their landmarks' box grown by a tenth),
+  // by least squares on the basis rows of those pixels (1: all the pixels,
+  // the basis's own projection). The texture basis is smooth over the skin;
+  // the mouth's opening is not, and it is what moves the target's mouth. With
+  // the shipped generic model as the source, 2 samples 40 % of the pixels and
+  // saves the element 0.1 ms a frame; the default swap of the webcam clip
+  // reads mouth 0.968 / 1.01, eyes 0.349 by dlib (every pixel: 0.959 / 0.98,
+  // 0.297; a quarter of them everywhere, the mouth too: 0.948 / 0.98, 0.318).
+  int appearance_step = 2;
   // How much of the previous frame's shape a fit starts from (its pose is
   // always the previous one): 1 starts from the previous fit as it is, 0 from
   // the mean shape. Measured on the webcam clip with the generic model, the
@@ -214,6 +225,8 @@ class FaceFitting {
   // Of the confirmations stored from index `first`: the best, if every one
   // is good and all lie within confirm_agreement_ of each other; else -1.
   int confirmed_start(int first) const;
+  // Chooses the appearance's pixels and projection (TrackerOptions::appearance_step).
+  void set_up_appearance(int step);
 
   std::shared_ptr<const Model> model_;
   DetectorCalibration calibration_;
@@ -227,9 +240,14 @@ class FaceFitting {
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
-  // The model's texture basis as 16-bit integers: the tracked face's texture
-  // is projected onto it every frame (quantised_matrix.h says why).
-  QuantisedMatrix texture_basis_;
+  // The texture pixels the appearance is projected from
+  // (TrackerOptions::appearance_step), their rows' mean
+  // texture, and the transpose of the projection onto the model's texture
+  // modes from them, as 16-bit integers: the tracked face's texture is
+  // projected every frame (quantised_matrix.h says why).
+  std::vector<TextureFrame::Pixel> appearance_pixels_;
+  Eigen::VectorXf appearance_mean_;
+  QuantisedMatrix appearance_projection_;
   Eigen::VectorXf texture_, centred_texture_, texture_projection_;  // per-frame buffers
   Eigen::VectorXd weighted_params_;
   TrackResult kept_;  // a fit kept while others are tried

@@ -60,12 +60,14 @@ void check_colour_image(const cv::Mat& image, const PixelLayout& layout) {
 
 }  // namespace
 
-void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
-                float* texture) {
+namespace {
+
+void sample_packed_rgb(const TextureFrame& texture_frame, const std::vector<TextureFrame::Pixel>& pixels,
+                       const Shape& shape, const cv::Mat& image, const PixelLayout& layout, float* texture) {
   check_colour_image(image, layout);
   const int c = layout.channels;
   const float inv = 1.0f / 255.0f;
-  for (const auto& p : texture_frame.pixels()) {
+  for (const auto& p : pixels) {
     const Eigen::Vector2d at = texture_frame.position_at(p, shape);
     const BilinearTap b = bilinear_tap(static_cast<float>(at.x()), static_cast<float>(at.y()), image.cols, image.rows);
     const uint8_t* r0 = image.ptr<uint8_t>(b.y0);
@@ -76,6 +78,13 @@ void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv:
                           w11 * r1[b.x1 * c + ch]);
     }
   }
+}
+
+}  // namespace
+
+void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& image, const PixelLayout& layout,
+                float* texture) {
+  sample_packed_rgb(texture_frame, texture_frame.pixels(), shape, image, layout, texture);
 }
 
 namespace {
@@ -123,8 +132,8 @@ constexpr int kBatch = 256;
 
 // Where texture pixels first.. (up to kBatch of them) land when the reference
 // shape is placed at `shape`, into xs and ys; returns how many.
-int batch_positions(const TextureFrame& texture_frame, const Shape& shape, size_t first, float* xs, float* ys) {
-  const auto& pixels = texture_frame.pixels();
+int batch_positions(const TextureFrame& texture_frame, const std::vector<TextureFrame::Pixel>& pixels,
+                    const Shape& shape, size_t first, float* xs, float* ys) {
   const int count = static_cast<int>(std::min<size_t>(kBatch, pixels.size() - first));
   for (int k = 0; k < count; ++k) {
     const Eigen::Vector2d at = texture_frame.position_at(pixels[first + k], shape);
@@ -141,7 +150,7 @@ void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv
   // The pixels' positions first, in batches, then their values.
   float xs[kBatch], ys[kBatch];
   for (size_t first = 0; first < texture_frame.pixels().size(); first += kBatch) {
-    const int count = batch_positions(texture_frame, shape, first, xs, ys);
+    const int count = batch_positions(texture_frame, texture_frame.pixels(), shape, first, xs, ys);
     if (grey.depth() == CV_32F)
       sample_bilinear<float>(xs, ys, count, grey.data, grey.step[0], 1, grey.cols, grey.rows, texture + first);
     else
@@ -150,8 +159,13 @@ void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv
 }
 
 void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture) {
+  sample_rgb(texture_frame, texture_frame.pixels(), shape, view, texture);
+}
+
+void sample_rgb(const TextureFrame& texture_frame, const std::vector<TextureFrame::Pixel>& pixels, const Shape& shape,
+                const ImageView& view, float* texture) {
   if (!view.is_yuv()) {
-    sample_rgb(texture_frame, shape, view.packed_mat(), view.layout, texture);
+    sample_packed_rgb(texture_frame, pixels, shape, view.packed_mat(), view.layout, texture);
     return;
   }
   const int xs = view.cb.x_shift, ys = view.cb.y_shift;
@@ -161,8 +175,8 @@ void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const Ima
   // In batches, as sample_grey: the positions, then each component's values
   // there, four at a time, then their colours.
   float x[kBatch], y[kBatch], cx[kBatch], cy[kBatch], luma[kBatch], cb[kBatch], cr[kBatch];
-  for (size_t first = 0; first < texture_frame.pixels().size(); first += kBatch) {
-    const int count = batch_positions(texture_frame, shape, first, x, y);
+  for (size_t first = 0; first < pixels.size(); first += kBatch) {
+    const int count = batch_positions(texture_frame, pixels, shape, first, x, y);
     // A chroma sample's centre is at the centre of the pixels it covers.
     for (int k = 0; k < count; ++k) cx[k] = (x[k] + 0.5f) * sx - 0.5f, cy[k] = (y[k] + 0.5f) * sy - 0.5f;
     const auto component = [&](const ComponentView& c, const float* px, const float* py, int w, int h, float* out) {

@@ -22,6 +22,10 @@ struct ImageView;
 // The same of a frame of any format (on Y'CbCr, luma and chroma sampled each
 // on its own grid and turned into RGB).
 void sample_rgb(const TextureFrame& texture_frame, const Shape& shape, const ImageView& view, float* texture);
+// The same at some of the frame's pixels only (`pixels`, of texture_frame):
+// r g b per pixel of `pixels`, in its order.
+void sample_rgb(const TextureFrame& texture_frame, const std::vector<TextureFrame::Pixel>& pixels, const Shape& shape,
+                const ImageView& view, float* texture);
 
 // Samples a single-channel image (CV_8UC1 or CV_32FC1) at `shape`.
 void sample_grey(const TextureFrame& texture_frame, const Shape& shape, const cv::Mat& grey, float* texture);
