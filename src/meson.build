@@ -20,6 +20,7 @@ aamruntime_sources = files(
   'runtime/aam/conceal.cpp',
   'runtime/aam/detection_feed.cpp',
   'runtime/aam/detector.cpp',
+  'runtime/aam/eyelids.cpp',
   'runtime/aam/face_swap.cpp',
   'runtime/aam/face_tracks.cpp',
   'runtime/aam/fitter.cpp',
@@ -65,6 +66,7 @@ aamruntime_dep = declare_dependency(
 aamtraining_sources = files(
   'training/aam/dataset.cpp',
   'training/aam/enrolment.cpp',
+  'training/aam/eyelid_training.cpp',
   'training/aam/fitter_training.cpp',
   'training/aam/landmark_io.cpp',
   'training/aam/model_builder.cpp',

@@ -80,6 +80,14 @@ int cmd_inspect(int argc, char** argv) {
     std::cout << "\n"
               << "  fit quality:     threshold " << fixed(fd.quality.threshold, 3) << " (good fits "
               << fixed(fd.quality.good_median, 3) << ", wrong fits " << fixed(fd.quality.bad_median, 3) << ")\n";
+    std::cout << "  eyelids:         ";
+    if (fd.eyelids.empty()) {
+      std::cout << "not refined (no eyelid regressions)\n";
+    } else {
+      std::cout << fd.eyelids.stages.size() << " regression stages (at most";
+      for (const auto& st : fd.eyelids.stages) std::cout << " " << st.range;
+      std::cout << " samples of " << aam::EyelidLayout::spacing << " eye-corner span each)\n";
+    }
     for (const auto& d : fd.calibrations)
       std::cout << "  detector:        " << d.detector << ", found the face in " << d.calibration_images << " of "
                 << d.training_images << " training images\n";

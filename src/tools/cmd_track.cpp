@@ -49,6 +49,7 @@ aam::TrackerOptions tracker_options(const CommandLine& cl) {
   aam::TrackerOptions o;
   o.quality_threshold = cl.get_double("threshold", -1, -1, 1);
   o.detector = cl.get("detector");
+  o.refine_eyelids = !cl.has("no-eyelids");
   return o;
 }
 
@@ -68,6 +69,7 @@ int cmd_track(int argc, char** argv) {
                      {"range", "A:B", "only frames A to B-1 (decode order or name order)"},
                      {"threshold", "Q", "fit quality below which the face is lost (default: learnt)"},
                      {"detector", "NAME", "face detector the model is calibrated for (default: the best available)"},
+                     {"no-eyelids", "", "keep the cascade's eyelids (do not run the model's eyelid regressions)"},
                  });
   if (!cl.parse(argc, argv)) return 0;
   cl.reject_positional();
@@ -120,6 +122,7 @@ int cmd_eval(int argc, char** argv) {
                      {"range", "A:B", "only images A to B-1 in name order"},
                      {"threshold", "Q", "fit quality below which the face is lost (default: learnt)"},
                      {"detector", "NAME", "face detector the model is calibrated for (default: the best available)"},
+                     {"no-eyelids", "", "keep the cascade's eyelids (do not run the model's eyelid regressions)"},
                      {"csv", "FILE", "write per-frame results (name, tracked, error, quality, ms)"},
                  });
   if (!cl.parse(argc, argv)) return 0;

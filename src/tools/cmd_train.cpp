@@ -85,8 +85,10 @@ int cmd_train(int argc, char** argv) {
           {"range", "A:B", "use only the annotated images A to B-1, in name order"},
           {"list", "FILE", "use only the images whose stems are listed in FILE, one a line"},
           {"mirror", "", "add left-right mirrored copies of every image"},
+          {"eyelid-modes", "", "add a shape mode for each eyelid whose movement the shape modes kept do not hold"},
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
+          {"no-eyelids", "", "learn no eyelid regressions (the tracker then keeps the cascade's eyelids)"},
           {"preset", "NAME",
            "start the fitting options from a preset; the fitting options given override it. generic:\n"
            "--features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 (the shipped generic model\n"
@@ -146,6 +148,7 @@ int cmd_train(int argc, char** argv) {
   if (auto_modes && !fitting) throw UsageError("--shape-modes auto chooses by fitting validation: not with --no-fitting");
   if (auto_modes && cl.has("variance")) throw UsageError("give --shape-modes or --variance, not both");
   training.fitting = fitting;
+  training.eyelids = fitting && !cl.has("no-eyelids");
   training.choose_shape_modes = auto_modes;
   training.validation_every = cl.get_int("validation-every", training.validation_every, 2, 1000);
   if (!auto_modes)
@@ -155,6 +158,7 @@ int cmd_train(int argc, char** argv) {
       mode_selection(cl, "appearance-modes", "appearance-variance", options.combined_modes.variance_fraction);
   options.texture_width = cl.get_double("texture-size", options.texture_width, 16, 1024);
   options.mirror = cl.has("mirror");
+  options.eyelid_modes = cl.has("eyelid-modes");
   options.threads = cl.get_int("threads", 0, 0, 256);
   if (cl.has("reference")) {
     if (cl.has("texture-size")) throw UsageError("--texture-size comes from the reference frame; give one or the other");
@@ -279,6 +283,7 @@ int cmd_train(int argc, char** argv) {
     for (const auto& d : fd.calibrations)
       std::cout << "  detector:   " << d.detector << " found the face in " << d.calibration_images << " of "
                 << d.training_images << " images\n";
+    if (!fd.eyelids.empty()) std::cout << "  eyelids:    " << fd.eyelids.stages.size() << " regression stages\n";
     std::cout.precision(1);
     std::cout << "  fitting trained in " << fd.training_seconds << " s\n";
   }

@@ -479,3 +479,43 @@ TEST(ModelFile, GradientFeatureStagesAreStoredAndGreyModelsStayVersion2) {
   bad.fitting->stages[1].features.bins = 1;
   expect_rejected(serialise_model(bad), "fitting stage 1: gradient bin count out of range");
 }
+
+TEST(ModelFile, EyelidRegressionsAreStoredInAnOptionalSection) {
+  Model m = *testing_support::shipped_model("franck-ibug68.aam");
+  m.fitting->eyelids = EyelidModel();
+  // A model without them has no section "lids".
+  EXPECT_THROW(find_section(serialise_model(m), "lids"), std::runtime_error);
+  for (double range : {4.0, 2.0})
+    m.fitting->eyelids.stages.push_back({range, Eigen::MatrixXf::Random(kEyelidPoints, EyelidLayout::features + 1)});
+  const std::vector<uint8_t> bytes = serialise_model(m);
+  TempDir tmp;
+  write_bytes(tmp.file("e.aam"), bytes);
+  const Model r = load_model(tmp.file("e.aam"));
+  ASSERT_EQ(r.fitting->eyelids.stages.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(r.fitting->eyelids.stages[k].range, m.fitting->eyelids.stages[k].range);
+    EXPECT_EQ(r.fitting->eyelids.stages[k].weights, m.fitting->eyelids.stages[k].weights);
+  }
+  // Optional (lower-case): a build that does not know it could skip it, and
+  // the file's version is what the rest of it needs.
+  uint32_t version;
+  std::memcpy(&version, bytes.data() + 8, 4);
+  EXPECT_EQ(version, kOldestWrittenFormatVersion);
+
+  Model bad = m;
+  bad.fitting->eyelids.stages[1].weights = Eigen::MatrixXf::Random(kEyelidPoints, 12);
+  expect_rejected(serialise_model(bad), "section lids: eyelid stage of 8x12 weights");
+  bad = m;
+  bad.fitting->eyelids.stages[0].weights(3, 5) = std::nanf("");
+  expect_rejected(serialise_model(bad), "section lids: eyelid weights are not finite");
+  bad = m;
+  bad.fitting->eyelids.stages[0].range = 0;
+  expect_rejected(serialise_model(bad), "section lids: eyelid stage range is out of range");
+  // Features sampled another way than this build samples them.
+  std::vector<uint8_t> other = bytes;
+  const SectionSpan lids = find_section(other, "lids");
+  const double spacing = 0.02;
+  std::memcpy(other.data() + lids.payload, &spacing, 8);
+  fix_crc(other, lids);
+  expect_rejected(other, "section lids: eyelid features sampled otherwise");
+}

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "aam/eyelids.h"
+
 namespace aam {
 
 // What a stage's features are made of (docs/method.md, "Fitting features").
@@ -115,6 +117,9 @@ struct FittingData {
   std::vector<DetectorCalibration> calibrations;
   // How far (in shape standard deviations) fitted shape parameters may go.
   double shape_limit = 3.0;
+  // The eyelid regressions run after the cascade (eyelids.h); empty in
+  // models without them (section "lids" of the file, optional).
+  EyelidModel eyelids;
   // Training facts, for `aamtool inspect`.
   int samples_per_image = 0;
   double training_seconds = 0;

@@ -285,6 +285,47 @@ void check_range(double v, double lo, double hi, const std::string& what) {
   if (!(v >= lo && v <= hi)) throw FormatError(what + " is out of range");
 }
 
+// Section "lids" (optional: builds without eyelid refinement skip it): the
+// sampling layout the regressions were learnt with, then the stages.
+void write_eyelids(ByteWriter& w, const EyelidModel& eyelids) {
+  using L = EyelidLayout;
+  w.f64(L::spacing);
+  w.u32(static_cast<uint32_t>(L::normal_samples));
+  w.u32(static_cast<uint32_t>(L::lateral_samples));
+  w.f64(L::lateral_spread);
+  w.f64(L::shrink_unit);
+  w.u32(static_cast<uint32_t>(eyelids.stages.size()));
+  for (const auto& stage : eyelids.stages) {
+    w.f64(stage.range);
+    w.matrix(stage.weights);
+  }
+}
+
+EyelidModel read_eyelids(ByteReader& r) {
+  using L = EyelidLayout;
+  const double spacing = r.f64();
+  const uint32_t normal = r.u32(), lateral = r.u32();
+  const double spread = r.f64(), unit = r.f64();
+  if (spacing != L::spacing || normal != L::normal_samples || lateral != L::lateral_samples ||
+      spread != L::lateral_spread || unit != L::shrink_unit)
+    throw FormatError("eyelid features sampled otherwise than this build samples them");
+  const uint32_t count = r.u32();
+  if (count == 0 || count > 16) throw FormatError(std::to_string(count) + " eyelid stages");
+  EyelidModel eyelids;
+  for (uint32_t k = 0; k < count; ++k) {
+    EyelidModel::Stage stage;
+    stage.range = r.f64();
+    check_range(stage.range, 0.01, 100, "eyelid stage range");
+    stage.weights = r.matrix<float>();
+    if (stage.weights.rows() != kEyelidPoints || stage.weights.cols() != L::features + 1)
+      throw FormatError("eyelid stage of " + std::to_string(stage.weights.rows()) + "x" +
+                        std::to_string(stage.weights.cols()) + " weights");
+    if (!stage.weights.allFinite()) throw FormatError("eyelid weights are not finite");
+    eyelids.stages.push_back(std::move(stage));
+  }
+  return eyelids;
+}
+
 // A feature frame is built before the matrices that use it are checked
 // against it: refuse first a frame far larger than the features stored for
 // it, so that building costs no more than the file's size warrants.
@@ -489,6 +530,12 @@ Model parse_sections(const Sections& sections, uint32_t version, const std::stri
       ByteReader dr = section("FITD");
       m.fitting = read_fitting(dr, m.reference_frame, *m.scheme, m.shape.modes(), version);
       if (dr.remaining() != 0) throw FormatError("unexpected trailing bytes");
+      if (sections.count("lids")) {
+        current = "lids";
+        ByteReader lr = section("lids");
+        m.fitting->eyelids = read_eyelids(lr);
+        if (lr.remaining() != 0) throw FormatError("unexpected trailing bytes");
+      }
     }
     for (const auto& [tag, bytes] : sections) {
       current = tag;
@@ -596,6 +643,10 @@ std::vector<uint8_t> serialise_model(const Model& model) {
     version = version_for(*model.fitting);
     sections.emplace_back("FITD", ByteWriter());
     write_fitting(sections.back().second, *model.fitting, version);
+    if (!model.fitting->eyelids.empty()) {
+      sections.emplace_back("lids", ByteWriter());
+      write_eyelids(sections.back().second, model.fitting->eyelids);
+    }
   }
   return container(kModelMagic, sections, version);
 }

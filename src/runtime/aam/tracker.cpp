@@ -56,6 +56,10 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
       follow_stages_(options.follow_stages > 0 ? options.follow_stages : -1),
       fitter_(model) {
   set_up_appearance(std::max(1, options.appearance_step));
+  if (options.refine_eyelids && !model_->fitting->eyelids.empty()) {
+    eyelids_ = std::make_unique<EyelidRefiner>(model_->fitting->eyelids, *model_->scheme);
+    shape_limits_ = model_->fitting->shape_limit * model_->shape.variances.cwiseSqrt();
+  }
   texture_projection_.resize(model_->texture.modes());
   const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_ + confirmations_);
   start_landmarks_.resize(starts);
@@ -321,6 +325,19 @@ void FaceFitting::finish(const ImageView& frame, bool with_appearance, TrackResu
     r.texture_params.resize(0);
     r.rho.resize(0);
     return;
+  }
+  if (eyelids_ && eyelids_->enabled()) {
+    refined_ = r.landmarks;
+    if (eyelids_->refine(frame, refined_)) {
+      // What the transfer reads is the shape parameters: the refined points
+      // are projected onto the model's shape space in the fit's pose (its
+      // modes hold eyelids: dlib's landmarks of the webcam clip projected
+      // onto the generic model's keep their eye opening at 0.93).
+      r.state.params = model_->shape.project(r.state.pose.inverse().apply(refined_))
+                           .cwiseMax(-shape_limits_)
+                           .cwiseMin(shape_limits_);
+      r.landmarks = shape_in_image(*model_, r.state);
+    }
   }
   if (with_appearance) {
     sample_rgb(*model_->texture_frame, appearance_pixels_, r.landmarks, frame, texture_.data());

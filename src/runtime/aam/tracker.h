@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "aam/detector.h"
+#include "aam/eyelids.h"
 #include "aam/fitter.h"
 #include "aam/quantised_matrix.h"
 
@@ -29,6 +30,13 @@ struct TrackerOptions {
   // reads mouth 0.968 / 1.01, eyes 0.349 by dlib (every pixel: 0.959 / 0.98,
   // 0.297; a quarter of them everywhere, the mouth too: 0.948 / 0.98, 0.318).
   int appearance_step = 2;
+  // Move the eyelid points of every tracked face by the model's eyelid
+  // regressions (eyelids.h), where it has them, and project the shape back
+  // onto the model's shape space (whose eyelid modes hold them,
+  // add_eyelid_modes). The shipped generic model's eye opening on the webcam
+  // clip then follows dlib's at 0.887 instead of 0.268 (docs/results.md,
+  // "Eyelids").
+  bool refine_eyelids = true;
   // How much of the previous frame's shape a fit starts from (its pose is
   // always the previous one): 1 starts from the previous fit as it is, 0 from
   // the mean shape. Measured on the webcam clip with the generic model, the
@@ -240,6 +248,11 @@ class FaceFitting {
   double reference_width_ = 0;  // of the model's reference shape
   Fitter fitter_;
   WorkingImage working_;
+  // TrackerOptions::refine_eyelids: the regressions, and how far the shape
+  // parameters they give may go (as the cascade's, FittingData::shape_limit).
+  std::unique_ptr<EyelidRefiner> eyelids_;
+  Eigen::VectorXd shape_limits_;
+  Shape refined_;
   // The texture pixels the appearance is projected from
   // (TrackerOptions::appearance_step), their rows' mean
   // texture, and the transpose of the projection onto the model's texture

@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
+#include "aam/eyelids.h"
 #include "aam/parallel.h"
 #include "aam/version.h"
 #include "aam/warp.h"
@@ -73,6 +74,41 @@ Shape mirror_shape(const LandmarkScheme& scheme, const Shape& shape, int image_w
   return m;
 }
 
+int add_eyelid_modes(const LandmarkScheme& scheme, const Eigen::MatrixXd& aligned_shapes, ShapeModel& shape) {
+  EyelidPoints lids;
+  if (!eyelid_points(scheme, lids) || aligned_shapes.rows() < 2) return 0;
+  const Eigen::Index dim = shape.mean.size();
+  const Eigen::MatrixXd centred = aligned_shapes.rowwise() - shape.mean.transpose();
+  int added = 0;
+  // Per eye (four lid points each), its upper lid and its lower lid.
+  for (int group = 0; group < 4; ++group) {
+    Eigen::VectorXd lid = Eigen::VectorXd::Zero(dim);
+    for (int k = 2 * group; k < 2 * group + 2; ++k) {
+      const EyelidPoint& p = lids[static_cast<size_t>(k)];
+      const Eigen::Vector2d a(shape.mean(2 * p.corner_a), shape.mean(2 * p.corner_a + 1));
+      const Eigen::Vector2d b(shape.mean(2 * p.corner_b), shape.mean(2 * p.corner_b + 1));
+      const Eigen::Vector2d along = (b - a).normalized();
+      Eigen::Vector2d normal(-along.y(), along.x());
+      if (normal.y() < 0) normal = -normal;
+      lid.segment<2>(2 * p.point) = normal;  // both points of the lid move together
+    }
+    lid.normalize();
+    const Eigen::VectorXd residual = lid - shape.basis * (shape.basis.transpose() * lid);
+    // A lid the kept modes already hold (nine tenths of its movement or
+    // more) needs no mode of its own.
+    if (residual.norm() < kEyelidModeResidual) continue;
+    const Eigen::VectorXd mode = residual.normalized();
+    const double variance = (centred * mode).squaredNorm() / static_cast<double>(aligned_shapes.rows() - 1);
+    if (!(variance > 0)) continue;
+    shape.basis.conservativeResize(Eigen::NoChange, shape.basis.cols() + 1);
+    shape.basis.rightCols(1) = mode;
+    shape.variances.conservativeResize(shape.variances.size() + 1);
+    shape.variances(shape.variances.size() - 1) = variance;
+    ++added;
+  }
+  return added;
+}
+
 Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>& images,
                   const TrainingOptions& options) {
   const auto start = std::chrono::steady_clock::now();
@@ -125,6 +161,7 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
   for (int i = 0; i < n_samples; ++i) shape_samples.row(i) = flat(align_to_frame(model.reference_frame, shapes[i])).transpose();
   PcaResult sp = pca(shape_samples, options.shape_modes);
   model.shape = {sp.mean, sp.basis, sp.variances, sp.total_variance};
+  if (options.eyelid_modes) add_eyelid_modes(scheme, shape_samples, model.shape);
 
   // Texture model.
   const int texture_dim = 3 * tf.pixel_count();
@@ -161,7 +198,7 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
   // Combined model over b = [w·p_s; p_t].
   const int ks = model.shape.modes(), kt = model.texture.modes();
   Eigen::MatrixXd b(n_samples, ks + kt);
-  b.leftCols(ks) = model.reference_frame.shape_weight * (shape_samples.rowwise() - sp.mean.transpose()) * sp.basis;
+  b.leftCols(ks) = model.reference_frame.shape_weight * (shape_samples.rowwise() - sp.mean.transpose()) * model.shape.basis;
   b.rightCols(kt) = (texture_samples.rowwise() - tp.mean.transpose()) * tp.basis;
   PcaResult cp = pca_zero_mean(b, options.combined_modes);
   model.combined = {cp.basis, cp.variances, cp.total_variance};

@@ -30,6 +30,9 @@ struct TrainingOptions {
   std::optional<ReferenceFrame> reference;
   // Add left-right mirrored copies of every image.
   bool mirror = false;
+  // Add a shape mode for each eyelid whose movement the kept modes do not
+  // hold (add_eyelid_modes).
+  bool eyelid_modes = false;
   // Threads for image loading and sampling (0: one per core).
   int threads = 0;
   // Called as work proceeds: stage name, items done, items in all.
@@ -49,6 +52,20 @@ Shape align_to_frame(const ReferenceFrame& reference_frame, const Shape& shape);
 // samples, and std::invalid_argument for inconsistent options.
 Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>& images,
                   const TrainingOptions& options);
+
+// Eyelid modes: a shape PCA keeps the modes of most variance, and a lid's
+// movement, under a pixel to a few, is little of the training shapes'
+// variance: the 16 modes validation keeps of the generic model hold 9 % of
+// the lids opening (docs/results.md, "Eyelids"), so that the tracked
+// shape, and the expression transferred from it, cannot open or close an
+// eye. For each eyelid (the upper and the lower of each eye, in a scheme
+// with 6-point eyes), its two points moving across the lid together, the
+// part of that movement outside the kept modes is added as a mode, with the
+// training shapes' variance along it, unless the kept modes hold more than
+// nine tenths of it. `aligned_shapes` are the training shapes in the
+// reference frame, one per row. Returns the number of modes added.
+constexpr double kEyelidModeResidual = 0.3;
+int add_eyelid_modes(const LandmarkScheme& scheme, const Eigen::MatrixXd& aligned_shapes, ShapeModel& shape);
 
 // A left-right mirrored copy of `shape` in an image of width `image_width`.
 Shape mirror_shape(const LandmarkScheme& scheme, const Shape& shape, int image_width);

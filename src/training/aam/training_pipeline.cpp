@@ -45,6 +45,15 @@ TrainedModel train_model(const LandmarkScheme& scheme, const std::vector<Trainin
     out.model = build_model(scheme, images, appearance);
   }
   out.model.fitting = train_fitting(out.model, set, calibrations, fo, {}, {}, &out.fitting_report);
+  if (options.eyelids) {
+    EyelidTrainingOptions eo = options.eyelid_training;
+    eo.mirror = fo.mirror;
+    eo.seed = fo.seed;
+    eo.threads = fo.threads;
+    if (!eo.progress && appearance.progress)
+      eo.progress = [&](int done, int total) { appearance.progress("learning eyelids", done, total); };
+    out.model.fitting->eyelids = train_eyelids(scheme, images, eo);
+  }
   return out;
 }
 

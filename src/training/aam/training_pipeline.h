@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "aam/eyelid_training.h"
 #include "aam/fitter_training.h"
 #include "aam/model_builder.h"
 
@@ -25,6 +26,10 @@ struct ModelTrainingOptions {
   bool choose_shape_modes = true;
   std::vector<int> shape_mode_candidates = {4, 6, 8, 10, 12, 14, 16, 20, 24};
   int validation_every = 5;
+  // Also learn eyelid regressions (eyelid_training.h; schemes with 6-point
+  // eyes), with the fitter's mirroring, seed and threads. Needs fitting.
+  bool eyelids = true;
+  EyelidTrainingOptions eyelid_training;
 };
 
 struct TrainedModel {
