@@ -103,7 +103,7 @@ start=$SECONDS
 # (docs/results.md, "Fitting features").
 "$aamtool" train --scheme ibug68 --reference "$work/frame.aam" --images "$work/generic" --mirror \
   --texture-modes 50 --appearance-variance 1.0 "${extra[@]}" \
-  --preset generic --stages 24,32,40,48,56,64,72 \
+  --preset generic --stages 24,32,40,48,56,64,72 --eyelid-modes \
   --output "$here/generic-ibug68.aam"
 echo "generic-ibug68.aam built in $((SECONDS - start)) s"
 

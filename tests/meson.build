@@ -81,6 +81,8 @@ test('aamtool_cli_data', bash, args : [files('cli/test_aamtool_data.sh')], env :
   depends : [aamtool], timeout : 600)
 test('enroll_data', bash, args : [files('cli/test_enroll_data.sh')], env : test_env, suite : 'data',
   depends : [aamtool], timeout : 600)
+test('eyelids_data', bash, args : [files('cli/test_eyelids_data.sh')], env : test_env, suite : 'data',
+  depends : [aamtool], timeout : 300)
 test('identity_judge', bash, args : [files('cli/test_identity_judge.sh')], env : test_env, suite : 'data',
   depends : [aamtool, identity_judge], timeout : 300)
 
