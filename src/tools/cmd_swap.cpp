@@ -134,6 +134,7 @@ int cmd_swap(int argc, char** argv) {
           {"input", "PATH", "video file or folder of images"},
           {"output", "PATH", "video file (.mp4, .avi, .mkv, .webm) or folder for PNG frames"},
           {"stills", "", "the input's images are unrelated photos: each is searched afresh (its faces fitted from more starts)"},
+          {"no-eyelids", "", "keep the tracker's cascade eyelids (do not run the source model's eyelid regressions)"},
           {"alpha", "A", "transfer weight from 0 (projection) to 1 (direct), default " + number_text(defaults.alpha)},
           {"scene", "IMAGE", "expression transfer onto this still image of the (first) target"},
           {"mode", "MODE", "face-swap (default), expression-transfer (needs --scene) or track"},
@@ -186,6 +187,7 @@ int cmd_swap(int argc, char** argv) {
   files.target_scene = cl.get("scene");
   const bool stills = cl.has("stills");
   if (stills) options = aam::still_photo_options(options);
+  options.tracker.refine_eyelids = !cl.has("no-eyelids");
   const auto [first, last] = frame_range(cl);
   aam::ModelCache models;
   std::vector<aam::SwapSetupError> warnings;

@@ -122,7 +122,11 @@ struct CompositorOptions {
   // let a third of the swapped HELEN faces show enough of their own eyes,
   // brows and cheeks to be recognised (docs/results.md, "Identity removal").
   double feather = 0.02;
-  int colour_samples = 400;      // pixels used to estimate the colour transform
+  // Pixels used to estimate the colour transform, evenly spread over the
+  // face (each with a box of neighbours on either side). 200 since the
+  // eyelid refinement of 2026-12-24 took 0.04 ms of the element's 1.0 ms
+  // in I420: 400 cost 0.03 ms more (docs/results.md, "Formats").
+  int colour_samples = 200;
   // Temporal smoothing of placement and colour between frames: 0 = none,
   // values towards 1 follow more slowly. A little placement smoothing keeps
   // the placed face as steady as the tracked one or steadier (measured in

@@ -54,23 +54,29 @@ bool EyeRegion::build(const cv::Mat& grey, const PixelLayout& layout, const Shap
   origin_ = roi.tl();
   span_ = span;
   shrink_to_grey(grey, layout, roi, factor_, shrunk_);
-  shrunk_.convertTo(blurred_, CV_32F);
+  // Blurred into floats in one pass (cv::GaussianBlur's kernel and border,
+  // without a float copy first).
   const double sigma = std::max(0.3, 0.5 * L::spacing * span / factor_);
-  cv::GaussianBlur(blurred_, blurred_, cv::Size(0, 0), sigma);
+  const int size = std::max(3, cvRound(sigma * 8 + 1) | 1);
+  if (kernel_.rows != size || kernel_sigma_ != sigma) {
+    kernel_ = cv::getGaussianKernel(size, sigma, CV_32F);
+    kernel_sigma_ = sigma;
+  }
+  cv::sepFilter2D(shrunk_, blurred_, CV_32F, kernel_, kernel_, cv::Point(-1, -1), 0, cv::BORDER_REFLECT_101);
   return true;
 }
 
 float EyeRegion::at(double x, double y) const {
-  // Image coordinates → the shrunk region's (a shrunk pixel is the mean of a
-  // factor × factor block).
-  x = (x - origin_.x + 0.5) / factor_ - 0.5;
-  y = (y - origin_.y + 0.5) / factor_ - 0.5;
   x = std::min(std::max(x, 0.0), blurred_.cols - 1.001);
   y = std::min(std::max(y, 0.0), blurred_.rows - 1.001);
+  return at_inside(x, y);
+}
+
+float EyeRegion::at_inside(double x, double y) const {
   const int ix = static_cast<int>(x), iy = static_cast<int>(y);
   const float fx = static_cast<float>(x - ix), fy = static_cast<float>(y - iy);
   const float* r0 = blurred_.ptr<float>(iy) + ix;
-  const float* r1 = blurred_.ptr<float>(iy + 1) + ix;
+  const float* r1 = r0 + blurred_.step1();
   return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
 }
 
@@ -97,18 +103,35 @@ void EyeRegion::features(const Shape& landmarks, const EyelidPoint& lid, float* 
 
 void EyeRegion::features_at(const Eigen::Vector2d& centre, const Eigen::Vector2d& along, double spacing,
                             float* out) const {
+  // In the shrunk region's coordinates (a shrunk pixel is the mean of a
+  // factor × factor block): the grid's first sample, and its steps along
+  // and across the lid.
   const Eigen::Vector2d normal = normal_of(along);
+  const Eigen::Vector2d origin(origin_.x - 0.5, origin_.y - 0.5);
+  const Eigen::Vector2d across = normal * (spacing / factor_);
+  const Eigen::Vector2d sideways = along * (L::lateral_spread * spacing / factor_);
+  const Eigen::Vector2d first = (centre - origin) / factor_ - Eigen::Vector2d(0.5, 0.5) -
+                                L::lateral_samples * sideways - L::normal_samples * across;
+  // Samples are read without clamping where the whole grid lies inside
+  // (every frame but one at the image's edge): its corners say.
+  bool inside = true;
+  for (int a : {0, 2 * L::lateral_samples})
+    for (int b : {0, 2 * L::normal_samples}) {
+      const Eigen::Vector2d q = first + a * sideways + b * across;
+      inside = inside && q.x() >= 0 && q.y() >= 0 && q.x() <= blurred_.cols - 1.001 && q.y() <= blurred_.rows - 1.001;
+    }
   float* f = out;
   double sum = 0;
-  for (int a = -L::lateral_samples; a <= L::lateral_samples; ++a) {
-    const Eigen::Vector2d line = centre + along * (a * L::lateral_spread * spacing);
-    Eigen::Vector2d q = line - normal * (L::normal_samples * spacing);
-    float previous = at(q.x(), q.y());
-    for (int b = 1 - L::normal_samples; b <= L::normal_samples; ++b) {
-      q = line + normal * (b * spacing);
-      const float v = at(q.x(), q.y());
-      *f = v - previous;
-      sum += std::abs(*f++);
+  for (int a = 0; a <= 2 * L::lateral_samples; ++a) {
+    const Eigen::Vector2d line = first + a * sideways;
+    float previous = 0;
+    for (int b = 0; b <= 2 * L::normal_samples; ++b) {
+      const Eigen::Vector2d q = line + b * across;
+      const float v = inside ? at_inside(q.x(), q.y()) : at(q.x(), q.y());
+      if (b > 0) {
+        *f = v - previous;
+        sum += std::abs(*f++);
+      }
       previous = v;
     }
   }

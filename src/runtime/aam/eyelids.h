@@ -82,9 +82,14 @@ class EyeRegion {
   double spacing() const { return EyelidLayout::spacing * span_; }
 
  private:
-  float at(double x, double y) const;  // bilinear, image coordinates
+  // Bilinear, in the shrunk region's coordinates: clamped to it, or for a
+  // point known to be inside.
+  float at(double x, double y) const;
+  float at_inside(double x, double y) const;
 
   cv::Mat shrunk_, blurred_;
+  cv::Mat kernel_;  // the blur's, kept while its sigma stays
+  double kernel_sigma_ = 0;
   cv::Point origin_;
   int factor_ = 1;
   double span_ = 0;  // outer eye-corner distance, image pixels
