@@ -102,4 +102,15 @@ args=("$photo=the photo")
 for i in 00037 00250 00400; do args+=("$work/photo-puppet/franck_$i.png=driven by input $((10#$i))"); done
 "$aamtool" montage --output "$out/photo-puppet.jpg" --height 220 --crop 0.2,0.05,0.6,0.85 \
   --title "One photo, enrolled and puppeteered (mode=expression-transfer)" "${args[@]}"
+# 7. Eyelids (issue 14): the webcam man looks down and nearly closes his eyes
+# (frames 640, 643); the default swap from frame 600 (its identity baseline
+# learnt on 600-624).
+"$aamtool" swap --source-model "$models/generic-ibug68.aam" --target-model "$models/franck-ibug68.aam" \
+  --input "$webcam" --range 600:661 --output "$work/eyes" > /dev/null
+args=()
+for i in 630 640 643; do args+=("$(frame "$webcam" "$i").jpg=input $i"); done
+for i in 630 640 643; do args+=("$(frame "$work/eyes" "$i").png=default swap"); done
+"$aamtool" montage --output "$out/eyelids.jpg" --height 240 --columns 3 --crop 0.3,0.15,0.4,0.45 \
+  --title "Eyelids: the webcam man's eyes closing (top) carried onto franck-ibug68 by the default swap (bottom)" \
+  "${args[@]}"
 ls -la "$out"
