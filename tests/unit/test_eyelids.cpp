@@ -158,6 +158,14 @@ TEST(Eyelids, EyesOutsideTheFrameOrTooSmallAreLeftAsTheyAre) {
   EXPECT_EQ(tiny, tiny_before);
   Shape none(0, 2);
   EXPECT_FALSE(refiner.refine(view, none));
+  // Nor points at absurd or undefined places.
+  for (double far : {1e12, -1e12, std::nan("")}) {
+    Shape odd = d.shape;
+    odd(40, 0) = far;
+    const Shape odd_before = odd;
+    EXPECT_FALSE(refiner.refine(view, odd)) << far;
+    EXPECT_TRUE(odd.row(36).isApprox(odd_before.row(36)));
+  }
 }
 
 TEST(Eyelids, SchemesWithoutSixPointEyesHaveNoEyelidRegressions) {

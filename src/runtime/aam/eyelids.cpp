@@ -41,10 +41,14 @@ bool EyeRegion::build(const cv::Mat& grey, const PixelLayout& layout, const Shap
   double x0 = landmarks(lids[0].point, 0), x1 = x0, y0 = landmarks(lids[0].point, 1), y1 = y0;
   for (const EyelidPoint& l : lids)
     for (int i : {l.point, l.corner_a, l.corner_b}) {
+      if (!landmarks.row(i).allFinite()) return false;
       x0 = std::min(x0, landmarks(i, 0)), x1 = std::max(x1, landmarks(i, 0));
       y0 = std::min(y0, landmarks(i, 1)), y1 = std::max(y1, landmarks(i, 1));
     }
   const double grow = 0.25 * span;
+  // Points far outside any frame (a diverged fit) would overflow the box.
+  constexpr double kFar = 1 << 20;
+  if (!(x0 > -kFar && y0 > -kFar && x1 < kFar && y1 < kFar)) return false;
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Rect roi = cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - grow)), static_cast<int>(std::floor(y0 - grow))),
                                 cv::Point(static_cast<int>(std::ceil(x1 + grow)) + 1, static_cast<int>(std::ceil(y1 + grow)) + 1)) &
