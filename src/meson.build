@@ -20,6 +20,7 @@ aamruntime_sources = files(
   'runtime/aam/conceal.cpp',
   'runtime/aam/detection_feed.cpp',
   'runtime/aam/detector.cpp',
+  'runtime/aam/eye_texture.cpp',
   'runtime/aam/eyelids.cpp',
   'runtime/aam/face_swap.cpp',
   'runtime/aam/face_tracks.cpp',
@@ -66,6 +67,7 @@ aamruntime_dep = declare_dependency(
 aamtraining_sources = files(
   'training/aam/dataset.cpp',
   'training/aam/enrolment.cpp',
+  'training/aam/eye_texture_training.cpp',
   'training/aam/eyelid_training.cpp',
   'training/aam/fitter_training.cpp',
   'training/aam/landmark_io.cpp',

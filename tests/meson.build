@@ -45,7 +45,7 @@ test_env.set('WRITE_HOSTILE_MODEL', write_hostile_model.full_path())
 # Unit tests: no shared data needed.
 foreach name : ['landmarks', 'similarity', 'pca', 'warp', 'model', 'model_io', 'tracking', 'face_tracks', 'transfer',
     'compositor', 'conceal', 'face_swap', 'detection', 'image_view', 'enrolment', 'photo_enrolment', 'fitter_training',
-    'eyelids']
+    'eyelids', 'eye_texture']
   exe = executable('test_' + name, 'unit/test_' + name + '.cpp',
     dependencies : [test_support_dep, gtest_dep, zlib_dep])
   test(name, exe, env : test_env, suite : 'unit', timeout : 120)

@@ -94,6 +94,18 @@ int cmd_inspect(int argc, char** argv) {
   } else {
     std::cout << "  fitting:         none (an appearance model only: it cannot track)\n";
   }
+  std::cout << "  eye textures:    ";
+  if (m.eye_textures.empty()) {
+    std::cout << "none (a drawn blink squashes the eye's texture)\n";
+  } else {
+    std::cout << m.eye_textures.eyes.size() << " eyes (";
+    for (size_t k = 0; k < m.eye_textures.eyes.size(); ++k) {
+      const aam::EyeTexture& e = m.eye_textures.eyes[k];
+      std::cout << (k ? "; " : "") << e.pixels.size() << " pixels, opening " << fixed(e.min_opening, 4) << " to "
+                << fixed(e.max_opening, 4);
+    }
+    std::cout << ")\n";
+  }
   std::cout << "  shape sd (first modes):";
   for (int k = 0; k < std::min(6, m.shape.modes()); ++k) std::cout << " " << fixed(std::sqrt(m.shape.variances[k]), 4);
   std::cout << "\n";

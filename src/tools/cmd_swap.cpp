@@ -135,6 +135,8 @@ int cmd_swap(int argc, char** argv) {
           {"output", "PATH", "video file (.mp4, .avi, .mkv, .webm) or folder for PNG frames"},
           {"stills", "", "the input's images are unrelated photos: each is searched afresh (its faces fitted from more starts)"},
           {"no-eyelids", "", "keep the tracker's cascade eyelids (do not run the source model's eyelid regressions)"},
+          {"no-eye-textures", "", "draw the target's eyes with the transferred texture only (not its own texture\n"
+                                  "at the drawn opening)"},
           {"alpha", "A", "transfer weight from 0 (projection) to 1 (direct), default " + number_text(defaults.alpha)},
           {"scene", "IMAGE", "expression transfer onto this still image of the (first) target"},
           {"mode", "MODE", "face-swap (default), expression-transfer (needs --scene) or track"},
@@ -188,6 +190,7 @@ int cmd_swap(int argc, char** argv) {
   const bool stills = cl.has("stills");
   if (stills) options = aam::still_photo_options(options);
   options.tracker.refine_eyelids = !cl.has("no-eyelids");
+  options.eye_textures = !cl.has("no-eye-textures");
   const auto [first, last] = frame_range(cl);
   aam::ModelCache models;
   std::vector<aam::SwapSetupError> warnings;

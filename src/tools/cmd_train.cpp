@@ -88,6 +88,7 @@ int cmd_train(int argc, char** argv) {
           {"eyelid-modes", "", "add a shape mode for each eyelid whose movement the shape modes kept do not hold"},
           {"point-origin", "0|1", "override the scheme's coordinate of the top-left pixel in .pts files"},
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
+          {"no-eye-textures", "", "learn no eye textures (a drawn blink then squashes the eye's texture)"},
           {"no-eyelids", "", "learn no eyelid regressions (the tracker then keeps the cascade's eyelids)"},
           {"preset", "NAME",
            "start the fitting options from a preset; the fitting options given override it. generic:\n"
@@ -159,6 +160,7 @@ int cmd_train(int argc, char** argv) {
   options.texture_width = cl.get_double("texture-size", options.texture_width, 16, 1024);
   options.mirror = cl.has("mirror");
   options.eyelid_modes = cl.has("eyelid-modes");
+  options.eye_textures = !cl.has("no-eye-textures");
   options.threads = cl.get_int("threads", 0, 0, 256);
   if (cl.has("reference")) {
     if (cl.has("texture-size")) throw UsageError("--texture-size comes from the reference frame; give one or the other");

@@ -519,3 +519,57 @@ TEST(ModelFile, EyelidRegressionsAreStoredInAnOptionalSection) {
   fix_crc(other, lids);
   expect_rejected(other, "section lids: eyelid features sampled otherwise");
 }
+
+TEST(ModelFile, EyeTexturesAreStoredInAnOptionalSection) {
+  Model m = *testing_support::shipped_model("franck-ibug68.aam");
+  m.eye_textures = EyeTextures();
+  EXPECT_THROW(find_section(serialise_model(m), "eyet"), std::runtime_error);
+  for (int e = 0; e < 2; ++e) {
+    EyeTexture eye;
+    eye.upper = {37 + 6 * e, 38 + 6 * e};
+    eye.lower = {41 + 6 * e, 40 + 6 * e};
+    eye.corner_a = 36 + 6 * e;
+    eye.corner_b = 39 + 6 * e;
+    eye.pixels = {100 + e, 200, 300};
+    eye.weights = Eigen::Vector3f(1.0f, 0.5f, 0.25f);
+    eye.at_mean = Eigen::VectorXf::Random(9);
+    eye.per_opening = Eigen::VectorXf::Random(9);
+    eye.mean_opening = 0.1, eye.min_opening = 0.05, eye.max_opening = 0.15;
+    m.eye_textures.eyes.push_back(eye);
+  }
+  const std::vector<uint8_t> bytes = serialise_model(m);
+  TempDir tmp;
+  write_bytes(tmp.file("e.aam"), bytes);
+  const Model r = load_model(tmp.file("e.aam"));
+  ASSERT_EQ(r.eye_textures.eyes.size(), 2u);
+  for (size_t e = 0; e < 2; ++e) {
+    const EyeTexture &a = m.eye_textures.eyes[e], &b = r.eye_textures.eyes[e];
+    EXPECT_EQ(a.upper, b.upper);
+    EXPECT_EQ(a.lower, b.lower);
+    EXPECT_EQ(a.corner_a, b.corner_a);
+    EXPECT_EQ(a.corner_b, b.corner_b);
+    EXPECT_EQ(a.pixels, b.pixels);
+    EXPECT_EQ(a.weights, b.weights);
+    EXPECT_EQ(a.at_mean, b.at_mean);
+    EXPECT_EQ(a.per_opening, b.per_opening);
+    EXPECT_EQ(a.mean_opening, b.mean_opening);
+    EXPECT_EQ(a.min_opening, b.min_opening);
+    EXPECT_EQ(a.max_opening, b.max_opening);
+  }
+  uint32_t version;
+  std::memcpy(&version, bytes.data() + 8, 4);
+  EXPECT_EQ(version, kOldestWrittenFormatVersion);
+
+  Model bad = m;
+  bad.eye_textures.eyes[1].pixels[2] = m.pixel_count();
+  expect_rejected(serialise_model(bad), "section eyet: an eye's texture pixel out of range");
+  bad = m;
+  bad.eye_textures.eyes[0].at_mean(4) = std::nanf("");
+  expect_rejected(serialise_model(bad), "section eyet: an eye's texture is not finite");
+  bad = m;
+  bad.eye_textures.eyes[0].upper[1] = 68;
+  expect_rejected(serialise_model(bad), "section eyet: an eye's lid point out of range");
+  bad = m;
+  bad.eye_textures.eyes[0].weights(1) = -0.5f;
+  expect_rejected(serialise_model(bad), "section eyet: an eye's blending weights outside 0 to 1");
+}

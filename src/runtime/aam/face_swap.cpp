@@ -275,6 +275,7 @@ void FaceSwapper::swap_face(const TrackedFace& face, FaceState& state, ImageView
   const bool onto_scene = options_.mode == SwapMode::ExpressionTransfer;
   Target& target = targets_[onto_scene ? 0 : state.target];
   target.transfer.synthesise(rho_s_, synth_shape_, synth_texture_);
+  if (options_.eye_textures) apply_eye_textures(target.transfer.target().eye_textures, synth_shape_, synth_texture_.data());
   timings_.transfer_ms += ms_since(t0);
   const Shape& head = onto_scene ? scaled_shape_ : r.landmarks;
   CompositeState& composite = onto_scene ? scene_composite_ : state.composite;

@@ -38,6 +38,9 @@ struct SwapOptions {
   // carry onto the target). Learnt afresh for every new track. 0 turns it
   // off (a person-specific source model's mean already is the person).
   int identity_frames = 25;
+  // Each eye of the target drawn with the target's own texture at the drawn
+  // opening (EyeTextures, when its model has them): a blink shows its lids.
+  bool eye_textures = true;
   int max_faces = 8;  // faces tracked and swapped at once
   // What hides a face that is not swapped (a face not yet tracked, a fit that
   // is not vouched for, a face beyond max_faces, a lost face's last region

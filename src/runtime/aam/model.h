@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "aam/eye_texture.h"
 #include "aam/fitting_data.h"
 #include "aam/scheme.h"
 #include "aam/shape.h"
@@ -106,6 +107,8 @@ struct Model {
   CombinedModel combined;
   TrainingInfo info;
   std::optional<FittingData> fitting;  // learnt fitting and detection data (section FITD)
+  // Its eyes' texture at any opening (section eyet; empty: none learnt).
+  EyeTextures eye_textures;
 
   int point_count() const { return scheme ? scheme->point_count : 0; }
   int pixel_count() const { return texture_frame ? texture_frame->pixel_count() : 0; }

@@ -326,6 +326,60 @@ EyelidModel read_eyelids(ByteReader& r) {
   return eyelids;
 }
 
+// Section "eyet" (optional: models without eye textures skip it): per eye,
+// its lid and corner points, its region's pixels and weights, its texture at
+// the mean opening and per unit of opening, and the opening's range.
+void write_eye_textures(ByteWriter& w, const EyeTextures& eyes) {
+  w.u32(static_cast<uint32_t>(eyes.eyes.size()));
+  for (const EyeTexture& eye : eyes.eyes) {
+    w.u32(static_cast<uint32_t>(eye.upper.size()));
+    for (size_t k = 0; k < eye.upper.size(); ++k) {
+      w.u32(static_cast<uint32_t>(eye.upper[k]));
+      w.u32(static_cast<uint32_t>(eye.lower[k]));
+    }
+    w.u32(static_cast<uint32_t>(eye.corner_a));
+    w.u32(static_cast<uint32_t>(eye.corner_b));
+    w.u32(static_cast<uint32_t>(eye.pixels.size()));
+    for (int p : eye.pixels) w.u32(static_cast<uint32_t>(p));
+    w.matrix(eye.weights);
+    w.matrix(eye.at_mean);
+    w.matrix(eye.per_opening);
+    w.f64(eye.mean_opening);
+    w.f64(eye.min_opening);
+    w.f64(eye.max_opening);
+  }
+}
+
+EyeTextures read_eye_textures(ByteReader& r, int points, int pixels) {
+  EyeTextures eyes;
+  const uint32_t count = r.u32();
+  if (count == 0 || count > 8) throw FormatError(std::to_string(count) + " eyes");
+  for (uint32_t e = 0; e < count; ++e) {
+    EyeTexture eye;
+    const uint32_t pairs = r.u32();
+    if (pairs == 0 || pairs > 16) throw FormatError(std::to_string(pairs) + " lid pairs");
+    for (uint32_t k = 0; k < pairs; ++k) {
+      eye.upper.push_back(static_cast<int>(r.u32()));
+      eye.lower.push_back(static_cast<int>(r.u32()));
+    }
+    eye.corner_a = static_cast<int>(r.u32());
+    eye.corner_b = static_cast<int>(r.u32());
+    const uint32_t n = r.u32();
+    if (n == 0 || n > static_cast<uint32_t>(pixels)) throw FormatError("an eye of " + std::to_string(n) + " pixels");
+    for (uint32_t k = 0; k < n; ++k) eye.pixels.push_back(static_cast<int>(std::min<uint32_t>(r.u32(), 1u << 30)));
+    eye.weights = r.vector<float>();
+    eye.at_mean = r.vector<float>();
+    eye.per_opening = r.vector<float>();
+    eye.mean_opening = r.f64();
+    eye.min_opening = r.f64();
+    eye.max_opening = r.f64();
+    eyes.eyes.push_back(std::move(eye));
+  }
+  const std::string problem = eye_textures_problem(eyes, points, pixels);
+  if (!problem.empty()) throw FormatError(problem);
+  return eyes;
+}
+
 // A feature frame is built before the matrices that use it are checked
 // against it: refuse first a frame far larger than the features stored for
 // it, so that building costs no more than the file's size warrants.
@@ -537,6 +591,12 @@ Model parse_sections(const Sections& sections, uint32_t version, const std::stri
         if (lr.remaining() != 0) throw FormatError("unexpected trailing bytes");
       }
     }
+    if (sections.count("eyet")) {
+      current = "eyet";
+      ByteReader er = section("eyet");
+      m.eye_textures = read_eye_textures(er, m.scheme->point_count, m.texture_frame->pixel_count());
+      if (er.remaining() != 0) throw FormatError("unexpected trailing bytes");
+    }
     for (const auto& [tag, bytes] : sections) {
       current = tag;
       const bool known =
@@ -647,6 +707,10 @@ std::vector<uint8_t> serialise_model(const Model& model) {
       sections.emplace_back("lids", ByteWriter());
       write_eyelids(sections.back().second, model.fitting->eyelids);
     }
+  }
+  if (!model.eye_textures.empty()) {
+    sections.emplace_back("eyet", ByteWriter());
+    write_eye_textures(sections.back().second, model.eye_textures);
   }
   return container(kModelMagic, sections, version);
 }

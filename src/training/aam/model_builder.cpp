@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
+#include "aam/eye_texture_training.h"
 #include "aam/eyelids.h"
 #include "aam/parallel.h"
 #include "aam/version.h"
@@ -187,6 +188,7 @@ Model build_model(const LandmarkScheme& scheme, const std::vector<TrainingImage>
   PcaResult tp = pca(texture_samples, options.texture_modes);
   model.texture = {tp.mean.cast<float>(), tp.basis.cast<float>(), tp.variances, tp.total_variance};
   report("texture PCA", 1, 1);
+  if (options.eye_textures) model.eye_textures = learn_eye_textures(scheme, tf, shape_samples, texture_samples);
 
   // Shape weight: shape and texture carry equal total variance (Cootes et al.).
   if (!options.reference) {

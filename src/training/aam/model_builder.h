@@ -33,6 +33,9 @@ struct TrainingOptions {
   // Add a shape mode for each eyelid whose movement the kept modes do not
   // hold (add_eyelid_modes).
   bool eyelid_modes = false;
+  // Learn the eyes' texture at each opening from the training images
+  // (learn_eye_textures), so that a drawn blink shows the target's lids.
+  bool eye_textures = true;
   // Threads for image loading and sampling (0: one per core).
   int threads = 0;
   // Called as work proceeds: stage name, items done, items in all.
