@@ -58,7 +58,8 @@ FaceFitting::FaceFitting(std::shared_ptr<const Model> model, const DetectorCalib
   set_up_appearance(std::max(1, options.appearance_step));
   if (options.refine_eyelids && !model_->fitting->eyelids.empty()) {
     eyelids_ = std::make_unique<EyelidRefiner>(model_->fitting->eyelids, *model_->scheme);
-    shape_limits_ = model_->fitting->shape_limit * model_->shape.variances.cwiseSqrt();
+    shape_limits_ =
+        kRefinedShapeLimitFactor * model_->fitting->shape_limit * model_->shape.variances.cwiseSqrt();
   }
   texture_projection_.resize(model_->texture.modes());
   const size_t starts = static_cast<size_t>(box_starts_ + starts_in_doubt_ + confirmations_);

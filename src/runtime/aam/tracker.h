@@ -13,6 +13,15 @@
 
 namespace aam {
 
+// How much further than the cascade's shape limit the refined eyelids'
+// shape parameters may go. The eyelid modes' spread is the training faces'
+// (few of them blink or open their eyes wide), so that the cascade's 3 sd
+// held the webcam man's refined lids back: their opening followed dlib's at
+// slope 0.69, 0.84 with twice the limit, and no further with three times
+// (docs/results.md, "Eyelids"). The regressions move each lid point by at
+// most 0.07 of the eye-corner span, which is what bounds them.
+inline constexpr double kRefinedShapeLimitFactor = 2.0;
+
 struct TrackerOptions {
   // Fit quality below this loses the face; negative: the model's learnt threshold.
   double quality_threshold = -1;
@@ -249,7 +258,8 @@ class FaceFitting {
   Fitter fitter_;
   WorkingImage working_;
   // TrackerOptions::refine_eyelids: the regressions, and how far the shape
-  // parameters they give may go (as the cascade's, FittingData::shape_limit).
+  // parameters they give may go (kRefinedShapeLimitFactor times the
+  // cascade's FittingData::shape_limit).
   std::unique_ptr<EyelidRefiner> eyelids_;
   Eigen::VectorXd shape_limits_;
   Shape refined_;
