@@ -95,7 +95,7 @@ TEST(EyeTextures, AnEyeDrawnAtAnyOpeningGetsTheTexturesItHadThere) {
   }
   // Right eye nearly closed, left eye wide open: each pixel there takes the
   // texture of its eye's opening, whatever the texture was before.
-  for (const auto [right, left] : {std::pair{0.2, 1.2}, std::pair{1.0, 0.5}}) {
+  for (const auto& [right, left] : {std::pair{0.2, 1.2}, std::pair{1.0, 0.5}}) {
     Shape s = t.reference;
     open_eye(s, 36, right);
     open_eye(s, 42, left);
@@ -121,12 +121,15 @@ TEST(EyeTextures, AnEyeDrawnAtAnyOpeningGetsTheTexturesItHadThere) {
   std::vector<bool> in_region(static_cast<size_t>(t.frame->pixel_count()), false);
   for (const EyeTexture& eye : eyes.eyes)
     for (int p : eye.pixels) in_region[static_cast<size_t>(p)] = true;
-  for (int k = 0; k < t.frame->pixel_count(); ++k)
-    if (!in_region[static_cast<size_t>(k)]) ASSERT_EQ(texture(3 * k), 0.9f) << k;
+  for (int k = 0; k < t.frame->pixel_count(); ++k) {
+    if (!in_region[static_cast<size_t>(k)]) {
+      ASSERT_EQ(texture(3 * k), 0.9f) << k;
+    }
+  }
 }
 
 TEST(EyeTextures, OpeningsBeyondTheTrainingAreHeldToItsRange) {
-  const TrainingSet t = training_set(200, 0.4, 1.0, 2);
+  const TrainingSet t = training_set(200, 0.3, 1.0, 2);
   const EyeTextures eyes = learn_eye_textures(ibug(), *t.frame, t.shapes, t.textures);
   ASSERT_FALSE(eyes.empty());
   const EyeTexture& eye = eyes.eyes[0];
@@ -135,7 +138,7 @@ TEST(EyeTextures, OpeningsBeyondTheTrainingAreHeldToItsRange) {
   for (double factor : {-0.5, 2.0}) {
     Shape s = t.reference, at_limit = t.reference;
     open_eye(s, 36, factor);
-    open_eye(at_limit, 36, factor < 0 ? 0.4 : 1.0);
+    open_eye(at_limit, 36, factor < 0 ? 0.3 : 1.0);
     Eigen::VectorXf beyond = Eigen::VectorXf::Zero(t.base.size()), limit = beyond;
     apply_eye_textures(eyes, s, beyond.data());
     apply_eye_textures(eyes, at_limit, limit.data());
@@ -147,9 +150,9 @@ TEST(EyeTextures, OpeningsBeyondTheTrainingAreHeldToItsRange) {
 }
 
 TEST(EyeTextures, EyesThatDoNotVaryOrTooFewTeachNone) {
-  // All eyes alike (a person photographed once, mirrored).
-  const TrainingSet alike = training_set(200, 0.8, 0.85, 3);
-  EXPECT_TRUE(learn_eye_textures(ibug(), *alike.frame, alike.shapes, alike.textures).empty());
+  // Eyes that never close (to 0.6 of their mean opening or less).
+  const TrainingSet open = training_set(200, 0.7, 1.3, 3);
+  EXPECT_TRUE(learn_eye_textures(ibug(), *open.frame, open.shapes, open.textures).empty());
   const TrainingSet few = training_set(20, 0.1, 1.3, 4);
   EXPECT_TRUE(learn_eye_textures(ibug(), *few.frame, few.shapes, few.textures).empty());
   // Shapes and textures that do not match.

@@ -60,8 +60,8 @@ EyeTextures learn_eye_textures(const LandmarkScheme& scheme, const TextureFrame&
     double mean = 0;
     for (double o : openings) mean += o;
     mean /= static_cast<double>(n);
-    const double p5 = percentile(openings, 5), p95 = percentile(openings, 95);
-    if (!(mean > 0) || p95 - p5 < options.min_spread * mean) return {};
+    const double least = percentile(openings, 1);
+    if (!(mean > 0) || least > options.max_least_opening * mean) return {};
     const double width = (frame.vertices().row(p[3]) - frame.vertices().row(p[0])).norm();
     eye_region(frame, p, width, options, eye);
     if (eye.pixels.empty()) return {};
@@ -82,7 +82,7 @@ EyeTextures learn_eye_textures(const LandmarkScheme& scheme, const TextureFrame&
     eye.at_mean = mean_texture.cast<float>();
     eye.per_opening = (covariance / variance).cast<float>();
     eye.mean_opening = mean;
-    eye.min_opening = percentile(openings, 1);
+    eye.min_opening = least;
     eye.max_opening = percentile(openings, 99);
     result.eyes.push_back(std::move(eye));
   }

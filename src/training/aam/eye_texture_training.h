@@ -15,12 +15,16 @@ namespace aam {
 // regression's within `inner`.
 struct EyeTextureOptions {
   double inner = 0.1, outer = 0.35;
-  // Learnt only from this many training shapes or more, whose eye openings
-  // span (5th to 95th percentile) at least `min_spread` of their mean: a
-  // person photographed once, or a set whose eyes are all alike, teaches no
-  // texture of an eye's opening.
+  // Learnt only from this many training shapes or more, whose eyes close
+  // to `max_least_opening` of their mean opening or less (the 1st
+  // percentile): a target that never closed its eyes in training cannot
+  // show how it looks when they close. The webcam man's model (two blinks
+  // in his clip: 0.83) teaches none; the regression it learnt from his
+  // looking down drew the Talking Face man's blinks onto him less closed
+  // than the squashed open eye does (docs/results.md, "Enrolled targets").
+  // Franck's 600 frames: 0.34 and 0.39.
   int min_samples = 50;
-  double min_spread = 0.2;
+  double max_least_opening = 0.6;
 };
 
 // The eye textures of a model of `scheme` in texture frame `frame`, from its

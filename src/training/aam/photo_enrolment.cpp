@@ -108,6 +108,11 @@ ModelTrainingOptions photo_training_options(const Model& generic) {
   ModelTrainingOptions o = person_training_options(generic);
   o.choose_shape_modes = false;
   o.appearance.shape_modes = ModeSelection::fraction(0.98);
+  // The pictures' eyes are the photo's one eye, warped and given the
+  // generic model's texture changes: no texture of this person's eye
+  // closing to learn (and the IMM photo's eyes read 0.84 with one learnt
+  // from them, 0.88 without: docs/results.md, "Enrolled targets").
+  o.appearance.eye_textures = false;
   return o;
 }
 
