@@ -113,4 +113,18 @@ for i in 630 640 643; do args+=("$(frame "$work/eyes" "$i").png=default swap"); 
 "$aamtool" montage --output "$out/eyelids.jpg" --height 240 --columns 3 --crop 0.3,0.15,0.4,0.45 \
   --title "Eyelids: the webcam man's eyes closing (top) carried onto franck-ibug68 by the default swap (bottom)" \
   "${args[@]}"
+# 8. The eyes' own texture (issue 14): the same swap drawn with the target's
+# eye textures and without them (--no-eye-textures), at the two blinks.
+"$aamtool" swap --source-model "$models/generic-ibug68.aam" --target-model "$models/franck-ibug68.aam" \
+  --input "$webcam" --range 600:780 --output "$work/eye-textures" > /dev/null
+"$aamtool" swap --no-eye-textures --source-model "$models/generic-ibug68.aam" --target-model "$models/franck-ibug68.aam" \
+  --input "$webcam" --range 600:780 --output "$work/squashed-eyes" > /dev/null
+args=()
+for i in 641 776; do
+  args+=("$(frame "$webcam" "$i").jpg=input $i" "$(frame "$work/eye-textures" "$i").png=eye textures"
+         "$(frame "$work/squashed-eyes" "$i").png=--no-eye-textures")
+done
+"$aamtool" montage --output "$out/eye-textures.jpg" --height 240 --columns 3 --crop 0.33,0.38,0.34,0.22 \
+  --title "Blinks onto franck-ibug68: the target's own eye texture at the drawn opening, and the squashed open eye" \
+  "${args[@]}"
 ls -la "$out"

@@ -126,6 +126,9 @@ expression_depends = [aamtool] + dlib_judge
 # A benchmark only, as bench_enrolled.
 benchmark('bench_expression', bash, args : [files('bench/bench_expression.sh')], env : test_env,
   depends : expression_depends, timeout : 1800)
+# Its eyes, with and without the target's eye textures (under a minute): a test.
+test('eye_textures_data', bash, args : [files('cli/test_eye_textures_data.sh')], env : test_env, suite : 'data',
+  depends : expression_depends, timeout : 600)
 
 # libFuzzer targets (-Dfuzzing=true): suite 'fuzz', run apart by .ci/run.
 if get_option('fuzzing')
