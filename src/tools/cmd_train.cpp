@@ -90,6 +90,9 @@ int cmd_train(int argc, char** argv) {
           {"no-fitting", "", "build the appearance model only, without the tracker's fitting data"},
           {"no-eye-textures", "", "learn no eye textures (a drawn blink then squashes the eye's texture)"},
           {"no-eyelids", "", "learn no eyelid regressions (the tracker then keeps the cascade's eyelids)"},
+          {"eyelid-weight", "W", "eyes of a rare opening (blinks) count up to W times the commonest in the eyelid\n"
+                                 "regressions; 1: all alike (default " +
+                                     number_text(defaults.eyelid_training.max_opening_weight) + ")"},
           {"preset", "NAME",
            "start the fitting options from a preset; the fitting options given override it. generic:\n"
            "--features gradient --stages 24,32,40,48,56,64 --resolutions 0.5 (the shipped generic model\n"
@@ -150,6 +153,8 @@ int cmd_train(int argc, char** argv) {
   if (auto_modes && cl.has("variance")) throw UsageError("give --shape-modes or --variance, not both");
   training.fitting = fitting;
   training.eyelids = fitting && !cl.has("no-eyelids");
+  training.eyelid_training.max_opening_weight =
+      cl.get_double("eyelid-weight", training.eyelid_training.max_opening_weight, 1, 1000);
   training.choose_shape_modes = auto_modes;
   training.validation_every = cl.get_int("validation-every", training.validation_every, 2, 1000);
   if (!auto_modes)

@@ -22,12 +22,14 @@ namespace {
 // A face of two drawn eyes, each a dark ellipse `opening` pixels high
 // between its corners, 30 pixels wide, on skin with a little noise; its
 // iBUG 68 points (the eyes' on the ellipses, the rest anywhere on the face).
+// A `closed` eye is no dark ellipse but a lash line between the corners
+// under a band of darker lid skin, with all its lid points on the line.
 struct DrawnEyes {
   cv::Mat image;
   Shape shape;
 };
 
-DrawnEyes draw_eyes(double opening, cv::Point2d shift, unsigned seed) {
+DrawnEyes draw_eyes(double opening, cv::Point2d shift, unsigned seed, bool closed = false) {
   DrawnEyes d;
   d.image = cv::Mat(140, 180, CV_8UC3, cv::Scalar(150, 170, 200));
   cv::Mat noise(d.image.size(), CV_8UC3);
@@ -36,15 +38,22 @@ DrawnEyes draw_eyes(double opening, cv::Point2d shift, unsigned seed) {
   d.shape = Shape::Zero(68, 2);
   std::mt19937 rng(seed);
   for (int i = 0; i < 68; ++i) d.shape.row(i) << 40 + 100.0 * (i % 10) / 9, 30 + 80.0 * (i / 10) / 6;
-  const double cy = 60 + shift.y, half = 15, lid = opening / 2;
+  const double cy = 60 + shift.y, half = 15;
   for (int eye = 0; eye < 2; ++eye) {
     const double cx = (eye == 0 ? 60 : 120) + shift.x;
-    cv::ellipse(d.image, cv::Point(cvRound(cx * 16), cvRound(cy * 16)),
-                cv::Size(cvRound(half * 16), cvRound(lid * 16)), 0, 0, 360, cv::Scalar(50, 45, 40), cv::FILLED,
-                cv::LINE_AA, 4);
+    if (closed) {
+      cv::ellipse(d.image, cv::Point(cvRound(cx * 16), cvRound(cy * 16)), cv::Size(cvRound(half * 16), 5 * 16), 0,
+                  180, 360, cv::Scalar(125, 140, 175), cv::FILLED, cv::LINE_AA, 4);
+      cv::line(d.image, cv::Point(cvRound((cx - half) * 16), cvRound(cy * 16)),
+               cv::Point(cvRound((cx + half) * 16), cvRound(cy * 16)), cv::Scalar(60, 50, 45), 2, cv::LINE_AA, 4);
+    } else {
+      cv::ellipse(d.image, cv::Point(cvRound(cx * 16), cvRound(cy * 16)),
+                  cv::Size(cvRound(half * 16), cvRound(opening / 2 * 16)), 0, 0, 360, cv::Scalar(50, 45, 40),
+                  cv::FILLED, cv::LINE_AA, 4);
+    }
     const int first = eye == 0 ? 36 : 42;
     // Corner, two upper-lid points, corner, two lower-lid points (iBUG order).
-    const double at[2] = {-half / 3, half / 3};
+    const double at[2] = {-half / 3, half / 3}, lid = closed ? 0 : opening / 2;
     d.shape.row(first) << cx - half, cy;
     d.shape.row(first + 3) << cx + half, cy;
     for (int k = 0; k < 2; ++k) {
@@ -252,4 +261,77 @@ TEST(EyelidModes, LidsTheKeptModesHoldGetNone) {
   ShapeModel shape{p.mean, p.basis, p.variances, p.total_variance};
   EXPECT_EQ(add_eyelid_modes(ibug(), samples, shape), 0);
   EXPECT_EQ(shape.modes(), 5);
+}
+
+TEST(Eyelids, TheEyesOpeningIsTheLidGapAcrossTheEyesOverTheirSpan) {
+  EyelidPoints lids;
+  ASSERT_TRUE(eyelid_points(ibug(), lids));
+  const DrawnEyes d = draw_eyes(6, {0, 0}, 903);
+  const double span = (d.shape.row(36) - d.shape.row(45)).norm();
+  EXPECT_NEAR(eyes_opening(d.shape, lids), eye_opening(d.shape) / span, 1e-12);
+  // A turned, moved, scaled face has the same opening.
+  const double turn = 0.4;
+  Eigen::Matrix2d r;
+  r << std::cos(turn), -std::sin(turn), std::sin(turn), std::cos(turn);
+  const Shape turned = ((2.5 * d.shape * r.transpose()).rowwise() + Eigen::RowVector2d(30, -7)).eval();
+  EXPECT_NEAR(eyes_opening(turned, lids), eyes_opening(d.shape, lids), 1e-12);
+  // Lids that have crossed give a negative opening; eyes of no span none.
+  Shape crossed = d.shape;
+  for (const auto& [upper, lower] : {std::pair{37, 41}, {38, 40}, {43, 47}, {44, 46}})
+    crossed.row(upper) = d.shape.row(lower), crossed.row(lower) = d.shape.row(upper);
+  EXPECT_NEAR(eyes_opening(crossed, lids), -eyes_opening(d.shape, lids), 1e-12);
+  EXPECT_EQ(eyes_opening(Shape::Zero(68, 2), lids), 0);
+}
+
+TEST(Eyelids, RareOpeningsWeighMoreUpToTheLargestWeight) {
+  EyelidPoints lids;
+  ASSERT_TRUE(eyelid_points(ibug(), lids));
+  std::vector<TrainingImage> images;
+  for (int i = 0; i < 30; ++i) images.push_back({"open.png", draw_eyes(8, {0, 0}, 1).shape});
+  for (int i = 0; i < 2; ++i) images.push_back({"closed.png", draw_eyes(1, {0, 0}, 1).shape});
+  for (int i = 0; i < 10; ++i) images.push_back({"half.png", draw_eyes(4, {0, 0}, 1).shape});
+  std::vector<double> w = eye_opening_weights(images, lids, 10);
+  ASSERT_EQ(w.size(), images.size());
+  EXPECT_DOUBLE_EQ(w[0], 1);
+  EXPECT_DOUBLE_EQ(w[30], 10);  // 30 / 2, held to 10
+  EXPECT_DOUBLE_EQ(w[32], 3);   // 30 / 10
+  w = eye_opening_weights(images, lids, 1);
+  for (double x : w) EXPECT_EQ(x, 1);
+  EXPECT_TRUE(eye_opening_weights({}, lids, 10).empty());
+  EyelidTrainingOptions o;
+  o.max_opening_weight = 0.5;
+  EXPECT_THROW(train_eyelids(ibug(), images, o), std::invalid_argument);
+}
+
+// Open eyes outnumber closed ones twenty to one, as in any set of photos:
+// weighted by how rare their opening is, the closed ones still teach the
+// regressions to find a closed eye's lids.
+TEST(Eyelids, AFewClosedEyesAmongManyOpenOnesStillTeachAClosedEye) {
+  TempDir dir;
+  std::vector<TrainingImage> images;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> open(5, 11), shift(-8, 8);
+  for (int i = 0; i < 42; ++i) {
+    const DrawnEyes d = draw_eyes(open(rng), {shift(rng), shift(rng)}, 300 + i, i % 21 == 0);
+    const std::string path = dir.file("eyes_" + std::to_string(i) + ".png");
+    cv::imwrite(path, d.image);
+    images.push_back({path, d.shape});
+  }
+  double error[2] = {0, 0};
+  for (int weighted = 0; weighted < 2; ++weighted) {
+    EyelidTrainingOptions o;
+    o.mirror = true;
+    o.max_opening_weight = weighted ? 10 : 1;
+    const EyelidModel model = train_eyelids(ibug(), images, o);
+    EyelidRefiner refiner(model, ibug());
+    for (int i = 0; i < 10; ++i) {
+      const DrawnEyes d = draw_eyes(0, {shift(rng), shift(rng)}, 700 + i, true);
+      Shape fit = with_opening(d.shape, 6);  // where a cascade of open eyes leaves them
+      ASSERT_TRUE(refiner.refine(ImageView::packed(d.image, PixelLayout::bgr()), fit));
+      error[weighted] += std::abs(eye_opening(fit) - eye_opening(d.shape)) / 10;
+    }
+  }
+  // Unweighted 0.91 px off, weighted 0.35 px.
+  EXPECT_LT(error[1], 0.6 * error[0]) << "unweighted " << error[0] << " px, weighted " << error[1] << " px";
+  EXPECT_LT(error[1], 0.6);
 }

@@ -4,15 +4,13 @@
 #include <cmath>
 #include <string>
 
+#include "aam/eyelids.h"
+
 namespace aam {
 
 double eye_opening(const EyeTexture& eye, const Shape& shape) {
-  Eigen::Vector2d along = (shape.row(eye.corner_b) - shape.row(eye.corner_a)).transpose();
-  const double length = along.norm();
-  if (!(length > 0) || eye.upper.empty()) return 0;
-  along /= length;
-  Eigen::Vector2d down(-along.y(), along.x());
-  if (down.y() < 0) down = -down;
+  if (eye.upper.empty() || !((shape.row(eye.corner_b) - shape.row(eye.corner_a)).norm() > 0)) return 0;
+  const Eigen::Vector2d down = lid_normal(eye_axis(shape, {0, eye.corner_a, eye.corner_b}));
   double sum = 0;
   for (size_t k = 0; k < eye.upper.size(); ++k)
     sum += (shape.row(eye.lower[k]) - shape.row(eye.upper[k])).dot(down.transpose());

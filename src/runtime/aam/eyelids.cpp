@@ -32,6 +32,31 @@ double eye_span(const Shape& s, const EyelidPoints& lids) {
 
 }  // namespace
 
+Eigen::Vector2d eye_axis(const Shape& shape, const EyelidPoint& lid) {
+  const Eigen::Vector2d along = (shape.row(lid.corner_b) - shape.row(lid.corner_a)).transpose();
+  const double length = along.norm();
+  return length > 0 ? Eigen::Vector2d(along / length) : Eigen::Vector2d(1, 0);
+}
+
+Eigen::Vector2d lid_normal(const Eigen::Vector2d& axis) {
+  const Eigen::Vector2d n(-axis.y(), axis.x());
+  return n.y() < 0 ? Eigen::Vector2d(-n) : n;
+}
+
+double eyes_opening(const Shape& shape, const EyelidPoints& lids) {
+  const double span = eye_span(shape, lids);
+  if (!(span > 0)) return 0;
+  double sum = 0;
+  for (int eye = 0; eye < kEyelidPoints; eye += 4) {
+    const Eigen::Vector2d down = lid_normal(eye_axis(shape, lids[static_cast<size_t>(eye)]));
+    for (int k = 0; k < 2; ++k) {
+      const int upper = lids[static_cast<size_t>(eye + k)].point, lower = lids[static_cast<size_t>(eye + 3 - k)].point;
+      sum += (shape.row(lower) - shape.row(upper)).dot(down.transpose());
+    }
+  }
+  return sum / 4 / span;
+}
+
 bool EyeRegion::build(const cv::Mat& grey, const PixelLayout& layout, const Shape& landmarks,
                       const EyelidPoints& lids) {
   const double span = eye_span(landmarks, lids);
@@ -84,21 +109,10 @@ float EyeRegion::at_inside(double x, double y) const {
   return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
 }
 
-namespace {
-
-Eigen::Vector2d normal_of(const Eigen::Vector2d& along) {
-  const Eigen::Vector2d n(-along.y(), along.x());
-  return n.y() < 0 ? Eigen::Vector2d(-n) : n;  // down the face, whichever eye
-}
-
-}  // namespace
-
 void EyeRegion::features(const Shape& landmarks, const EyelidPoint& lid, float* out, Eigen::Vector2d& normal,
                          double& spacing) const {
-  Eigen::Vector2d along = (landmarks.row(lid.corner_b) - landmarks.row(lid.corner_a)).transpose();
-  const double length = along.norm();
-  along = length > 0 ? Eigen::Vector2d(along / length) : Eigen::Vector2d(1, 0);
-  normal = normal_of(along);
+  const Eigen::Vector2d along = eye_axis(landmarks, lid);
+  normal = lid_normal(along);
   // Spaced by the span of both eyes, not this eye's own width, so that a
   // turned head's nearer and farther eye are sampled alike.
   spacing = this->spacing();
@@ -110,7 +124,7 @@ void EyeRegion::features_at(const Eigen::Vector2d& centre, const Eigen::Vector2d
   // In the shrunk region's coordinates (a shrunk pixel is the mean of a
   // factor × factor block): the grid's first sample, and its steps along
   // and across the lid.
-  const Eigen::Vector2d normal = normal_of(along);
+  const Eigen::Vector2d normal = lid_normal(along);
   const Eigen::Vector2d origin(origin_.x - 0.5, origin_.y - 0.5);
   const Eigen::Vector2d across = normal * (spacing / factor_);
   const Eigen::Vector2d sideways = along * (L::lateral_spread * spacing / factor_);

@@ -30,8 +30,22 @@ using EyelidPoints = std::array<EyelidPoint, kEyelidPoints>;
 
 // The eyelid points of a scheme whose eyes are 6-point contours (corner, two
 // upper-lid points, corner, two lower-lid points, as iBUG 68's): false for
-// a scheme without them.
+// a scheme without them. Per eye: its two upper-lid points, then the two
+// lower-lid points facing them in reverse order (out[2] faces out[1],
+// out[3] faces out[0]).
 bool eyelid_points(const LandmarkScheme& scheme, EyelidPoints& out);
+
+// The unit axis from an eye's corner a to its corner b in `shape`, or (1, 0)
+// where they coincide.
+Eigen::Vector2d eye_axis(const Shape& shape, const EyelidPoint& lid);
+// The direction an eyelid moves in: `axis` (a unit vector) turned a quarter
+// towards the bottom of the image, whichever eye it belongs to.
+Eigen::Vector2d lid_normal(const Eigen::Vector2d& axis);
+// How open the eyes of `shape` are: the mean distance along the lid normal
+// from each upper-lid point down to the lower-lid point facing it, over the
+// outer eye-corner distance (negative where the lids have crossed; 0 for a
+// shape whose eye corners coincide).
+double eyes_opening(const Shape& shape, const EyelidPoints& lids);
 
 // How the features are sampled (fixed: a model stores them to be checked).
 // Samples are `spacing` of the outer eye-corner distance apart; across the

@@ -80,18 +80,14 @@ int add_eyelid_modes(const LandmarkScheme& scheme, const Eigen::MatrixXd& aligne
   if (!eyelid_points(scheme, lids) || aligned_shapes.rows() < 2) return 0;
   const Eigen::Index dim = shape.mean.size();
   const Eigen::MatrixXd centred = aligned_shapes.rowwise() - shape.mean.transpose();
+  const Shape mean = shape_from_flat(shape.mean);
   int added = 0;
   // Per eye (four lid points each), its upper lid and its lower lid.
   for (int group = 0; group < 4; ++group) {
     Eigen::VectorXd lid = Eigen::VectorXd::Zero(dim);
     for (int k = 2 * group; k < 2 * group + 2; ++k) {
       const EyelidPoint& p = lids[static_cast<size_t>(k)];
-      const Eigen::Vector2d a(shape.mean(2 * p.corner_a), shape.mean(2 * p.corner_a + 1));
-      const Eigen::Vector2d b(shape.mean(2 * p.corner_b), shape.mean(2 * p.corner_b + 1));
-      const Eigen::Vector2d along = (b - a).normalized();
-      Eigen::Vector2d normal(-along.y(), along.x());
-      if (normal.y() < 0) normal = -normal;
-      lid.segment<2>(2 * p.point) = normal;  // both points of the lid move together
+      lid.segment<2>(2 * p.point) = lid_normal(eye_axis(mean, p));  // both points of the lid move together
     }
     lid.normalize();
     const Eigen::VectorXd residual = lid - shape.basis * (shape.basis.transpose() * lid);
