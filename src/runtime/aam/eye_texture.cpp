@@ -36,19 +36,18 @@ void apply_eye_textures(const EyeTextures& eyes, const Shape& shape, float* text
 std::string eye_textures_problem(const EyeTextures& eyes, int points, int pixels) {
   for (const EyeTexture& eye : eyes.eyes) {
     if (eye.upper.empty() || eye.upper.size() != eye.lower.size()) return "an eye without facing lid points";
-    for (int p : eye.upper)
-      if (p < 0 || p >= points) return "an eye's lid point out of range";
-    for (int p : eye.lower)
-      if (p < 0 || p >= points) return "an eye's lid point out of range";
-    if (eye.corner_a < 0 || eye.corner_a >= points || eye.corner_b < 0 || eye.corner_b >= points ||
-        eye.corner_a == eye.corner_b)
+    const auto out_of_range = [points](int p) { return p < 0 || p >= points; };
+    if (std::any_of(eye.upper.begin(), eye.upper.end(), out_of_range) ||
+        std::any_of(eye.lower.begin(), eye.lower.end(), out_of_range))
+      return "an eye's lid point out of range";
+    if (out_of_range(eye.corner_a) || out_of_range(eye.corner_b) || eye.corner_a == eye.corner_b)
       return "an eye's corners out of range";
     const Eigen::Index n = static_cast<Eigen::Index>(eye.pixels.size());
     if (n == 0) return "an eye without texture pixels";
     if (eye.weights.size() != n || eye.at_mean.size() != 3 * n || eye.per_opening.size() != 3 * n)
       return "an eye's texture of the wrong size";
-    for (int p : eye.pixels)
-      if (p < 0 || p >= pixels) return "an eye's texture pixel out of range";
+    if (std::any_of(eye.pixels.begin(), eye.pixels.end(), [pixels](int p) { return p < 0 || p >= pixels; }))
+      return "an eye's texture pixel out of range";
     if (!eye.weights.allFinite() || eye.weights.minCoeff() < 0 || eye.weights.maxCoeff() > 1)
       return "an eye's blending weights outside 0 to 1";
     if (!eye.at_mean.allFinite() || !eye.per_opening.allFinite()) return "an eye's texture is not finite";
