@@ -13,14 +13,16 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 M=$AAM_SOURCE_ROOT/models/generic-ibug68.aam
 
-# eye_correlation POINTS_DIR TRUTH_OPENINGS LABEL: prints the line, sets $eye.
+# eye_correlation POINTS_DIR TRUTH_OPENINGS LABEL: prints the line, sets $eye
+# and $slope.
 eye_correlation() {
   expression_openings "$1" > "$1.openings"
   local line
   line=$(expression_fidelity "$2" "$1.openings" "$3")
   echo "$line"
   eye=$(echo "$line" | sed -n 's/.*eye corr\. \([-0-9.]*\),.*/\1/p')
-  [ -n "$eye" ] || { echo "FAIL: no eye correlation for $3"; exit 1; }
+  slope=$(echo "$line" | sed -n 's/.*eye corr\. [-0-9.]*, slope \([-0-9.]*\).*/\1/p')
+  [ -n "$eye" ] && [ -n "$slope" ] || { echo "FAIL: no eye correlation for $3"; exit 1; }
 }
 
 expression_openings "$D/webcam_cap12/points_ibug68_dlib" > "$T/webcam.openings"
@@ -30,10 +32,14 @@ for way in refined cascade; do
   out=$("$AAMTOOL" track "${flag[@]}" --model "$M" --input "$D/webcam_cap12/frames" --output-dir "$T/$way" 2>&1) ||
     { echo "FAIL: $out"; exit 1; }
   eye_correlation "$T/$way" "$T/webcam.openings" "webcam clip, $way eyelids"
-  declare "eye_$way=$eye"
+  declare "eye_$way=$eye" "slope_$way=$slope"
 done
 awk -v r="$eye_refined" -v c="$eye_cascade" 'BEGIN { exit !(r >= 0.8 && r >= c + 0.2) }' ||
   { echo "FAIL: the webcam man's eyelids follow dlib's at $eye_refined (the cascade's at $eye_cascade): want 0.8 and 0.2 more"; exit 1; }
+# As far as dlib's: with blinks weighted in the regressions' training the
+# slope is 1.12 (0.84 with every training face alike).
+awk -v s="$slope_refined" 'BEGIN { exit !(s >= 0.95 && s <= 1.3) }' ||
+  { echo "FAIL: the webcam man's eyelids move $slope_refined times as far as dlib's: want 0.95 to 1.3"; exit 1; }
 
 # The Talking Face frames the generic model never learnt from.
 mkdir -p "$T/tf-frames" "$T/tf-truth"
@@ -50,4 +56,7 @@ out=$("$AAMTOOL" track --model "$M" --input "$T/tf-frames" --output-dir "$T/tf" 
 eye_correlation "$T/tf" "$T/tf-truth.openings" "Talking Face (500 frames not learnt), refined eyelids"
 awk -v r="$eye" 'BEGIN { exit !(r >= 0.9) }' ||
   { echo "FAIL: the Talking Face man's blinks are followed at $eye, under 0.9"; exit 1; }
-echo "eyelids followed: webcam $eye_refined (cascade alone $eye_cascade), Talking Face $eye"
+# Weighted blinks: 0.89 (0.76 with every training face alike).
+awk -v s="$slope" 'BEGIN { exit !(s >= 0.82) }' ||
+  { echo "FAIL: the Talking Face man's blinks are followed only $slope of the way, under 0.82"; exit 1; }
+echo "eyelids followed: webcam $eye_refined, slope $slope_refined (cascade alone $eye_cascade), Talking Face $eye, slope $slope"
