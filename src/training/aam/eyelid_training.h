@@ -26,7 +26,8 @@ struct EyelidTrainingOptions {
   // than its own (openings in bins of a tenth of the mean), up to this
   // weight. Faces with their eyes open outnumber blinks in any set of
   // photos, and regressions learnt from them alone push the lower lids off a
-  // closed eye (docs/results.md, "Eyelids"). 1: every image alike.
+  // closed eye (docs/results.md, "Blinks weighted in the eyelid
+  // regressions"). 1: every image alike.
   double max_opening_weight = 10;
   unsigned seed = 1;
   int threads = 0;
