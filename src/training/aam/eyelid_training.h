@@ -45,7 +45,8 @@ EyelidModel train_eyelids(const LandmarkScheme& scheme, const std::vector<Traini
 
 // Each image's weight in the regressions (EyelidTrainingOptions::
 // max_opening_weight): from 1 for the commonest eye opening among
-// `images`' shapes to `max_weight` for the rarest.
+// `images`' shapes (of the scheme `lids` are of) to `max_weight` for the
+// rarest; all 1 for a `max_weight` of 1 or less.
 std::vector<double> eye_opening_weights(const std::vector<TrainingImage>& images, const EyelidPoints& lids,
                                         double max_weight);
 
