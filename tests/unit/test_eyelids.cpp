@@ -281,6 +281,17 @@ TEST(Eyelids, TheEyesOpeningIsTheLidGapAcrossTheEyesOverTheirSpan) {
     crossed.row(upper) = d.shape.row(lower), crossed.row(lower) = d.shape.row(upper);
   EXPECT_NEAR(eyes_opening(crossed, lids), -eyes_opening(d.shape, lids), 1e-12);
   EXPECT_EQ(eyes_opening(Shape::Zero(68, 2), lids), 0);
+  // One eye's gap, in the shape's units: the two eyes' gaps make up the
+  // opening, and lids opened twice as far give twice the gap.
+  const int upper[2] = {37, 38}, lower[2] = {41, 40}, left_upper[2] = {43, 44}, left_lower[2] = {47, 46};
+  const double right = lid_gap(d.shape, upper, lower, 2, 36, 39);
+  EXPECT_NEAR(right, ((d.shape.row(41) - d.shape.row(37)).norm() + (d.shape.row(40) - d.shape.row(38)).norm()) / 2, 1e-12);
+  EXPECT_NEAR(lid_gap(with_opening(d.shape, 12), upper, lower, 2, 36, 39),
+              2 * lid_gap(with_opening(d.shape, 6), upper, lower, 2, 36, 39), 1e-9);
+  EXPECT_EQ(lid_gap(d.shape, upper, lower, 0, 36, 39), 0);
+  EXPECT_EQ(lid_gap(d.shape, upper, lower, 2, 36, 36), 0);
+  EXPECT_NEAR((lid_gap(d.shape, left_upper, left_lower, 2, 42, 45) + right) / 2 / span, eyes_opening(d.shape, lids),
+              1e-12);
 }
 
 TEST(Eyelids, RareOpeningsWeighMoreUpToTheLargestWeight) {

@@ -9,12 +9,8 @@
 namespace aam {
 
 double eye_opening(const EyeTexture& eye, const Shape& shape) {
-  if (eye.upper.empty() || !((shape.row(eye.corner_b) - shape.row(eye.corner_a)).norm() > 0)) return 0;
-  const Eigen::Vector2d down = lid_normal(eye_axis(shape, {0, eye.corner_a, eye.corner_b}));
-  double sum = 0;
-  for (size_t k = 0; k < eye.upper.size(); ++k)
-    sum += (shape.row(eye.lower[k]) - shape.row(eye.upper[k])).dot(down.transpose());
-  return sum / static_cast<double>(eye.upper.size());
+  if (eye.upper.size() != eye.lower.size()) return 0;
+  return lid_gap(shape, eye.upper.data(), eye.lower.data(), eye.upper.size(), eye.corner_a, eye.corner_b);
 }
 
 void apply_eye_textures(const EyeTextures& eyes, const Shape& shape, float* texture) {

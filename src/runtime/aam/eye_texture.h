@@ -41,9 +41,8 @@ struct EyeTextures {
   bool empty() const { return eyes.empty(); }
 };
 
-// The opening of `eye` in `shape`: the mean distance from its upper-lid
-// points to the lower-lid points facing them, across the corner-to-corner
-// axis (negative where the lids have crossed). In the shape's own units.
+// The opening of `eye` in `shape`: lid_gap (eyelids.h) of its lid points
+// and corners, in the shape's own units (0 for lids of unequal length).
 double eye_opening(const EyeTexture& eye, const Shape& shape);
 
 // Replaces, over each eye's region, `texture` (3 values a pixel of the

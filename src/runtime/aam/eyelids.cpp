@@ -32,8 +32,8 @@ double eye_span(const Shape& s, const EyelidPoints& lids) {
 
 }  // namespace
 
-Eigen::Vector2d eye_axis(const Shape& shape, const EyelidPoint& lid) {
-  const Eigen::Vector2d along = (shape.row(lid.corner_b) - shape.row(lid.corner_a)).transpose();
+Eigen::Vector2d eye_axis(const Shape& shape, int corner_a, int corner_b) {
+  const Eigen::Vector2d along = (shape.row(corner_b) - shape.row(corner_a)).transpose();
   const double length = along.norm();
   return length > 0 ? Eigen::Vector2d(along / length) : Eigen::Vector2d(1, 0);
 }
@@ -43,18 +43,26 @@ Eigen::Vector2d lid_normal(const Eigen::Vector2d& axis) {
   return n.y() < 0 ? Eigen::Vector2d(-n) : n;
 }
 
+double lid_gap(const Shape& shape, const int* upper, const int* lower, size_t count, int corner_a, int corner_b) {
+  if (count == 0 || !((shape.row(corner_b) - shape.row(corner_a)).norm() > 0)) return 0;
+  const Eigen::Vector2d down = lid_normal(eye_axis(shape, corner_a, corner_b));
+  double sum = 0;
+  for (size_t k = 0; k < count; ++k) sum += (shape.row(lower[k]) - shape.row(upper[k])).dot(down.transpose());
+  return sum / static_cast<double>(count);
+}
+
 double eyes_opening(const Shape& shape, const EyelidPoints& lids) {
   const double span = eye_span(shape, lids);
   if (!(span > 0)) return 0;
   double sum = 0;
-  for (int eye = 0; eye < kEyelidPoints; eye += 4) {
-    const Eigen::Vector2d down = lid_normal(eye_axis(shape, lids[static_cast<size_t>(eye)]));
-    for (int k = 0; k < 2; ++k) {
-      const int upper = lids[static_cast<size_t>(eye + k)].point, lower = lids[static_cast<size_t>(eye + 3 - k)].point;
-      sum += (shape.row(lower) - shape.row(upper)).dot(down.transpose());
-    }
+  for (size_t eye = 0; eye < kEyelidPoints; eye += 4) {
+    // eyelid_points' order: the two upper-lid points, then the lower-lid
+    // points facing them in reverse.
+    const int upper[2] = {lids[eye].point, lids[eye + 1].point};
+    const int lower[2] = {lids[eye + 3].point, lids[eye + 2].point};
+    sum += lid_gap(shape, upper, lower, 2, lids[eye].corner_a, lids[eye].corner_b);
   }
-  return sum / 4 / span;
+  return sum / 2 / span;
 }
 
 bool EyeRegion::build(const cv::Mat& grey, const PixelLayout& layout, const Shape& landmarks,

@@ -37,14 +37,21 @@ bool eyelid_points(const LandmarkScheme& scheme, EyelidPoints& out);
 
 // The unit axis from an eye's corner a to its corner b in `shape`, or (1, 0)
 // where they coincide.
-Eigen::Vector2d eye_axis(const Shape& shape, const EyelidPoint& lid);
+Eigen::Vector2d eye_axis(const Shape& shape, int corner_a, int corner_b);
+inline Eigen::Vector2d eye_axis(const Shape& shape, const EyelidPoint& lid) {
+  return eye_axis(shape, lid.corner_a, lid.corner_b);
+}
 // The direction an eyelid moves in: `axis` (a unit vector) turned a quarter
 // towards the bottom of the image, whichever eye it belongs to.
 Eigen::Vector2d lid_normal(const Eigen::Vector2d& axis);
-// How open the eyes of `shape` are: the mean distance along the lid normal
-// from each upper-lid point down to the lower-lid point facing it, over the
-// outer eye-corner distance (negative where the lids have crossed; 0 for a
-// shape whose eye corners coincide).
+// How open one eye of `shape` is, in the shape's own units: the mean
+// distance along the lid normal of its corner_a-to-corner_b axis from each
+// of the `count` upper-lid points down to the lower-lid point facing it
+// (`lower` in the same order); negative where the lids have crossed, 0
+// where the corners coincide.
+double lid_gap(const Shape& shape, const int* upper, const int* lower, size_t count, int corner_a, int corner_b);
+// How open the eyes of `shape` are: both eyes' lid_gap averaged, over the
+// outer eye-corner distance (0 for a shape whose eye corners coincide).
 double eyes_opening(const Shape& shape, const EyelidPoints& lids);
 
 // How the features are sampled (fixed: a model stores them to be checked).
