@@ -15,11 +15,14 @@ namespace aam {
 
 // How much further than the cascade's shape limit the refined eyelids'
 // shape parameters may go. The eyelid modes' spread is the training faces'
-// (few of them blink or open their eyes wide), so that the cascade's 3 sd
-// held the webcam man's refined lids back: their opening followed dlib's at
-// slope 0.69, 0.84 with twice the limit, and no further with three times
-// (docs/results.md, "Eyelids"). The regressions move each lid point by at
-// most 0.07 of the eye-corner span, which is what bounds them.
+// residual lid movement, and the cascade's 3 sd held the webcam man's
+// refined lids back: past it in 969 of 1337 frames (by up to 1.67 times,
+// blinks or not), their opening followed dlib's at slope 0.69, 0.84 with
+// twice the limit, and no further with three times (docs/results.md,
+// "Eyelids", "Why the refined lids need a wider limit"). Weighting the
+// modes' variance by blinks widens them only 1.13 to 1.35 times. The
+// regressions move each lid point by at most 0.07 of the eye-corner span,
+// which is what bounds them.
 inline constexpr double kRefinedShapeLimitFactor = 2.0;
 
 struct TrackerOptions {
