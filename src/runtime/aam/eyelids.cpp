@@ -44,8 +44,10 @@ Eigen::Vector2d lid_normal(const Eigen::Vector2d& axis) {
 }
 
 double lid_gap(const Shape& shape, const int* upper, const int* lower, size_t count, int corner_a, int corner_b) {
-  if (count == 0 || !((shape.row(corner_b) - shape.row(corner_a)).norm() > 0)) return 0;
-  const Eigen::Vector2d down = lid_normal(eye_axis(shape, corner_a, corner_b));
+  const Eigen::Vector2d along = (shape.row(corner_b) - shape.row(corner_a)).transpose();
+  const double length = along.norm();
+  if (count == 0 || !(length > 0)) return 0;
+  const Eigen::Vector2d down = lid_normal(along / length);
   double sum = 0;
   for (size_t k = 0; k < count; ++k) sum += (shape.row(lower[k]) - shape.row(upper[k])).dot(down.transpose());
   return sum / static_cast<double>(count);
